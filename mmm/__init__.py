@@ -1,0 +1,47 @@
+"""mmm: flexible macro-micro manipulators on Pinocchio.
+
+Load an annotated URDF (:func:`load`), compensate measured deflections with the micro arm
+(:meth:`Arm.compensate`), measure compensability (:meth:`Arm.compensability`, eq. 32) and solve
+the split inverse kinematics of task space division (:func:`split_ik`, eqs. 14-20).
+"""
+
+from .annotations import NAMESPACE, Annotations, ArmSpec, FlexibleSpec, JointSpec
+from .arm import Arm, Compensation, FlexibleLink, InputError, Jacobians, JointInfo
+from .errors import (
+    AnnotationError,
+    ArmMismatchError,
+    MmmError,
+    SingularityWarning,
+    UnreachableError,
+)
+from .ik import IKSolution, Reach, reach, split_ik
+from .load import UrdfError, example_robot_data_dir, load
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "NAMESPACE",
+    "AnnotationError",
+    "Annotations",
+    "Arm",
+    "ArmMismatchError",
+    "ArmSpec",
+    "Compensation",
+    "FlexibleLink",
+    "FlexibleSpec",
+    "IKSolution",
+    "InputError",
+    "Jacobians",
+    "JointInfo",
+    "JointSpec",
+    "MmmError",
+    "Reach",
+    "SingularityWarning",
+    "UnreachableError",
+    "UrdfError",
+    "__version__",
+    "example_robot_data_dir",
+    "load",
+    "reach",
+    "split_ik",
+]
