@@ -10,6 +10,7 @@ from .arm import Arm, Compensation, FlexibleLink, InputError, Jacobians, JointIn
 from .errors import (
     AnnotationError,
     ArmMismatchError,
+    MissingFileError,
     MmmError,
     SingularityWarning,
     UnreachableError,
@@ -34,6 +35,7 @@ __all__ = [
     "Jacobians",
     "JointInfo",
     "JointSpec",
+    "MissingFileError",
     "MmmError",
     "Reach",
     "SingularityWarning",

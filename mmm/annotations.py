@@ -43,7 +43,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from .errors import AnnotationError
+from .errors import AnnotationError, MissingFileError
 
 __all__ = [
     "NAMESPACE",
@@ -320,7 +320,7 @@ def parse_sidecar(path: str | Path) -> Annotations:
     """Read a TOML sidecar file with tables ``[arm]``, ``[flexible.LINK]``, ``[joint.NAME]``."""
     path = Path(path)
     if not path.is_file():
-        raise AnnotationError(f"annotation file {str(path)!r} does not exist")
+        raise MissingFileError(f"annotation file {str(path)!r} does not exist")
     if path.suffix.lower() != ".toml":
         raise AnnotationError(
             f"annotation file {str(path)!r}: unsupported format {path.suffix!r}; valid: ['.toml']"

@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "AnnotationError",
     "ArmMismatchError",
+    "MissingFileError",
     "MmmError",
     "SingularityWarning",
     "UnreachableError",
@@ -48,6 +49,10 @@ class UnreachableError(MmmError, ValueError):
 
 class ArmMismatchError(MmmError, ValueError):
     """A plan, simulation or file made for another arm than the one given."""
+
+
+class MissingFileError(MmmError, FileNotFoundError):
+    """A file mmm was asked to read does not exist."""
 
 
 class SingularityWarning(UserWarning):

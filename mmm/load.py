@@ -12,7 +12,7 @@ from lxml import etree
 
 from .annotations import Annotations, parse_sidecar, parse_urdf_annotations
 from .arm import Arm, JointInfo, _joint_kind, _perp_basis, resolve_flexible
-from .errors import AnnotationError, MmmError
+from .errors import AnnotationError, MissingFileError, MmmError
 
 __all__ = ["LinkInertial", "example_robot_data_dir", "load"]
 
@@ -88,7 +88,7 @@ def _read_source(source) -> tuple[str, str | None]:
     ):
         path = Path(source)
         if not path.is_file():
-            raise UrdfError(f"URDF file {str(path)!r} does not exist")
+            raise MissingFileError(f"URDF file {str(path)!r} does not exist")
         return path.read_text(), str(path)
     if isinstance(source, str):
         return source, None
