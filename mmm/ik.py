@@ -3,8 +3,10 @@
 The macro places the division point ``p_M`` (eq. 15/17), the micro then puts the tip on the task
 point ``p`` (eq. 16/18).  Planar sub-arms with two revolute joints are solved in closed form
 (law of cosines, two branches ``+1``/``-1``: the sign of the elbow's relative angle); any other
-sub-arm is solved numerically by damped least squares on the Pinocchio model, from the seed
-configuration ``q_seed``.  Reachability (eqs. 19-20, with inner radii such as ``|l1 - l2|``) is
+sub-arm (spatial, prismatic, ...) is solved numerically by :mod:`mmm.spatial_ik`: all solutions
+are found from a deterministic seed set, the branch ``+1``/``-1`` is the sign of the sub-arm's
+Jacobian determinant (its aspect) and, within a branch, the solution closest to ``q_seed``
+(eq. 33 metric) is returned.  Reachability (eqs. 19-20, with inner radii such as ``|l1 - l2|``) is
 checked first; an unreachable request raises :class:`~mmm.errors.UnreachableError`.
 """
 
@@ -17,6 +19,7 @@ import pinocchio as pin
 
 from .errors import MmmError, UnreachableError
 from .linalg import wrap_angle
+from .spatial_ik import solve_sub_arm
 
 __all__ = ["IKSolution", "Reach", "TwoLink", "reach", "solve_two_link", "split_ik"]
 
@@ -183,7 +186,9 @@ def split_ik(arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
     """Joint angles putting the division point on ``p_M`` and the tip on ``p`` (eqs. 14-18).
 
     ``branch = (macro, micro)``, each +1 or -1, selects the elbow of a closed-form planar 2R
-    sub-arm (ignored for numeric sub-arms, which start from ``q_seed``, default zeros).
+    sub-arm, or the aspect (sign of det of the sub-arm Jacobian) of a numeric sub-arm, whose
+    solution closest to ``q_seed`` (default zeros) within that aspect is returned
+    (:mod:`mmm.spatial_ik`).
     Raises :class:`UnreachableError` naming the sub-arm, the point and the missing distance.
     """
     p = arm.check_point(p, "p")
@@ -210,7 +215,7 @@ def split_ik(arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
             )
         q[k1], q[k2] = q1, q2
     else:
-        q = _dls(arm, q, arm.macro_idx, arm._div_fid, p_M)
+        q = solve_sub_arm(arm, "macro", p_M, q, branch[0])
     if micro is not None:
         ch = arm._planar_chain
         pts = ch.points(q)
@@ -230,7 +235,7 @@ def split_ik(arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
             )
         q[k1], q[k2] = q3, q4
     else:
-        q = _dls(arm, q, arm.micro_idx, arm._tip_fid, p)
+        q = solve_sub_arm(arm, "micro", p, q, branch[1])
     if not (_fit_limits(arm, q, arm.macro_idx) and _fit_limits(arm, q, arm.micro_idx)):
         raise UnreachableError(
             f"task point {p.tolist()} with division point {p_M.tolist()} and branch {branch} "

@@ -95,6 +95,95 @@ def _read_source(source) -> tuple[str, str | None]:
     raise UrdfError(f"expected a URDF path or XML string, got {type(source).__name__}")
 
 
+@dataclass(frozen=True)
+class UrdfTree:
+    """The link tree of a URDF as written (fixed joints included), for structural checks.
+
+    parent_joint: child link -> joint name; joints: joint name -> (type, parent link, child link);
+    mimic: joint name -> mimicked joint name.
+    """
+
+    root: str
+    parent_joint: dict[str, str]
+    joints: dict[str, tuple[str, str, str]]
+    mimic: dict[str, str]
+
+    def link_of(self, frame: str) -> str | None:
+        """The URDF link whose frame a Pinocchio frame named ``frame`` is (joint -> child link)."""
+        if frame in self.joints:
+            return self.joints[frame][2]
+        if frame == self.root or frame in self.parent_joint:
+            return frame
+        return None
+
+    def path_to(self, link: str) -> list[str]:
+        """Links from the root to ``link`` (inclusive)."""
+        out = [link]
+        while out[-1] in self.parent_joint:
+            out.append(self.joints[self.parent_joint[out[-1]]][1])
+        return out[::-1]
+
+    def children(self, link: str) -> list[str]:
+        return [j for j, (_, parent, _) in self.joints.items() if parent == link]
+
+
+def _urdf_tree(root, source: str) -> UrdfTree:
+    """Check the URDF is one tree (one root, one parent per link) and return it."""
+    links = [link.get("name") for link in root.findall("link")]
+    joints: dict[str, tuple[str, str, str]] = {}
+    parent_joint: dict[str, str] = {}
+    mimic: dict[str, str] = {}
+    for j in root.findall("joint"):
+        name = j.get("name")
+        p, c = j.find("parent"), j.find("child")
+        if p is None or c is None:
+            raise UrdfError(
+                f"{source}: joint {name!r} needs a <parent link=...> and a <child link=...>"
+            )
+        parent, child = p.get("link"), c.get("link")
+        for role, link in (("parent", parent), ("child", child)):
+            if link not in links:
+                raise UrdfError(
+                    f"{source}: joint {name!r}: {role} link {link!r} is not a link of the URDF; "
+                    f"links: {links}"
+                )
+        if child in parent_joint:
+            raise UrdfError(
+                f"{source}: link {child!r} is the child of two joints ({parent_joint[child]!r} "
+                f"and {name!r}): closed kinematic loops are not supported, a URDF must be a tree"
+            )
+        joints[name] = (j.get("type", ""), parent, child)
+        parent_joint[child] = name
+        m = j.find("mimic")
+        if m is not None:
+            mimic[name] = m.get("joint")
+    roots = [link for link in links if link not in parent_joint]
+    if len(roots) != 1:
+        raise UrdfError(
+            f"{source}: the URDF has {len(roots)} root links {roots}; a serial arm needs exactly "
+            "one (attach the others with fixed joints)"
+        )
+    return UrdfTree(root=roots[0], parent_joint=parent_joint, joints=joints, mimic=mimic)
+
+
+def _check_package_uris(root, package_dirs, source: str) -> None:
+    """Every ``package://`` mesh must resolve in one of ``package_dirs`` (when given)."""
+    missing = []
+    for mesh in root.iter("mesh"):
+        uri = mesh.get("filename", "")
+        if not uri.startswith("package://"):
+            continue
+        rel = uri[len("package://") :]
+        if not any((Path(d) / rel).is_file() for d in package_dirs):
+            missing.append(uri)
+    if missing:
+        raise UrdfError(
+            f"{source}: {len(missing)} package:// mesh(es) not found in package_dirs "
+            f"{[str(d) for d in package_dirs]}, e.g. {missing[0]!r} (a package_dirs entry must be "
+            "the folder that contains the package folder)"
+        )
+
+
 def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
     chain = []
     while joint_id > 0:
@@ -127,24 +216,98 @@ def load(
     ``package://`` mesh paths resolve (only needed for visualisation).
     """
     xml, path = _read_source(source)
-    ann = parse_urdf_annotations(xml, source=path or "<urdf string>")
+    name = path or "<urdf string>"
+    ann = parse_urdf_annotations(xml, source=name)
     annotation_text = ""
     if annotations is not None:
         side = parse_sidecar(annotations)
         ann = ann.merged(side)
         annotation_text = Path(annotations).read_text()
+    root = etree.fromstring(xml.encode())
+    tree = _urdf_tree(root, name)
+    if package_dirs:
+        _check_package_uris(root, package_dirs, name)
     try:
         model = pin.buildModelFromXML(xml)
     except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
-        raise UrdfError(
-            f"{path or '<urdf string>'}: Pinocchio could not parse the URDF: {exc}"
-        ) from None
-    root = etree.fromstring(xml.encode())
+        raise UrdfError(f"{name}: Pinocchio could not parse the URDF: {exc}") from None
     inertials = _link_inertials(root)
-    return _build_arm(model, ann, inertials, xml, path, package_dirs, annotation_text)
+    return _build_arm(model, ann, inertials, xml, path, package_dirs, annotation_text, tree)
 
 
-def _build_arm(model, ann: Annotations, inertials, xml, path, package_dirs, annotation_text) -> Arm:
+def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str]) -> None:
+    """Structural checks on the URDF tree: division frame on the tip's path, flexible links on
+    the macro's path with a child joint towards the tip, no mimic joint on the chain."""
+    spec = ann.arm
+    tip_link = tree.link_of(spec.tip_frame)
+    div_link = tree.link_of(spec.division_frame)
+    if tip_link is None or div_link is None:
+        return  # frames added by other means (e.g. composition) are checked on the model
+    path = tree.path_to(tip_link)
+    if div_link not in path:
+        raise AnnotationError(
+            f'<mmm:arm>: division_frame="{spec.division_frame}" is not on the chain from the base '
+            f'to tip_frame="{spec.tip_frame}": link {div_link!r} is on a branch off it; the path '
+            f"is {path}",
+            element="mmm:arm",
+            attribute="division_frame",
+            valid=path,
+        )
+    macro_path = path[: path.index(div_link) + 1]
+    for link in ann.flexible:
+        element = f'<mmm:flexible> of link "{link}"'
+        if link not in tree.parent_joint and link != tree.root:
+            continue  # unknown link: resolve_flexible reports it
+        if not tree.children(link):
+            raise AnnotationError(
+                f"{element}: link {link!r} has no child joint, so it has no tip to deflect; a "
+                f"flexible link must be a macro link with a child joint towards the division "
+                f"frame (macro path: {macro_path})",
+                element="mmm:flexible",
+                attribute="link",
+                valid=macro_path,
+            )
+        if link not in macro_path:
+            raise AnnotationError(
+                f"{element}: link {link!r} is not a link of the macro chain (the path from "
+                f"the base to the division frame {spec.division_frame!r}: {macro_path}); "
+                "flexible links must be macro links with a child joint towards the tip",
+                element="mmm:flexible",
+                attribute="link",
+                valid=macro_path,
+            )
+    for joint, master in tree.mimic.items():
+        if joint in chain_names:
+            raise UrdfError(
+                f"joint {joint!r} mimics {master!r} (URDF <mimic>) and lies on the chain from the "
+                "base to the tip; mmm supports mimic joints only off that chain (e.g. gripper "
+                "fingers, held at their neutral value)"
+            )
+
+
+def _check_square(names: list[str], n_macro: int, task_dim: int, spec) -> None:
+    """Each sub-arm must have exactly ``task_dim`` joints (paper, section 2: the sub-arms are
+    not redundant, the whole arm is)."""
+    kind = "planar" if task_dim == 2 else "spatial"
+    for which, joints in (("macro", names[:n_macro]), ("micro", names[n_macro:])):
+        if len(joints) == task_dim:
+            continue
+        problem = "redundant" if len(joints) > task_dim else "deficient"
+        raise AnnotationError(
+            f"<mmm:arm>: the {which} has {len(joints)} joints {joints} but the task space of this "
+            f"{kind} arm has {task_dim} dimensions; mmm supports sub-arms with exactly "
+            f"{task_dim} joints (non-redundant macro and micro, paper section 2); this {which} is "
+            f"{problem}: move division_frame={spec.division_frame!r} or tip_frame="
+            f"{spec.tip_frame!r}, or lock joints (make them fixed) so that each sub-arm has "
+            f"{task_dim}",
+            element="mmm:arm",
+            attribute=which,
+        )
+
+
+def _build_arm(
+    model, ann: Annotations, inertials, xml, path, package_dirs, annotation_text, tree=None
+) -> Arm:
     spec = ann.arm
     if spec.tip_frame is None or spec.division_frame is None:
         missing = "tip_frame" if spec.tip_frame is None else "division_frame"
@@ -223,6 +386,8 @@ def _build_arm(model, ann: Annotations, inertials, xml, path, package_dirs, anno
                 attribute="name",
                 valid=names,
             )
+    if tree is not None:
+        _check_tree(tree, ann, names)
     data = model.createData()
     q0 = pin.neutral(model)
     pin.forwardKinematics(model, data, q0)
@@ -277,6 +442,7 @@ def _build_arm(model, ann: Annotations, inertials, xml, path, package_dirs, anno
     if planar_axis is not None:
         plane = _perp_basis(planar_axis)
         normal = np.cross(plane[:, 0], plane[:, 1])
+    _check_square(names, n_macro, 2 if planar_axis is not None else 3, spec)
     flexible = []
     links_in_urdf = dict(inertials)
     local_axis = None

@@ -1,0 +1,422 @@
+"""Numeric split inverse kinematics for sub-arms without a closed form (spatial arms, eqs. 17-18).
+
+A sub-arm (the macro, which places the division point ``p_M``, or the micro, which then puts the
+tip on ``p``) with as many joints as task dimensions has finitely many IK solutions.  They are
+found by Levenberg-Marquardt (damped least squares) on a batched copy of the Pinocchio chain,
+run from a fixed, deterministic set of seeds (plus the caller's ``q_seed``), with joint limits
+enforced by projection; converged results that differ by more than ``1e-6`` rad are distinct
+solutions.
+
+Branches of a numeric sub-arm.  The branch of a solution is its *aspect*: the sign of the
+determinant of the sub-arm's square task Jacobian (``+1`` or ``-1``; ``+1`` on an exact
+singularity).  A solution can only change aspect through a singularity, so the aspect is the
+spatial analogue of the planar 2R elbow sign (for a planar 2R sub-arm with axes along the plane
+normal, ``det J = a b sin(gamma)``: the same sign as the closed-form branch).  Each aspect of a
+spatial 3R arm holds up to two solutions (e.g. shoulder front/back combined with elbow
+up/down); :func:`solve_sub_arm` returns the one closest to ``q_seed`` in the eq. (33) metric
+``sum k_i (q_i - q_seed_i)^2`` (wrapped for continuous joints), so that a path planned sample by
+sample stays on one continuous solution.  :func:`sub_arm_solutions` returns them all.
+
+Everything is batched over leading axes (the planner evaluates a population at once).  The
+chain model is exact rigid kinematics of the Pinocchio model (tests compare it with
+``pinocchio.framesForwardKinematics`` and frame Jacobians).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import MmmError, UnreachableError
+from .linalg import wrap_angle
+
+__all__ = [
+    "BatchIK",
+    "ChainPoints",
+    "SerialChain",
+    "SubArmSolutions",
+    "batch_split_ik",
+    "solve_sub_arm",
+    "sub_arm_solutions",
+]
+
+_TOL = 1e-12  # m: a converged sub-arm solution
+_DISTINCT = 1e-6  # rad: two solutions closer than this are the same
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class ChainPoints:
+    """Batched forward kinematics: joint origins (..., K, 3) m, joint axes in the world (..., K, 3),
+    division point and tip (..., 3) m, world positions (not task coordinates)."""
+
+    origins: np.ndarray
+    axes: np.ndarray
+    division: np.ndarray
+    tip: np.ndarray
+
+
+class SerialChain:
+    """Batched rigid kinematics of an :class:`~mmm.arm.Arm`'s base-to-tip chain.
+
+    ``oMi_k = oMi_(k-1) * X_k * exp(axis_k q_k)`` with ``X_k`` Pinocchio's joint placement (fixed
+    joints are already merged into it) and Rodrigues' formula for the joint motion.
+    """
+
+    def __init__(self, arm):
+        model = arm.model
+        ids = [j.joint_id for j in arm.joints]
+        for k, jid in enumerate(ids):
+            parent = model.parents[jid]
+            if parent != (ids[k - 1] if k else 0):
+                raise MmmError(
+                    f"joint {model.names[jid]!r}: its parent {model.names[parent]!r} is not the "
+                    "previous joint of the chain"
+                )
+        self.arm = arm
+        self.nq = len(ids)
+        self.n_macro = arm.n_macro
+        self.prismatic = np.array([j.kind == "prismatic" for j in arm.joints])
+        self.axis = np.array([j.axis_local for j in arm.joints])
+        R0 = np.array([model.jointPlacements[j].rotation for j in ids])
+        self.p0 = np.array([model.jointPlacements[j].translation for j in ids])
+        K = np.array([_skew(a) for a in self.axis])
+        self.R0 = R0
+        self.R0K = R0 @ K
+        self.R0K2 = R0 @ K @ K
+        self.R0axis = np.einsum("kij,kj->ki", R0, self.axis)
+        div = model.frames[arm._div_fid]
+        tip = model.frames[arm._tip_fid]
+        self.div_joint = ids.index(div.parentJoint)
+        self.div_offset = div.placement.translation.copy()
+        self.tip_offset = tip.placement.translation.copy()
+        if ids.index(tip.parentJoint) != self.nq - 1:
+            raise MmmError("the tip frame is not on the last joint of the chain")
+        self.plane = arm.plane
+
+    def points(self, q) -> ChainPoints:
+        """World joint origins, axes, division point and tip for ``q`` of shape (..., nq)."""
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
+        o = np.zeros((*batch, 3))
+        origins = np.empty((*batch, self.nq, 3))
+        axes = np.empty((*batch, self.nq, 3))
+        div = None
+        for k in range(self.nq):
+            o = o + np.einsum("...ij,j->...i", R, self.p0[k])
+            qk = q[..., k, None, None]
+            if self.prismatic[k]:
+                Rk = R @ self.R0[k]
+                axes[..., k, :] = np.einsum("...ij,j->...i", Rk, self.axis[k])
+                o = o + axes[..., k, :] * q[..., k, None]
+                origins[..., k, :] = o
+            else:
+                local = self.R0[k] + np.sin(qk) * self.R0K[k] + (1.0 - np.cos(qk)) * self.R0K2[k]
+                axes[..., k, :] = np.einsum("...ij,j->...i", R, self.R0axis[k])
+                origins[..., k, :] = o
+                Rk = R @ local
+            R = Rk
+            if k == self.div_joint:
+                div = o + np.einsum("...ij,j->...i", R, self.div_offset)
+        tip = o + np.einsum("...ij,j->...i", R, self.tip_offset)
+        return ChainPoints(origins=origins, axes=axes, division=div, tip=tip)
+
+    def to_task(self, x: np.ndarray) -> np.ndarray:
+        return x @ self.plane if self.plane is not None else x
+
+    def sub_jacobian(self, pts: ChainPoints, which: str) -> np.ndarray:
+        """Task Jacobian of the sub-arm's end (division point for ``"macro"``, tip for
+        ``"micro"``) w.r.t. its own joints, shape (..., task_dim, n_sub)."""
+        idx = self.arm.macro_idx if which == "macro" else self.arm.micro_idx
+        end = pts.division if which == "macro" else pts.tip
+        a = pts.axes[..., idx, :]
+        rel = end[..., None, :] - pts.origins[..., idx, :]
+        cols = np.where(self.prismatic[idx][:, None], a, np.cross(a, rel))
+        J = np.swapaxes(cols, -1, -2)
+        return np.swapaxes(self.plane, 0, 1) @ J if self.plane is not None else J
+
+    def sub_end(self, pts: ChainPoints, which: str) -> np.ndarray:
+        return self.to_task(pts.division if which == "macro" else pts.tip)
+
+
+def chain_of(arm) -> SerialChain:
+    """The arm's cached :class:`SerialChain`."""
+    ch = getattr(arm, "_serial_chain", None)
+    if ch is None:
+        ch = SerialChain(arm)
+        arm._serial_chain = ch
+    return ch
+
+
+def _indices(arm, which: str) -> np.ndarray:
+    if which not in ("macro", "micro"):
+        raise MmmError(f"which = {which!r}; valid: ['macro', 'micro']")
+    return arm.macro_idx if which == "macro" else arm.micro_idx
+
+
+def default_seeds(arm, which: str) -> np.ndarray:
+    """The fixed seed set of a sub-arm, shape (S, n_sub): a 3-point grid per joint (rad or m).
+
+    Unbounded joints use -2pi/3, 0, 2pi/3; bounded ones the centres of three equal thirds of
+    their range (unbounded prismatic joints: -0.1, 0, 0.1 m).  Sub-arms with more than 4 joints
+    use a deterministic Halton set of 81 points instead of the full grid.
+    """
+    idx = _indices(arm, which)
+    per_joint = []
+    for k in idx:
+        j = arm.joints[k]
+        lo, hi = arm.lower[k], arm.upper[k]
+        if np.isfinite(lo) and np.isfinite(hi):
+            vals = lo + (np.arange(3) + 0.5) / 3.0 * (hi - lo)
+        elif j.kind == "prismatic":
+            vals = np.array([-0.1, 0.0, 0.1])
+        else:
+            vals = np.array([-2.0, 0.0, 2.0]) * np.pi / 3.0
+        per_joint.append(vals)
+    if len(idx) <= 4:
+        return np.array(list(itertools.product(*per_joint)), dtype=float)
+    primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37]
+    out = np.empty((81, len(idx)))
+    for c in range(len(idx)):
+        b = primes[c % len(primes)]
+        for i in range(81):
+            f, r, n = 1.0, 0.0, i + 1
+            while n:
+                f /= b
+                r += f * (n % b)
+                n //= b
+            lo, hi = per_joint[c][0], per_joint[c][-1]
+            out[i, c] = lo + r * (hi - lo)
+    return out
+
+
+def _project(arm, q: np.ndarray, idx) -> np.ndarray:
+    lo, hi = arm.lower[idx], arm.upper[idx]
+    sub = np.clip(q[..., idx], lo, hi)
+    q = q.copy()
+    q[..., idx] = sub
+    return q
+
+
+def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters: int = 80):
+    """Projected Levenberg-Marquardt on rows of ``q`` (B, nq); returns (q, error norm)."""
+    ch = chain_of(arm)
+    q = _project(arm, q, idx)
+    pts = ch.points(q)
+    err = target - ch.sub_end(pts, which)
+    e2 = np.sum(err**2, axis=-1)
+    mu = np.full(q.shape[0], 1e-3)
+    n = len(idx)
+    eye = np.eye(n)
+    for _ in range(iters):
+        active = e2 > _TOL**2
+        if not active.any():
+            break
+        J = ch.sub_jacobian(pts, which)
+        JT = np.swapaxes(J, -1, -2)
+        scale = np.einsum("bij,bij->b", J, J) / n
+        A = JT @ J + (mu * np.maximum(scale, 1e-12))[:, None, None] * eye
+        dq = np.linalg.solve(A, (JT @ err[..., None]))[..., 0]
+        big = np.max(np.abs(dq), axis=-1, keepdims=True)
+        dq = dq * np.minimum(1.0, 0.5 / np.maximum(big, 1e-300))
+        q_new = q.copy()
+        q_new[:, idx] += np.where(active[:, None], dq, 0.0)
+        q_new = _project(arm, q_new, idx)
+        pts_new = ch.points(q_new)
+        err_new = target - ch.sub_end(pts_new, which)
+        e2_new = np.sum(err_new**2, axis=-1)
+        better = active & (e2_new < e2)
+        q = np.where(better[:, None], q_new, q)
+        err = np.where(better[:, None], err_new, err)
+        e2 = np.where(better, e2_new, e2)
+        pts = ChainPoints(
+            *(
+                np.where(_bmask(better, getattr(pts, f)), getattr(pts_new, f), getattr(pts, f))
+                for f in ("origins", "axes", "division", "tip")
+            )
+        )
+        mu = np.where(better, mu / 3.0, mu * 4.0)
+        mu = np.clip(mu, 1e-9, 1e6)
+    return q, np.sqrt(e2)
+
+
+def _bmask(mask, arr):
+    return mask.reshape(mask.shape + (1,) * (arr.ndim - 1))
+
+
+def aspect(arm, q) -> np.ndarray:
+    """Branch labels ``(..., 2)``: sign of det of the macro and micro task Jacobians (+1 at 0).
+
+    Only meaningful for square sub-arms (as many joints as task dimensions).
+    """
+    ch = chain_of(arm)
+    q = np.asarray(q, dtype=float)
+    pts = ch.points(q)
+    out = []
+    for which in ("macro", "micro"):
+        d = np.linalg.det(ch.sub_jacobian(pts, which))
+        out.append(np.where(d < 0, -1, 1))
+    return np.stack(out, axis=-1)
+
+
+def _canonical(arm, q: np.ndarray, idx, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shift revolute/continuous angles by multiples of 2 pi as close to ``ref`` as the limits
+    allow; returns (q, within_limits)."""
+    q = q.copy()
+    ok = np.ones(q.shape[:-1], dtype=bool)
+    for k in idx:
+        if arm.joints[k].kind == "prismatic":
+            ok &= (q[..., k] >= arm.lower[k] - 1e-12) & (q[..., k] <= arm.upper[k] + 1e-12)
+            continue
+        lo, hi = arm.lower[k], arm.upper[k]
+        base = ref[..., k] + wrap_angle(q[..., k] - ref[..., k])
+        best = np.full(base.shape, np.nan)
+        for shift in (0.0, 2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi):
+            cand = base + shift
+            inside = (cand >= lo - 1e-12) & (cand <= hi + 1e-12)
+            take = inside & np.isnan(best)
+            best = np.where(take, np.clip(cand, lo, hi), best)
+        ok &= ~np.isnan(best)
+        q[..., k] = np.where(np.isnan(best), q[..., k], best)
+    return q, ok
+
+
+def _distance(arm, q, ref, idx) -> np.ndarray:
+    d = q[..., idx] - ref[..., idx]
+    wrapped = np.array([arm.joints[k].kind == "continuous" for k in idx])
+    d = np.where(wrapped, wrap_angle(d), d)
+    return np.sum(arm.weights[idx] * d**2, axis=-1)
+
+
+@dataclass(frozen=True)
+class SubArmSolutions:
+    """All distinct IK solutions of one sub-arm for one target.
+
+    q: (S, nq) full joint vectors (only the sub-arm's entries differ between rows), sorted by
+    distance to the reference configuration; branch: (S,) aspect of each (+1/-1); residual: (S,)
+    m; distance: (S,) eq. (33) metric to the reference (rad^2).
+    """
+
+    which: str
+    q: np.ndarray
+    branch: np.ndarray
+    residual: np.ndarray
+    distance: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+
+def sub_arm_solutions(arm, which: str, target, q, q_seed=None, seeds=None) -> SubArmSolutions:
+    """Every distinct solution the seed set finds for sub-arm ``which`` ("macro": division point
+    on ``target``; "micro": tip on ``target`` with the macro of ``q`` fixed).
+
+    ``q``: (nq,) context (the macro configuration for the micro problem); ``q_seed``: extra seed
+    and reference for sorting (default ``q``); ``seeds``: (S, n_sub) seed set (default
+    :func:`default_seeds`).  Solutions outside the joint limits are dropped.
+    """
+    idx = _indices(arm, which)
+    q = arm.check_q(q)
+    ref = q if q_seed is None else arm.check_q(q_seed, "q_seed")
+    target = np.asarray(target, dtype=float)
+    seeds = default_seeds(arm, which) if seeds is None else np.asarray(seeds, dtype=float)
+    rows = np.repeat(q[None], len(seeds) + 1, axis=0)
+    rows[0, idx] = ref[idx]
+    rows[1:, idx] = seeds
+    sol, err = _solve_batch(arm, rows, idx, which, target)
+    sol, inside = _canonical(arm, sol, idx, np.broadcast_to(ref, sol.shape))
+    keep = (err < 1e-10) & inside
+    sol, err = sol[keep], err[keep]
+    distinct: list[int] = []
+    for i in range(len(sol)):
+        if all(np.max(np.abs(wrap_angle(sol[i, idx] - sol[j, idx]))) > _DISTINCT for j in distinct):
+            distinct.append(i)
+    sol, err = sol[distinct], err[distinct]
+    dist = _distance(arm, sol, np.broadcast_to(ref, sol.shape), idx)
+    order = np.argsort(dist, kind="stable")
+    sol, err, dist = sol[order], err[order], dist[order]
+    br = aspect(arm, sol)[:, 0 if which == "macro" else 1] if len(sol) else np.zeros(0, int)
+    return SubArmSolutions(which=which, q=sol, branch=br, residual=err, distance=dist)
+
+
+def solve_sub_arm(arm, which: str, target, q, branch: int, q_seed=None) -> np.ndarray:
+    """``q`` with sub-arm ``which`` solved for ``target`` in aspect ``branch`` (+1/-1), the
+    solution closest to ``q_seed`` (default ``q``).  Raises :class:`UnreachableError` when no
+    solution of that branch exists (the message lists the branches that do)."""
+    sols = sub_arm_solutions(arm, which, target, q, q_seed=q_seed)
+    pick = np.flatnonzero(sols.branch == branch)
+    end = "division point" if which == "macro" else "tip"
+    if len(pick) == 0:
+        found = sorted({int(b) for b in sols.branch})
+        what = f"branches {found} exist" if found else "no solution within the joint limits exists"
+        raise UnreachableError(
+            f"{which} IK: no solution with branch {branch} puts the {end} on "
+            f"{np.asarray(target).tolist()}; {what} (branch = sign of det of the {which} "
+            "Jacobian)",
+            point=np.asarray(target, dtype=float),
+        )
+    return sols.q[pick[0]]
+
+
+@dataclass(frozen=True)
+class BatchIK:
+    """Result of :func:`batch_split_ik`: q (B, nq), ok (B,) bool (both sub-arms converged in the
+    requested branches within the limits), residual (B,) tip error (m; inf where not ok)."""
+
+    q: np.ndarray
+    ok: np.ndarray
+    residual: np.ndarray
+
+
+def batch_split_ik(arm, p, p_M, branch, q_seed, full_search: bool = False) -> BatchIK:
+    """Split IK for a batch of (task point, division point, branch) rows, numerically.
+
+    ``p``, ``p_M``: (B, task_dim) m; ``branch``: (B, 2) aspects; ``q_seed``: (nq,) or (B, nq).
+    Fast mode (default): each sub-arm is solved from ``q_seed`` and from ``q_seed`` with the
+    sub-arm's joints mirrored (2 seeds per row); a row whose solutions miss the requested
+    branch is marked not ok.  ``full_search=True`` adds the :func:`default_seeds` set and
+    returns the closest-to-seed solution of the branch, exactly like :func:`solve_sub_arm`.
+    """
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    p_M = np.atleast_2d(np.asarray(p_M, dtype=float))
+    B = len(p)
+    branch = np.broadcast_to(np.asarray(branch, dtype=int), (B, 2))
+    ref = np.broadcast_to(np.asarray(q_seed, dtype=float), (B, arm.nq)).copy()
+    q = ref.copy()
+    ok = np.ones(B, dtype=bool)
+    for s, which, target in ((0, "macro", p_M), (1, "micro", p)):
+        idx = _indices(arm, which)
+        extra = (
+            default_seeds(arm, which)
+            if full_search
+            else np.zeros((1, len(idx)))  # mirrored seed below
+        )
+        S = 1 + len(extra)
+        rows = np.repeat(q[:, None, :], S, axis=1)
+        if full_search:
+            rows[:, 1:, idx] = extra[None]
+        else:
+            rows[:, 1, idx] = -ref[:, idx]
+        rows = rows.reshape(B * S, arm.nq)
+        tgt = np.repeat(target, S, axis=0)
+        sol, err = _solve_batch(arm, rows, idx, which, tgt)
+        refS = np.repeat(ref, S, axis=0)
+        sol, inside = _canonical(arm, sol, idx, refS)
+        br = aspect(arm, sol)[:, s]
+        good = (err < 1e-10) & inside & (br == np.repeat(branch[:, s], S))
+        dist = np.where(good, _distance(arm, sol, refS, idx), np.inf).reshape(B, S)
+        best = np.argmin(dist, axis=1)
+        sol = sol.reshape(B, S, arm.nq)[np.arange(B), best]
+        ok &= np.isfinite(dist[np.arange(B), best])
+        q[:, idx] = sol[:, idx]
+    ch = chain_of(arm)
+    pts = ch.points(q)
+    res = np.linalg.norm(ch.to_task(pts.tip) - p, axis=-1)
+    res = np.where(ok, res, np.inf)
+    return BatchIK(q=q, ok=ok, residual=res)
