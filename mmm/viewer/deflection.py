@@ -1,0 +1,148 @@
+"""Deflected shapes of flexible links, for drawing.
+
+A flexible link's deflection is known at its tip only (``eps`` m, ``alpha`` rad per bending plane,
+see :mod:`mmm.arm`).  The viewer draws the beam as the cubic through the clamped root and that tip
+state (Hermite interpolation: ``w(0) = w'(0) = 0``, ``w(L) = eps``, ``w'(L) = alpha``), which is
+the exact small-deflection shape of a cantilever loaded by a tip force and a tip moment.
+
+For a plan without a simulation, :func:`quasi_static_deflection` estimates the deflection the
+links would have if they followed the planned rigid motion quasi-statically: each flexible link is
+a clamped cantilever loaded by the d'Alembert (inertial + gravity) forces of everything outboard of
+it (a tip force and moment from Pinocchio's RNEA) and of its own distributed mass ``rho_A``.
+Vibration is not modelled (that is what :func:`mmm.simulate` is for).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["Deflection", "beam_points", "beam_transform", "quasi_static_deflection", "shape"]
+
+# Gauss-Legendre nodes on [0, 1]: exact for the (degree <= 4) distributed-load integrals below.
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+@dataclass(frozen=True)
+class Deflection:
+    """Tip deflections over time: ``eps`` (m) and ``alpha`` (rad), shape (T, F) for planar arms,
+    (T, F, 2) for spatial ones (F flexible links); ``source`` says where they come from
+    ("zero", "quasi-static", "simulation" or "user")."""
+
+    eps: np.ndarray
+    alpha: np.ndarray
+    source: str
+
+
+def shape(s, length: float, eps, alpha):
+    """Cubic beam shape: lateral displacement ``w(s)`` (m) and slope ``w'(s)`` (rad).
+
+    ``s`` (m) along the undeformed link from its root; the clamped root has ``w = w' = 0`` and
+    the tip ``w(L) = eps``, ``w'(L) = alpha``.
+    """
+    xi = np.asarray(s, dtype=float) / length
+    w = eps * (3 * xi**2 - 2 * xi**3) + alpha * length * (xi**3 - xi**2)
+    dw = eps * (6 * xi - 6 * xi**2) / length + alpha * (3 * xi**2 - 2 * xi)
+    return w, dw
+
+
+def _planes(eps, alpha):
+    e = np.atleast_1d(np.asarray(eps, dtype=float))
+    a = np.atleast_1d(np.asarray(alpha, dtype=float))
+    return np.pad(e, (0, 2 - e.size)), np.pad(a, (0, 2 - a.size))
+
+
+def beam_transform(flex, s: float, eps, alpha) -> pin.SE3:
+    """Rigid displacement, in the link's joint frame, of a body attached at ``s`` (m) on the beam.
+
+    ``eps``/``alpha``: scalars (planar) or pairs (two bending planes).  At ``s = L`` this is the
+    tip displacement :class:`mmm.Arm` applies in its deflected kinematics.
+    """
+    e, a = _planes(eps, alpha)
+    w1, d1 = shape(s, flex.length, e[0], a[0])
+    w2, d2 = shape(s, flex.length, e[1], a[1])
+    R = flex.beam_rotation
+    u = R[:, 0]
+    base = pin.SE3(R, s * u)
+    moved = pin.SE3(R @ pin.exp3(np.array([0.0, -d2, d1])), s * u + w1 * R[:, 1] + w2 * R[:, 2])
+    return moved * base.inverse()
+
+
+def beam_points(flex, eps, alpha, n: int = 16) -> np.ndarray:
+    """``n + 1`` points (m, joint frame of the link) along the deflected beam, root to tip."""
+    e, a = _planes(eps, alpha)
+    s = np.linspace(0.0, flex.length, n + 1)
+    w1, _ = shape(s, flex.length, e[0], a[0])
+    w2, _ = shape(s, flex.length, e[1], a[1])
+    R = flex.beam_rotation
+    return s[:, None] * R[:, 0] + w1[:, None] * R[:, 1] + w2[:, None] * R[:, 2]
+
+
+def _derivatives(t: np.ndarray, q: np.ndarray):
+    if len(t) < 3:
+        zero = np.zeros_like(q)
+        return zero, zero
+    v = np.gradient(q, t, axis=0)
+    a = np.gradient(v, t, axis=0)
+    return v, a
+
+
+def quasi_static_deflection(arm, t, q) -> Deflection:
+    """Quasi-static tip deflections along a joint trajectory ``q`` (T, nq) rad at times ``t`` (s).
+
+    Velocities and accelerations are finite differences of ``q``.  For each flexible link the
+    outboard load is ``-f`` with ``f`` the spatial force Pinocchio's RNEA transmits through the
+    link's tip joint (gravity included); the beam's own load is ``-rho_A`` times the classical
+    acceleration of its points.  Cantilever closed forms turn the loads into tip deflections:
+    tip force ``P``: ``eps = P L^3 / 3EI``, ``alpha = P L^2 / 2EI``; tip moment ``M``:
+    ``M L^2 / 2EI``, ``M L / EI``; a point load at ``s``: ``P s^2 (3L - s) / 6EI``,
+    ``P s^2 / 2EI`` (integrated over the distributed load).
+    """
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    T, nf, k = len(t), len(arm.flexible), arm.planes_per_link
+    shape_out = (T, nf) if k == 1 else (T, nf, 2)
+    eps = np.zeros((T, nf, 2))
+    alpha = np.zeros((T, nf, 2))
+    if nf == 0 or T == 0:
+        return Deflection(eps.reshape(shape_out), alpha.reshape(shape_out), "quasi-static")
+    vq, aq = _derivatives(t, q)
+    model = arm.model
+    data = model.createData()
+    idx_v = np.array([j.idx_v for j in arm.joints], dtype=int)
+    for n in range(T):
+        v = np.zeros(model.nv)
+        a = np.zeros(model.nv)
+        v[idx_v] = vq[n]
+        a[idx_v] = aq[n]
+        pin.rnea(model, data, arm.to_pin(q[n]), v, a)
+        for i, f in enumerate(arm.flexible):
+            B = f.beam_frame
+            tip_in_B = B.inverse() * model.jointPlacements[f.tip_joint_id]
+            load = -tip_in_B.act(data.f[f.tip_joint_id])  # applied to the beam, at its tip
+            # own distributed load: -rho_A * classical acceleration (gravity is in data.a)
+            L = f.length
+            s = _GL_X * L
+            r = s[:, None] * f.beam_rotation[:, 0]
+            sv, sa = data.v[f.joint_id], data.a[f.joint_id]
+            w = sv.angular
+            acc = sa.linear + np.cross(sa.angular, r) + np.cross(w, sv.linear + np.cross(w, r))
+            dist = -f.rho_A * acc  # N/m, joint frame, at the quadrature nodes
+            for plane, EI in ((0, f.EI), (1, f.EI_z)):
+                if plane >= k:
+                    break
+                n_axis = f.beam_rotation[:, 1 + plane]
+                P = load.linear[1 + plane]
+                M = load.angular[2] if plane == 0 else -load.angular[1]
+                qs = dist @ n_axis
+                e_d = L * np.sum(_GL_W * qs * s**2 * (3 * L - s) / 6.0)
+                a_d = L * np.sum(_GL_W * qs * s**2 / 2.0)
+                eps[n, i, plane] = (P * L**3 / 3 + M * L**2 / 2 + e_d) / EI
+                alpha[n, i, plane] = (P * L**2 / 2 + M * L + a_d) / EI
+    return Deflection(
+        eps[..., :k].reshape(shape_out), alpha[..., :k].reshape(shape_out), "quasi-static"
+    )

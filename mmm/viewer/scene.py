@@ -1,0 +1,315 @@
+"""Build the meshcat scene of an arm in motion: rigid geometry, deflected beams, task overlays.
+
+The rigid geometry is the URDF's visual ``GeometryModel`` loaded through Pinocchio's
+``MeshcatVisualizer``; its placements are computed here on the *deflected* kinematics (each
+flexible link's tip displaced by its ``eps``/``alpha`` times the exaggeration factor) and recorded
+as a meshcat animation (one keyframe per frame, slider in the viewer's "Animations" panel).
+A flexible link is drawn as a chain of short boxes along its deflected cubic shape
+(:mod:`mmm.viewer.deflection`); its undeformed URDF visual stays as a translucent ghost.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .deflection import beam_points, beam_transform
+from .window import RecordingWindow
+
+__all__ = ["Frames", "SceneInfo", "build_scene", "visual_model"]
+
+PATH_COLOR = 0x1F5FBF
+DIVISION_COLOR = 0x1A9E3A
+TIP_COLOR = 0xD0202A
+GHOST_OPACITY = 0.25
+
+
+@dataclass(frozen=True)
+class Frames:
+    """What to animate: times ``t`` (F,) s, joint angles ``q`` (F, nq) rad, drawn deflections
+    ``eps``/``alpha`` (already multiplied by the exaggeration), task points ``target`` (F, d) m
+    or ``None``, and overlays (task-space polylines, m): ``path``, ``division`` (division-point
+    trajectory), ``tip`` (e.g. a simulated tip)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    eps: np.ndarray
+    alpha: np.ndarray
+    target: np.ndarray | None = None
+    path: np.ndarray | None = None
+    division: np.ndarray | None = None
+    tip: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    """A built scene: the recording ``window`` (holds the HTML), the ``fps`` of the animation
+    and the world-frame ``center`` (m) the camera looks at."""
+
+    window: RecordingWindow
+    fps: float
+    center: np.ndarray
+
+
+def visual_model(arm) -> pin.GeometryModel:
+    """The URDF's visual ``GeometryModel`` (meshes resolved with ``arm.package_dirs`` and the
+    URDF's folder)."""
+    dirs = list(arm.package_dirs)
+    if arm.urdf_path:
+        from pathlib import Path
+
+        dirs.append(str(Path(arm.urdf_path).resolve().parent))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return pin.buildGeomFromUrdfString(
+            arm.model, arm.urdf_xml, pin.GeometryType.VISUAL, package_dirs=dirs
+        )
+
+
+class _DeflectedKinematics:
+    """Forward kinematics with each flexible tip displaced (same convention as mmm.Arm)."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self.model = pin.Model(arm.model)
+        self.data = self.model.createData()
+
+    def forward(self, q, eps, alpha):
+        arm = self.arm
+        for i, f in enumerate(arm.flexible):
+            X = beam_transform(f, f.length, eps[i], alpha[i])
+            self.model.jointPlacements[f.tip_joint_id] = (
+                X * arm.model.jointPlacements[f.tip_joint_id]
+            )
+        pin.forwardKinematics(self.model, self.data, arm.to_pin(q))
+        return self.data.oMi
+
+
+def _frame_matrix(origin, x_axis, y_hint) -> np.ndarray:
+    x = x_axis / np.linalg.norm(x_axis)
+    y = y_hint - x * (x @ y_hint)
+    y /= np.linalg.norm(y)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, y, np.cross(x, y)])
+    T[:3, 3] = origin
+    return T
+
+
+def _color_int(rgba) -> int:
+    r, g, b = (round(float(c) * 255) for c in rgba[:3])
+    return r * 65536 + g * 256 + b
+
+
+def _beam_section(geom: pin.GeometryModel, flex, model) -> tuple[float, float, np.ndarray]:
+    """Drawn cross-section (along n1, n2; m) and colour of a flexible link's beam."""
+    import coal
+
+    R = flex.beam_rotation
+    n1, n2 = R[:, 1], R[:, 2]
+    min_side = 0.02 * flex.length
+    for g in geom.geometryObjects:
+        if g.parentJoint == flex.joint_id and _is_beam(g, flex, model):
+            if isinstance(g.geometry, coal.Box):
+                sides = 2 * np.asarray(g.geometry.halfSide)
+                Rg = g.placement.rotation
+                t1 = float(np.abs(n1 @ Rg) @ sides)
+                t2 = float(np.abs(n2 @ Rg) @ sides)
+                return max(t1, min_side), max(t2, min_side), np.asarray(g.meshColor)
+            return min_side, min_side, np.asarray(g.meshColor)
+    return min_side, min_side, np.array([0.7, 0.7, 0.75, 1.0])
+
+
+def _is_beam(g, flex, model) -> bool:
+    """Whether a geometry object is the flexible link's own beam: a visual of the link itself
+    centred between 10 % and 90 % of its length (hubs at the root or tip are not)."""
+    if g.parentJoint != flex.joint_id or model.frames[g.parentFrame].name != flex.link:
+        return False
+    s = float(flex.beam_rotation[:, 0] @ g.placement.translation)
+    return 0.1 * flex.length < s < 0.9 * flex.length
+
+
+def _to_world(arm, pts) -> np.ndarray:
+    pts = np.asarray(pts, dtype=float)
+    if arm.plane is None:
+        return pts
+    return pts @ arm.plane.T
+
+
+def _polyline(node, points_world: np.ndarray, color: int) -> None:
+    import meshcat.geometry as mg
+
+    node.set_object(
+        mg.Line(
+            mg.PointsGeometry(np.ascontiguousarray(points_world.T, dtype=np.float32)),
+            mg.LineBasicMaterial(color=color, linewidth=2),
+        )
+    )
+
+
+def _disc_rotation(normal) -> np.ndarray:
+    """4x4 rotation taking meshcat's cylinder axis (y) onto ``normal``."""
+    y = np.array([0.0, 1.0, 0.0])
+    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    v = np.cross(y, n)
+    c = float(y @ n)
+    T = np.eye(4)
+    if np.linalg.norm(v) < 1e-12:
+        T[:3, :3] = np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        T[:3, :3] = pin.exp3(v / np.linalg.norm(v) * np.arctan2(np.linalg.norm(v), c))
+    return T
+
+
+def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, title: str = "mmm"):
+    """Record the animated scene of ``frames`` into a :class:`RecordingWindow`."""
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation
+    from pinocchio.visualize import MeshcatVisualizer
+    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+
+    window = RecordingWindow(title=title)
+    vis = meshcat.Visualizer(window=window)
+    geom = visual_model(arm)
+    viz = MeshcatVisualizer(arm.model, geom, geom)
+    viz.initViewer(viewer=vis)
+    viz.loadViewerModel(rootNodeName="arm")
+    flex_of = {f.joint_id: (i, f) for i, f in enumerate(arm.flexible)}
+    beams = {
+        i
+        for i, g in enumerate(geom.geometryObjects)
+        if g.parentJoint in flex_of and _is_beam(g, flex_of[g.parentJoint][1], arm.model)
+    }
+    for i in sorted(beams):
+        g = geom.geometryObjects[i]
+        color = np.array(g.meshColor, dtype=float)
+        color[3] = GHOST_OPACITY
+        viz.loadViewerGeometryObject(g, pin.GeometryType.VISUAL, color)
+    names = [viz.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in geom.geometryObjects]
+
+    # flexible beams as chains of boxes
+    sections = [_beam_section(geom, f, arm.model) for f in arm.flexible]
+    for i, f in enumerate(arm.flexible):
+        t1, t2, rgba = sections[i]
+        mat = mg.MeshLambertMaterial(color=_color_int(rgba))
+        for j in range(segments):
+            seg = f.length / segments
+            vis[f"beams/{f.link}/{j:02d}"].set_object(mg.Box([seg * 1.02, t1, t2]), mat)
+
+    # static overlays
+    normal = arm.normal if arm.plane is not None else np.array([0.0, 0.0, 1.0])
+    if frames.path is not None:
+        _polyline(vis["overlays/path"], _to_world(arm, frames.path), PATH_COLOR)
+    if frames.division is not None:
+        _polyline(vis["overlays/division_path"], _to_world(arm, frames.division), DIVISION_COLOR)
+    if frames.tip is not None:
+        _polyline(vis["overlays/tip"], _to_world(arm, frames.tip), TIP_COLOR)
+    reach = arm.reach()
+    r_out = float(reach.micro_max)
+    region = vis["overlays/region"]
+    if arm.plane is not None:
+        region.set_object(
+            mg.Cylinder(0.002, r_out),
+            mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.18, transparent=True),
+        )
+    else:
+        region.set_object(
+            mg.Sphere(r_out),
+            mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.12, transparent=True),
+        )
+    vis["overlays/division_point"].set_object(
+        mg.Sphere(0.012), mg.MeshLambertMaterial(color=DIVISION_COLOR)
+    )
+    vis["overlays/target"].set_object(mg.Sphere(0.008), mg.MeshLambertMaterial(color=PATH_COLOR))
+
+    # animation
+    kin = _DeflectedKinematics(arm)
+    anim = Animation(default_framerate=fps)
+    disc_R = _disc_rotation(normal)
+    nf = len(frames.t)
+    points = []
+    for k in range(nf):
+        fr = anim.at_frame(vis, round(frames.t[k] * fps))
+        q = frames.q[k]
+        oMi = kin.forward(q, frames.eps[k], frames.alpha[k])
+        for gi, g in enumerate(geom.geometryObjects):
+            j = g.parentJoint
+            if j in flex_of and gi not in beams:
+                i, f = flex_of[j]
+                s = float(np.clip(f.beam_rotation[:, 0] @ g.placement.translation, 0, f.length))
+                M = oMi[j] * beam_transform(f, s, frames.eps[k][i], frames.alpha[k][i])
+                M = M * g.placement
+            else:
+                M = oMi[j] * g.placement
+            T = applyScalingOnHomegeneousTransform(M.homogeneous, g.meshScale)
+            fr[names[gi]].set_transform(T)
+            points.append(M.translation)
+        for i, f in enumerate(arm.flexible):
+            P = beam_points(f, frames.eps[k][i], frames.alpha[k][i], segments)
+            oM = oMi[f.joint_id]
+            Pw = (oM.rotation @ P.T).T + oM.translation
+            n1w = oM.rotation @ f.beam_rotation[:, 1]
+            for j in range(segments):
+                T = _frame_matrix(0.5 * (Pw[j] + Pw[j + 1]), Pw[j + 1] - Pw[j], n1w)
+                fr[f"beams/{f.link}/{j:02d}"].set_transform(T)
+            points.extend(Pw)
+        p_div = _frame_world(arm, kin, arm.division_frame, frames.eps[k], frames.alpha[k])
+        T = np.eye(4)
+        T[:3, 3] = p_div
+        fr["overlays/division_point"].set_transform(T)
+        if frames.target is not None:
+            p = _to_world(arm, frames.target[k])
+            T = disc_R.copy()
+            T[:3, 3] = p
+            fr["overlays/region"].set_transform(T)
+            T = np.eye(4)
+            T[:3, 3] = p
+            fr["overlays/target"].set_transform(T)
+    vis.set_animation(anim, play=True, repetitions=1)
+    for extra in (frames.path, frames.division, frames.tip):
+        if extra is not None:
+            points.extend(_to_world(arm, extra))
+    pts = np.array(points)
+    center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    _set_camera(vis, center, max(extent, 0.2), normal)
+    return SceneInfo(window=window, fps=fps, center=center)
+
+
+def _frame_world(arm, kin: _DeflectedKinematics, frame: str, eps, alpha) -> np.ndarray:
+    """World position (m) of a model frame on the deflected arm (after ``kin.forward``)."""
+    fr = arm.model.frames[arm.model.getFrameId(frame)]
+    M = kin.data.oMi[fr.parentJoint]
+    for i, f in enumerate(arm.flexible):
+        if f.joint_id == fr.parentJoint:
+            s = float(np.clip(f.beam_rotation[:, 0] @ fr.placement.translation, 0, f.length))
+            M = M * beam_transform(f, s, eps[i], alpha[i])
+    return (M * fr.placement).translation.copy()
+
+
+def _set_camera(vis, center, extent, normal) -> None:
+    """Look at ``center`` from above the plane of motion, slightly oblique.
+
+    meshcat's orbit controls always look at the world origin, so the scene root ``/meshcat`` is
+    shifted by ``-center`` instead of moving the camera target.
+    """
+    n = np.asarray(normal, dtype=float)
+    side = np.cross(n, [1.0, 0.0, 0.0])
+    if np.linalg.norm(side) < 1e-6:
+        side = np.cross(n, [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    offset = extent * (0.72 * n - 0.34 * side)
+    T = np.eye(4)
+    T[:3, 3] = -np.asarray(center)
+    vis.set_transform(T)
+    # the camera lives in a y-up frame: (x, y, z) world -> (x, z, -y)
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
+    )
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    vis["/Background"].set_property("top_color", [0.96, 0.97, 0.99])
+    vis["/Background"].set_property("bottom_color", [0.82, 0.85, 0.9])

@@ -1,0 +1,236 @@
+"""Meshcat windows without a long-lived server.
+
+:class:`RecordingWindow` stands in for ``meshcat.visualizer.ViewerWindow``: it keeps the scene
+tree exactly as meshcat's zmq server does and writes the same standalone HTML page
+(``static_html``), with no process and no network.  :class:`ServerWindow` starts meshcat's zmq
+server for a live view, replays a recorded scene into it and stops the whole server process
+group on :meth:`ServerWindow.close` (and at interpreter exit).
+"""
+
+from __future__ import annotations
+
+import atexit
+import base64
+import os
+import signal
+import subprocess
+import sys
+import weakref
+from pathlib import Path
+
+import umsgpack
+
+__all__ = ["RecordingWindow", "ServerWindow"]
+
+_HTML = """<!DOCTYPE html>
+<html>
+  <head><meta charset=utf-8><title>{title}</title></head>
+  <body>
+    <div id="meshcat-pane"></div>
+    <script>
+{mainminjs}
+    </script>
+    <script>
+      var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+{commands}
+    </script>
+    <style>
+      body {{margin: 0; }}
+      #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+    </style>
+    <script id="embedded-json"></script>
+  </body>
+</html>
+"""
+
+
+def _viewer_js() -> str:
+    import meshcat
+
+    root = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    return root.read_text()
+
+
+def _command_js(data: bytes) -> str:
+    return (
+        'fetch("data:application/octet-binary;base64,'
+        + base64.b64encode(data).decode()
+        + '").then(r => r.arrayBuffer())'
+        + ".then(b => viewer.handle_command_bytearray(new Uint8Array(b)));\n"
+    )
+
+
+class _Node(dict):
+    __slots__ = ("animation", "object", "properties", "transform")
+
+    def __init__(self):
+        super().__init__()
+        self.object = None
+        self.properties = []
+        self.transform = None
+        self.animation = None
+
+    def find(self, path):
+        node = self
+        for part in path:
+            node = node.setdefault(part, _Node())
+        return node
+
+    def walk(self):
+        yield self
+        for child in self.values():
+            yield from child.walk()
+
+
+class RecordingWindow:
+    """An in-process meshcat window: records commands like meshcat's server does.
+
+    ``commands`` keeps every raw message in order (to replay into a live server).
+    """
+
+    web_url = ""
+
+    def __init__(self, title: str = "mmm"):
+        self.title = title
+        self.tree = _Node()
+        self.commands: list[tuple[bytes, bytes, bytes]] = []
+
+    def send(self, command) -> None:
+        data = command.lower()
+        frames = (data["type"].encode(), data["path"].encode(), umsgpack.packb(data))
+        self.commands.append(frames)
+        cmd = data["type"]
+        path = [p for p in data["path"].split("/") if p]
+        packed = frames[2]
+        if cmd == "set_transform":
+            self.tree.find(path).transform = packed
+        elif cmd == "set_object":
+            node = self.tree.find(path)
+            node.object = packed
+            node.properties = []
+        elif cmd == "set_property":
+            self.tree.find(path).properties.append(packed)
+        elif cmd == "set_animation":
+            self.tree.find(path).animation = packed
+        elif cmd == "delete":
+            if path:
+                self.tree.find(path[:-1]).pop(path[-1], None)
+            else:
+                self.tree = _Node()
+
+    def get_scene(self) -> str:
+        """The standalone HTML page of the scene (meshcat's static export)."""
+        parts = []
+        for node in self.tree.walk():
+            if node.object is not None:
+                parts.append(_command_js(node.object))
+            parts.extend(_command_js(p) for p in node.properties)
+            if node.transform is not None:
+                parts.append(_command_js(node.transform))
+            if node.animation is not None:
+                parts.append(_command_js(node.animation))
+        return _HTML.format(title=self.title, mainminjs=_viewer_js(), commands="".join(parts))
+
+    def open(self):  # pragma: no cover - there is nothing to open
+        return self
+
+
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+
+
+def _close_all() -> None:
+    for w in list(_LIVE):
+        w.close()
+
+
+atexit.register(_close_all)
+
+
+class ServerWindow:
+    """meshcat's zmq/websocket server in its own process group, fed by a recorded scene.
+
+    ``web_url`` is the page to open, ``pid`` the server's process id.  :meth:`close` stops the
+    server's whole process group (it is the group leader) and waits for it.
+    """
+
+    def __init__(self, timeout: float = 20.0):
+        import zmq
+
+        env = dict(os.environ)
+        import meshcat
+
+        env["PYTHONPATH"] = os.pathsep.join(
+            [str(Path(meshcat.__file__).parents[1]), env.get("PYTHONPATH", "")]
+        )
+        self.proc = subprocess.Popen(
+            [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+        self.pid = self.proc.pid
+        _LIVE.add(self)
+        try:
+            zmq_url = web_url = None
+            while zmq_url is None or web_url is None:
+                line = self.proc.stdout.readline().decode().strip()
+                if not line and self.proc.poll() is not None:
+                    raise RuntimeError(
+                        f"the meshcat server exited with status {self.proc.returncode}"
+                    )
+                if line.startswith("zmq_url="):
+                    zmq_url = line.split("=", 1)[1]
+                elif line.startswith("web_url="):
+                    web_url = line.split("=", 1)[1]
+            self.zmq_url, self.web_url = zmq_url, web_url
+            self._ctx = zmq.Context.instance()
+            self.socket = self._ctx.socket(zmq.REQ)
+            self.socket.setsockopt(zmq.LINGER, 0)
+            self.socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+            self.socket.connect(zmq_url)
+        except BaseException:
+            self.close()
+            raise
+
+    def replay(self, commands) -> None:
+        """Send recorded ``(type, path, data)`` messages to the server, in order."""
+        for frames in commands:
+            self.socket.send_multipart(list(frames))
+            self.socket.recv()
+
+    def send(self, command) -> None:
+        data = command.lower()
+        self.replay([(data["type"].encode(), data["path"].encode(), umsgpack.packb(data))])
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def close(self) -> None:
+        """Stop the server and everything it started; idempotent."""
+        sock = getattr(self, "socket", None)
+        if sock is not None:
+            sock.close(linger=0)
+            self.socket = None
+        if self.proc.poll() is None:
+            for sig in (signal.SIGTERM, signal.SIGKILL):
+                try:
+                    os.killpg(self.pid, sig)
+                except ProcessLookupError:
+                    break
+                try:
+                    self.proc.wait(timeout=5)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        else:
+            # the leader is gone; make sure no member of its group is left behind
+            try:
+                os.killpg(self.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+        _LIVE.discard(self)
