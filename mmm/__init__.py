@@ -17,6 +17,7 @@ from .errors import (
 )
 from .ik import IKSolution, Reach, reach, split_ik
 from .load import UrdfError, example_robot_data_dir, load
+from .view import View, view
 
 __version__ = "0.1.0"
 
@@ -41,9 +42,11 @@ __all__ = [
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
+    "View",
     "__version__",
     "example_robot_data_dir",
     "load",
     "reach",
     "split_ik",
+    "view",
 ]
