@@ -98,6 +98,7 @@ class SerialChain:
         if ids.index(tip.parentJoint) != self.nq - 1:
             raise MmmError("the tip frame is not on the last joint of the chain")
         self.plane = arm.plane
+        self.task_dim = arm.task_dim
 
     def points(self, q) -> ChainPoints:
         """World joint origins, axes, division point and tip for ``q`` of shape (..., nq)."""
@@ -161,37 +162,33 @@ def _indices(arm, which: str) -> np.ndarray:
 
 
 def default_seeds(arm, which: str) -> np.ndarray:
-    """The fixed seed set of a sub-arm, shape (S, n_sub): a 3-point grid per joint (rad or m).
+    """The fixed seed set of a sub-arm, shape (S, n_sub) (rad or m).
 
-    Unbounded joints use -2pi/3, 0, 2pi/3; bounded ones the centres of three equal thirds of
-    their range (unbounded prismatic joints: -0.1, 0, 0.1 m).  Sub-arms with more than 4 joints
-    use a deterministic Halton set of 81 points instead of the full grid.
+    A grid of ``g`` values per joint (``g = 5`` for up to 3 joints, 4 for 4 joints): the centres
+    of ``g`` equal parts of the joint range, ``[-pi, pi]`` for unbounded revolute joints and
+    ``[-0.2, 0.2]`` m for unbounded prismatic ones.  Larger sub-arms use 128 Halton points.
     """
     idx = _indices(arm, which)
-    per_joint = []
+    g = 5 if len(idx) <= 3 else 4
+    ranges = []
     for k in idx:
-        j = arm.joints[k]
         lo, hi = arm.lower[k], arm.upper[k]
-        if np.isfinite(lo) and np.isfinite(hi):
-            vals = lo + (np.arange(3) + 0.5) / 3.0 * (hi - lo)
-        elif j.kind == "prismatic":
-            vals = np.array([-0.1, 0.0, 0.1])
-        else:
-            vals = np.array([-2.0, 0.0, 2.0]) * np.pi / 3.0
-        per_joint.append(vals)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            lo, hi = (-0.2, 0.2) if arm.joints[k].kind == "prismatic" else (-np.pi, np.pi)
+        ranges.append((lo, hi))
     if len(idx) <= 4:
-        return np.array(list(itertools.product(*per_joint)), dtype=float)
+        axes = [lo + (np.arange(g) + 0.5) / g * (hi - lo) for lo, hi in ranges]
+        return np.array(list(itertools.product(*axes)), dtype=float)
     primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37]
-    out = np.empty((81, len(idx)))
-    for c in range(len(idx)):
+    out = np.empty((128, len(idx)))
+    for c, (lo, hi) in enumerate(ranges):
         b = primes[c % len(primes)]
-        for i in range(81):
+        for i in range(128):
             f, r, n = 1.0, 0.0, i + 1
             while n:
                 f /= b
                 r += f * (n % b)
                 n //= b
-            lo, hi = per_joint[c][0], per_joint[c][-1]
             out[i, c] = lo + r * (hi - lo)
     return out
 
@@ -205,49 +202,43 @@ def _project(arm, q: np.ndarray, idx) -> np.ndarray:
 
 
 def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters: int = 80):
-    """Projected Levenberg-Marquardt on rows of ``q`` (B, nq); returns (q, error norm)."""
+    """Projected Levenberg-Marquardt on rows of ``q`` (B, nq); returns (q, error norm).
+
+    Each iteration only touches the rows still active (not converged to ``_TOL``, not stalled).
+    """
     ch = chain_of(arm)
-    q = _project(arm, q, idx)
-    pts = ch.points(q)
-    err = target - ch.sub_end(pts, which)
+    q = _project(arm, np.array(q, dtype=float), idx)
+    target = np.broadcast_to(np.asarray(target, dtype=float), (len(q), ch.task_dim))
+    err = target - ch.sub_end(ch.points(q), which)
     e2 = np.sum(err**2, axis=-1)
     mu = np.full(q.shape[0], 1e-3)
+    slow = np.zeros(q.shape[0], dtype=int)  # consecutive iterations with < 10 % progress
     n = len(idx)
     eye = np.eye(n)
     for _ in range(iters):
-        active = e2 > _TOL**2
-        if not active.any():
+        # stalled rows (mu at its cap, or stuck in a local minimum of the error) stop
+        act = np.flatnonzero((e2 > _TOL**2) & (mu < 1e6) & (slow < 6))
+        if act.size == 0:
             break
-        J = ch.sub_jacobian(pts, which)
+        qa, ea = q[act], err[act]
+        J = ch.sub_jacobian(ch.points(qa), which)
         JT = np.swapaxes(J, -1, -2)
         scale = np.einsum("bij,bij->b", J, J) / n
-        A = JT @ J + (mu * np.maximum(scale, 1e-12))[:, None, None] * eye
-        dq = np.linalg.solve(A, (JT @ err[..., None]))[..., 0]
+        A = JT @ J + (mu[act] * np.maximum(scale, 1e-12))[:, None, None] * eye
+        dq = np.linalg.solve(A, JT @ ea[..., None])[..., 0]
         big = np.max(np.abs(dq), axis=-1, keepdims=True)
         dq = dq * np.minimum(1.0, 0.5 / np.maximum(big, 1e-300))
-        q_new = q.copy()
-        q_new[:, idx] += np.where(active[:, None], dq, 0.0)
+        q_new = qa.copy()
+        q_new[:, idx] += dq
         q_new = _project(arm, q_new, idx)
-        pts_new = ch.points(q_new)
-        err_new = target - ch.sub_end(pts_new, which)
+        err_new = target[act] - ch.sub_end(ch.points(q_new), which)
         e2_new = np.sum(err_new**2, axis=-1)
-        better = active & (e2_new < e2)
-        q = np.where(better[:, None], q_new, q)
-        err = np.where(better[:, None], err_new, err)
-        e2 = np.where(better, e2_new, e2)
-        pts = ChainPoints(
-            *(
-                np.where(_bmask(better, getattr(pts, f)), getattr(pts_new, f), getattr(pts, f))
-                for f in ("origins", "axes", "division", "tip")
-            )
-        )
-        mu = np.where(better, mu / 3.0, mu * 4.0)
-        mu = np.clip(mu, 1e-9, 1e6)
+        better = e2_new < e2[act]
+        slow[act] = np.where(e2_new > 0.81 * e2[act], slow[act] + 1, 0)
+        acc = act[better]
+        q[acc], err[acc], e2[acc] = q_new[better], err_new[better], e2_new[better]
+        mu[act] = np.clip(np.where(better, mu[act] / 3.0, mu[act] * 4.0), 1e-9, 1e6)
     return q, np.sqrt(e2)
-
-
-def _bmask(mask, arr):
-    return mask.reshape(mask.shape + (1,) * (arr.ndim - 1))
 
 
 def aspect(arm, q) -> np.ndarray:
