@@ -7,6 +7,7 @@ the split inverse kinematics of task space division (:func:`split_ik`, eqs. 14-2
 
 from .annotations import NAMESPACE, Annotations, ArmSpec, FlexibleSpec, JointSpec
 from .arm import Arm, Compensation, FlexibleLink, InputError, Jacobians, JointInfo
+from .compose import ComposeError, compose
 from .errors import (
     AnnotationError,
     ArmMismatchError,
@@ -29,6 +30,7 @@ __all__ = [
     "ArmMismatchError",
     "ArmSpec",
     "Compensation",
+    "ComposeError",
     "FlexibleLink",
     "FlexibleSpec",
     "IKSolution",
@@ -44,6 +46,7 @@ __all__ = [
     "UrdfError",
     "View",
     "__version__",
+    "compose",
     "example_robot_data_dir",
     "load",
     "reach",
