@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from .arm import InputError
-from .errors import ArmMismatchError, SingularityWarning
+from .errors import ArmMismatchError
 from .viewer.deflection import Deflection, quasi_static_deflection
-from .viewer.scene import Frames, build_scene
+from .viewer.scene import Frames, build_scene, compensate_track
 from .viewer.window import ServerWindow
 
 __all__ = ["View", "auto_exaggeration", "view"]
@@ -75,6 +75,15 @@ def auto_exaggeration(arm, eps) -> float:
     decade = 10 ** np.floor(np.log10(raw))
     nice = np.array([1, 2, 5, 10]) * decade
     return float(nice[np.argmin(np.abs(np.log(nice / raw)))])
+
+
+def _next_smaller(x: float) -> float:
+    """The 1-2-5 step below ``x`` (>= 1)."""
+    decade = 10 ** np.floor(np.log10(x) + 1e-9)
+    for m in (5, 2, 1):
+        if m * decade < x * (1 - 1e-9):
+            return float(m * decade)
+    return float(max(decade / 2, 1.0))
 
 
 def _check_hash(arm, obj, what: str) -> None:
@@ -149,11 +158,12 @@ def view(
 
     html: write a standalone page there (meshcat static export, plays from disk, no server)
     instead of starting a live server; open: open a browser on it (when one exists);
-    exaggeration: display factor for deflections (``None``: :func:`auto_exaggeration`);
+    exaggeration: display factor for deflections (``None``: :func:`auto_exaggeration`, lowered
+    in 1-2-5 steps until the micro can compensate every frame when ``compensate``);
     deflection: "auto" (see the module docstring), "quasi-static", "none", or user tip
     deflections ``(eps, alpha)`` with one row per plan sample; compensate: correct the micro
-    joints for the drawn deflection (:meth:`mmm.Arm.compensate`, iterated to the exact
-    kinematics) so the tip stays on the path, as the scheme intends (default: True for a plan,
+    joints for the drawn deflection (exactly, :func:`mmm.viewer.scene.compensate_track`) so
+    the tip stays on the path, as the scheme intends (default: True for a plan,
     False for a simulation, whose joint angles already hold its controller's correction);
     fps: animation frame rate (Hz), lowered so that at most ``max_frames`` frames are recorded;
     segments: boxes per flexible link.
@@ -208,7 +218,8 @@ def view(
         raise InputError(
             f"deflections have shapes {source.eps.shape}, {source.alpha.shape}; expected {shape}"
         )
-    if exaggeration is None:
+    auto = exaggeration is None
+    if auto:
         exaggeration = auto_exaggeration(arm, source.eps)
     exaggeration = float(exaggeration)
     if not np.isfinite(exaggeration) or exaggeration < 0:
@@ -222,19 +233,31 @@ def view(
     else:
         t_frames = t[:1]
     q_frames = _resample(t, qs, t_frames)
-    eps_frames = exaggeration * _resample(t, source.eps, t_frames)
-    alpha_frames = exaggeration * _resample(t, source.alpha, t_frames)
+    eps_frames = _resample(t, source.eps, t_frames)
+    alpha_frames = _resample(t, source.alpha, t_frames)
     if compensate is None:
         compensate = sim is None and plan is not None
-    if compensate and arm.flexible and np.any(eps_frames != 0) | np.any(alpha_frames != 0):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", SingularityWarning)
-            q_frames = np.array(
-                [
-                    arm.compensate(qf, e, a, iterations=10).q
-                    for qf, e, a in zip(q_frames, eps_frames, alpha_frames, strict=True)
-                ]
+    if compensate and arm.flexible and (np.any(eps_frames != 0) or np.any(alpha_frames != 0)):
+        # automatic factor: the largest 1-2-5 step the micro can still compensate everywhere
+        while True:
+            track = compensate_track(
+                arm, q_frames, exaggeration * eps_frames, exaggeration * alpha_frames
             )
+            if np.all(track.ok) or not auto or exaggeration <= 1:
+                break
+            exaggeration = _next_smaller(exaggeration)
+        q_frames = track.q
+        if not np.all(track.ok):
+            warnings.warn(
+                f"the micro cannot compensate the drawn deflection (x{exaggeration:g}) at "
+                f"{int(np.sum(~track.ok))} of {len(track.ok)} frames (tip error up to "
+                f"{np.max(track.residual):.3g} m); those frames are drawn uncompensated: "
+                "lower the exaggeration",
+                UserWarning,
+                stacklevel=2,
+            )
+    eps_frames = exaggeration * eps_frames
+    alpha_frames = exaggeration * alpha_frames
     frames = Frames(
         t=t_frames - t[0],
         q=q_frames,

@@ -19,7 +19,14 @@ import pinocchio as pin
 from .deflection import beam_points, beam_transform
 from .window import RecordingWindow
 
-__all__ = ["Frames", "SceneInfo", "build_scene", "visual_model"]
+__all__ = [
+    "CompensatedTrack",
+    "Frames",
+    "SceneInfo",
+    "build_scene",
+    "compensate_track",
+    "visual_model",
+]
 
 PATH_COLOR = 0x1F5FBF
 DIVISION_COLOR = 0x1A9E3A
@@ -165,11 +172,13 @@ def _disc_rotation(normal) -> np.ndarray:
 
 def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, title: str = "mmm"):
     """Record the animated scene of ``frames`` into a :class:`RecordingWindow`."""
-    import meshcat
-    import meshcat.geometry as mg
-    from meshcat.animation import Animation
-    from pinocchio.visualize import MeshcatVisualizer
-    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+    with warnings.catch_warnings():  # meshcat 0.3 imports zmq.eventloop.ioloop (deprecated)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.geometry as mg
+        from meshcat.animation import Animation
+        from pinocchio.visualize import MeshcatVisualizer
+        from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
     window = RecordingWindow(title=title)
     vis = meshcat.Visualizer(window=window)
@@ -232,7 +241,8 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
     nf = len(frames.t)
     points = []
     for k in range(nf):
-        fr = anim.at_frame(vis, round(frames.t[k] * fps))
+        # frame 0 is also the static pose (shown before / without the animation)
+        fr = _Both(anim.at_frame(vis, round(frames.t[k] * fps)), vis if k == 0 else None)
         q = frames.q[k]
         oMi = kin.forward(q, frames.eps[k], frames.alpha[k])
         for gi, g in enumerate(geom.geometryObjects):
@@ -268,7 +278,8 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
             T = np.eye(4)
             T[:3, 3] = p
             fr["overlays/target"].set_transform(T)
-    vis.set_animation(anim, play=True, repetitions=1)
+    if nf > 1:
+        vis.set_animation(anim, play=True, repetitions=1)
     for extra in (frames.path, frames.division, frames.tip):
         if extra is not None:
             points.extend(_to_world(arm, extra))
@@ -277,6 +288,21 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
     extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
     _set_camera(vis, center, max(extent, 0.2), normal)
     return SceneInfo(window=window, fps=fps, center=center)
+
+
+class _Both:
+    """Write transforms to an animation frame and, optionally, to the static scene."""
+
+    def __init__(self, frame, static):
+        self.frame, self.static = frame, static
+
+    def __getitem__(self, path):
+        return _Both(self.frame[path], None if self.static is None else self.static[path])
+
+    def set_transform(self, T) -> None:
+        self.frame.set_transform(T)
+        if self.static is not None:
+            self.static.set_transform(T)
 
 
 def _frame_world(arm, kin: _DeflectedKinematics, frame: str, eps, alpha) -> np.ndarray:
@@ -313,3 +339,86 @@ def _set_camera(vis, center, extent, normal) -> None:
     vis["/Axes"].set_property("visible", False)
     vis["/Background"].set_property("top_color", [0.96, 0.97, 0.99])
     vis["/Background"].set_property("bottom_color", [0.82, 0.85, 0.9])
+
+
+@dataclass(frozen=True)
+class CompensatedTrack:
+    """Result of :func:`compensate_track`: joint angles ``q`` (F, nq) rad with the micro joints
+    corrected, ``residual`` (F,) tip error left (m), ``ok`` (F,) where it is below ``tol``
+    (elsewhere ``q`` keeps the uncompensated angles)."""
+
+    q: np.ndarray
+    residual: np.ndarray
+    ok: np.ndarray
+
+
+def compensate_track(arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60):
+    """Micro joints putting the deflected arm's tip back on the rigid tip, frame after frame.
+
+    Exact compensation (the converged form of eq. 11) by damped Gauss-Newton on the deflected
+    kinematics, warm-started from the previous frame's correction and, when that fails, by
+    continuation in the deflection (scaled 1/4, 1/2, 3/4, 1), so that large drawn (exaggerated)
+    deflections stay on the compensated branch.  Frames the micro cannot compensate keep the
+    uncompensated angles (``ok`` is False there).
+    """
+    import pinocchio as pin
+
+    kin = _DeflectedKinematics(arm)
+    fid = arm.model.getFrameId(arm.tip_frame)
+    micro = arm.micro_idx
+    v_micro = np.array([arm.joints[i].idx_v for i in micro], dtype=int)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    q = np.asarray(q, dtype=float)
+    out = q.copy()
+    res = np.zeros(len(q))
+    ok = np.zeros(len(q), dtype=bool)
+
+    def tip(qk, e, a):
+        kin.forward(qk, e, a)
+        pin.updateFramePlacement(kin.model, kin.data, fid)
+        return kin.data.oMf[fid].translation.copy()
+
+    def solve(qk, target, e, a):
+        qk = qk.copy()
+        r = target - tip(qk, e, a)
+        for _ in range(iterations):
+            if np.linalg.norm(r) < tol:
+                break
+            J = pin.computeFrameJacobian(kin.model, kin.data, arm.to_pin(qk), fid, lwa)
+            J = J[:3, v_micro]
+            if arm.plane is not None:
+                J, rr = arm.plane.T @ J, arm.plane.T @ r
+            else:
+                rr = r
+            mu2 = 1e-6 * max(float(np.trace(J @ J.T)), 1e-12)
+            dq = J.T @ np.linalg.solve(J @ J.T + mu2 * np.eye(len(rr)), rr)
+            step = 1.0
+            while step > 1e-3:
+                trial = qk.copy()
+                trial[micro] += step * dq
+                r_new = target - tip(trial, e, a)
+                if np.linalg.norm(r_new) < np.linalg.norm(r):
+                    qk, r = trial, r_new
+                    break
+                step *= 0.5
+            else:
+                break
+        return qk, float(np.linalg.norm(r))
+
+    prev = None
+    for k in range(len(q)):
+        target = tip(q[k], 0 * eps[k], 0 * alpha[k])
+        start = q[k].copy()
+        if prev is not None:
+            start[micro] = prev[micro] + (q[k][micro] - q[k - 1][micro])
+        qk, r = solve(start, target, eps[k], alpha[k])
+        if r >= tol:
+            qk = q[k].copy()
+            for scale in (0.25, 0.5, 0.75, 1.0):
+                qk, r = solve(qk, target, scale * eps[k], scale * alpha[k])
+        if r < tol:
+            out[k], ok[k], prev = qk, True, qk
+        else:
+            prev = None
+        res[k] = r
+    return CompensatedTrack(q=out, residual=res, ok=ok)

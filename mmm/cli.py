@@ -1,0 +1,551 @@
+"""The ``mmm`` command line: ``mmm info | plan | simulate | view | reproduce``.
+
+User errors (a missing file, an unreachable path, malformed annotations, a plan made for another
+arm: every :class:`mmm.MmmError`) print one line ``mmm: error: ...`` on stderr and exit with
+status 2; ``--debug`` shows the traceback instead.  ``--quiet`` silences everything but errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Progress", "build_parser", "main"]
+
+EXIT_USER_ERROR = 2
+
+
+class Progress:
+    """A one-line progress bar on stderr (``done``/``total`` items); silent when ``quiet``.
+
+    Call it as ``progress(done, total)``: it can be passed to functions that report progress.
+    """
+
+    def __init__(self, label: str, quiet: bool = False, stream=None):
+        self.label = label
+        self.quiet = quiet
+        self.stream = stream if stream is not None else sys.stderr
+        self.start = time.perf_counter()
+        self._last = -1
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def __call__(self, done, total=None) -> None:
+        if self.quiet:
+            return
+        if total:
+            pct = int(100 * done / total)
+            step = 1 if self._tty else 10
+            if pct // step == self._last and done < total:
+                return
+            self._last = pct // step
+            bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
+            text = f"{self.label} [{bar}] {done}/{total} ({pct:3d} %)"
+        else:
+            text = f"{self.label} ... {done}"
+        end = "\r" if self._tty else "\n"
+        print(text, end=end, file=self.stream, flush=True)
+
+    def done(self, message: str = "") -> None:
+        if self.quiet:
+            return
+        dt = time.perf_counter() - self.start
+        pad = " " * 20 if self._tty else ""
+        print(f"{self.label}: done in {dt:.1f} s{message}{pad}", file=self.stream, flush=True)
+
+
+def _say(args, *parts) -> None:
+    if not args.quiet:
+        print(*parts)
+
+
+def _existing(path: str, what: str) -> Path:
+    from .errors import MissingFileError
+
+    p = Path(path)
+    if not p.is_file():
+        raise MissingFileError(f"{what} {str(p)!r} does not exist")
+    return p
+
+
+def _load_arm(args):
+    from .load import load
+
+    _existing(args.urdf, "URDF file")
+    annotations = getattr(args, "annotations", None)
+    if annotations is not None:
+        _existing(annotations, "annotations file")
+    return load(args.urdf, annotations=annotations, package_dirs=args.package_dir or None)
+
+
+def _load_plan(path: str, arm):
+    from .plan import Plan
+
+    plan = Plan.load(_existing(path, "plan file"))
+    plan.check_arm(arm)
+    return plan
+
+
+def _accepts(func, name: str) -> bool:
+    try:
+        params = inspect.signature(func).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params
+
+
+# ---------------------------------------------------------------------------------- info
+def _frequencies(arm) -> tuple[np.ndarray | None, str]:
+    """First natural frequencies (Hz) at q = 0, or the bare clamped-free link estimates."""
+    q0 = arm.neutral()
+    for getter in (
+        lambda: arm.natural_frequencies(q0),
+        lambda: __import__("mmm").natural_frequencies(arm, q0),
+    ):
+        try:
+            omega = np.asarray(getter(), dtype=float)
+        except (AttributeError, ImportError, NotImplementedError):
+            continue
+        return omega / (2 * np.pi), "assembled arm at q = 0, joints locked"
+    bl = 1.8751041
+    omega = [bl**2 * np.sqrt(f.EI / (f.rho_A * f.length**4)) for f in arm.flexible]
+    return np.asarray(omega) / (2 * np.pi), "each bare link clamped-free (no payload)"
+
+
+def cmd_info(args) -> int:
+    arm = _load_arm(args)
+    print(f"arm {arm.name!r} from {args.urdf}  (hash {arm.hash[:16]})")
+    kind = "planar (task space 2-D)" if arm.plane is not None else "spatial (task space 3-D)"
+    print(f"  {kind}; {arm.nq} joints: {arm.n_macro} macro + {arm.n_micro} micro")
+    print(f"  division frame {arm.division_frame!r}, tip frame {arm.tip_frame!r}")
+    print("joints:")
+    print(f"  {'name':<14}{'part':<7}{'kind':<12}{'lower':>9}{'upper':>9}{'cost':>7}{'weight':>8}")
+    for k, j in enumerate(arm.joints):
+        part = "macro" if k < arm.n_macro else "micro"
+        print(
+            f"  {j.name:<14}{part:<7}{j.kind:<12}{j.lower:>9.4g}{j.upper:>9.4g}"
+            f"{j.cost:>7.3g}{j.weight:>8.3g}"
+        )
+    if arm.flexible:
+        print("flexible links:")
+        print(
+            f"  {'link':<10}{'L m':>7}{'EI N m^2':>10}{'EI_z':>8}{'rho_A kg/m':>12}{'modes':>6}"
+            f"{'damping':>8}{'eps_max':>9}{'alpha_max':>10}"
+        )
+        for f in arm.flexible:
+            print(
+                f"  {f.link:<10}{f.length:>7.4g}{f.EI:>10.4g}{f.EI_z:>8.4g}{f.rho_A:>12.4g}"
+                f"{f.modes:>6d}{f.damping:>8.3g}{f.eps_max:>9.3g}{f.alpha_max:>10.3g}"
+            )
+        freqs, how = _frequencies(arm)
+        shown = ", ".join(f"{x:.3g}" for x in np.ravel(freqs)[:6])
+        print(f"  first natural frequencies (Hz): {shown}  [{how}]")
+    else:
+        print("flexible links: none")
+    r = arm.reach()
+    print(
+        f"reach: macro (base -> division point) [{r.macro_min:.4g}, {r.macro_max:.4g}] m, "
+        f"micro (division point -> tip) [{r.micro_min:.4g}, {r.micro_max:.4g}] m"
+    )
+    return 0
+
+
+# ---------------------------------------------------------------------------------- plan
+def _read_waypoints(path: str) -> np.ndarray:
+    import json
+
+    from .errors import MmmError
+
+    p = _existing(path, "waypoints file")
+    try:
+        if p.suffix.lower() == ".json":
+            pts = np.asarray(json.loads(p.read_text()), dtype=float)
+        else:
+            text = p.read_text().replace(",", " ")
+            pts = np.loadtxt(text.splitlines(), ndmin=2)
+    except (ValueError, TypeError) as exc:
+        raise MmmError(
+            f"waypoints file {path!r} is not a list of points (one 'x y [z]' per line, or JSON "
+            f"[[x, y], ...]): {exc}"
+        ) from None
+    return pts
+
+
+def _make_path(args):
+    from . import paths
+    from .errors import MmmError
+
+    given = [a for a in ("circle", "line", "waypoints") if getattr(args, a) is not None]
+    if len(given) != 1:
+        raise MmmError(
+            "give exactly one path: --circle CX CY [CZ] --start SX SY [SZ], "
+            "--line X0 Y0 X1 Y1 (or 3-D), or --waypoints FILE"
+        )
+    if args.circle is not None:
+        if args.start is None:
+            raise MmmError("--circle needs --start SX SY [SZ] (the circle's first point)")
+        return paths.circle(
+            args.circle,
+            args.start,
+            samples=args.samples,
+            duration=args.duration,
+            turns=args.turns,
+        )
+    if args.line is not None:
+        if len(args.line) not in (4, 6):
+            raise MmmError(f"--line takes 4 (planar) or 6 (spatial) numbers, got {len(args.line)}")
+        h = len(args.line) // 2
+        return paths.line(
+            args.line[:h], args.line[h:], samples=args.samples, duration=args.duration
+        )
+    pts = _read_waypoints(args.waypoints)
+    return paths.waypoints(pts, samples=args.samples, duration=args.duration)
+
+
+def cmd_plan(args) -> int:
+    import mmm
+
+    from . import paths
+
+    arm = _load_arm(args)
+    path = _make_path(args)
+    paths.check_reachable(arm, path)
+    progress = Progress(f"planning {len(path)} samples", args.quiet)
+    if args.strategy == "full":
+        options = {}
+        if _accepts(mmm.plan, "progress"):
+            options["progress"] = progress
+        plan = mmm.plan(
+            arm,
+            path,
+            a1=args.a1,
+            a2=args.a2,
+            lam=args.lam,
+            seed=args.seed,
+            optimizer=args.optimizer,
+            **options,
+        )
+    else:
+        plan = mmm.plan_baseline(arm, path, strategy=args.strategy, seed=args.seed)
+    out = Path(args.out)
+    plan.save(out)
+    ic = np.asarray(plan.compensability, dtype=float)
+    ie = np.asarray(plan.energy, dtype=float)
+    progress.done(f": mean Ic {np.mean(ic):.4g}, total Ie {np.sum(ie):.4g}")
+    _say(args, f"wrote {out} ({len(path)} samples, strategy {plan.strategy}, arm {arm.hash[:12]})")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- simulate
+def cmd_simulate(args) -> int:
+    import mmm
+
+    arm = _load_arm(args)
+    plan = _load_plan(args.plan, arm)
+    progress = Progress(f"simulating ({args.strategy})", args.quiet)
+    options = {}
+    if _accepts(mmm.simulate, "progress"):
+        options["progress"] = progress
+    if args.duration is not None:
+        options["duration"] = args.duration
+    sim = mmm.simulate(arm, plan, strategy=args.strategy, dt=args.dt, **options)
+    out = Path(args.out)
+    sim.save(out)
+    progress.done(
+        f": tip error rms {sim.tip_error_rms * 1e3:.4g} mm, max {sim.tip_error_max * 1e3:.4g} mm"
+    )
+    _say(args, f"wrote {out}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- view
+def cmd_view(args) -> int:
+    from .view import view
+
+    arm = _load_arm(args)
+    plan = _load_plan(args.plan, arm) if args.plan else None
+    sim = None
+    if args.sim:
+        from .simulate import Simulation
+
+        sim = Simulation.load(_existing(args.sim, "simulation file"))
+        h = getattr(sim, "arm_hash", None)
+        if h and h != arm.hash:
+            from .errors import ArmMismatchError
+
+            raise ArmMismatchError(
+                f"simulation {args.sim!r} was made for arm {h[:12]}..., not for {args.urdf!r} "
+                f"({arm.hash[:12]}...)"
+            )
+    progress = Progress("building the scene", args.quiet)
+    v = view(
+        arm,
+        plan,
+        sim,
+        html=args.html,
+        open=not args.no_open,
+        exaggeration=args.exaggeration,
+        deflection=args.deflection,
+    )
+    progress.done(f": deflections x{v.exaggeration:g} ({v.deflection})")
+    if args.html:
+        _say(args, f"wrote {args.html}  ({v.url})")
+        return 0
+    try:
+        _say(args, f"meshcat viewer at {v.url}  (Ctrl-C to stop)")
+        sys.stdout.flush()
+        if args.timeout is not None:
+            time.sleep(args.timeout)
+        else:
+            while True:
+                time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        v.close()
+    return 0
+
+
+# ---------------------------------------------------------------------------------- reproduce
+def cmd_reproduce(args) -> int:
+    from . import reproduce
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    options = {}
+    if args.quick:
+        options["quick"] = True
+    reproduce.run(out, **options)
+    _say(args, f"wrote the reproduction into {out}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- parser
+_EXAMPLES = {
+    "info": """examples:
+  mmm info urdf/paper_4dof.urdf
+  mmm info my_arm.urdf --annotations my_arm.mmm.toml --package-dir /path/to/meshes""",
+    "plan": """examples:
+  mmm plan urdf/paper_4dof.urdf --circle 0.8 0.2 --start 1.0 0.2 --samples 120 --out plan.json
+  mmm plan urdf/paper_4dof.urdf --line 0.6 -0.2 0.9 0.3 --samples 50 --duration 2 --out line.npz
+  mmm plan urdf/paper_4dof.urdf --waypoints points.csv --a1 1 --a2 1 --lam 2.5 --seed 3 \\
+      --out plan.csv
+  mmm plan urdf/paper_4dof.urdf --circle 0.8 0.2 --start 1.0 0.2 --strategy fixed --out fixed.json""",
+    "simulate": """examples:
+  mmm simulate urdf/paper_4dof.urdf plan.json --strategy full --out sim.npz
+  mmm simulate urdf/paper_4dof.urdf plan.json --strategy none --dt 5e-4 --out free.npz""",
+    "view": """examples:
+  mmm view urdf/paper_4dof.urdf                         # the arm alone, live viewer
+  mmm view urdf/paper_4dof.urdf plan.json               # live viewer, opens a browser
+  mmm view urdf/paper_4dof.urdf plan.json --html out.html --no-open   # standalone page
+  mmm view urdf/paper_4dof.urdf plan.json --sim sim.npz --exaggeration 20""",
+    "reproduce": """examples:
+  mmm reproduce --out results/
+  mmm reproduce --out /tmp/quick --quick""",
+}
+
+_DESCRIPTIONS = {
+    "info": "Joints, macro/micro partition, flexible links (parameters, first natural "
+    "frequencies) and reach of an annotated URDF.",
+    "plan": "Plan a tip path by task space division (genetic search of the division point, "
+    "paper section 2) and write the plan (.json, .npz or .csv by extension) with the arm's "
+    "hash, the settings and mmm's version.",
+    "simulate": "Simulate a plan on the flexible (assumed-modes) model and write the "
+    "simulation (.npz).",
+    "view": "Show the arm, a plan and optionally a simulation in meshcat (a live viewer, or a "
+    "standalone HTML page with --html).",
+    "reproduce": "Reproduce the paper's figures and tables into a folder.",
+}
+
+
+def _common(debug_default=argparse.SUPPRESS) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument(
+        "-q", "--quiet", action="store_true", default=debug_default, help="print nothing but errors"
+    )
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        default=debug_default,
+        help="show the full traceback on errors",
+    )
+    return p
+
+
+def _arm_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("urdf", metavar="ARM.urdf", help="annotated URDF of the arm")
+    p.add_argument("--annotations", metavar="FILE", help="TOML sidecar with mmm annotations")
+    p.add_argument(
+        "--package-dir",
+        metavar="DIR",
+        action="append",
+        help="folder where package:// meshes resolve (repeatable)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="mmm",
+        parents=[_common(False)],
+        description="mmm: flexible macro-micro manipulators (plan, simulate, view).",
+        epilog="Run 'mmm COMMAND --help' for a command's options and examples.",
+    )
+    parser.add_argument("--version", action="version", version=f"mmm {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    common = _common()
+
+    def add(name):
+        return sub.add_parser(
+            name,
+            parents=[common],
+            help=_DESCRIPTIONS[name].split(" (")[0].split(".")[0],
+            description=_DESCRIPTIONS[name],
+            epilog=_EXAMPLES[name],
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+
+    p = add("info")
+    _arm_args(p)
+    p.set_defaults(func=cmd_info)
+
+    p = add("plan")
+    _arm_args(p)
+    g = p.add_argument_group("path (give one)")
+    g.add_argument(
+        "--circle",
+        nargs="+",
+        type=float,
+        metavar="C",
+        help="circle centre CX CY [CZ] (m); needs --start",
+    )
+    g.add_argument(
+        "--start",
+        nargs="+",
+        type=float,
+        metavar="S",
+        help="first point of the circle SX SY [SZ] (m)",
+    )
+    g.add_argument("--turns", type=float, default=1.0, help="circle revolutions (default 1)")
+    g.add_argument(
+        "--line",
+        nargs="+",
+        type=float,
+        metavar="X",
+        help="straight line X0 Y0 X1 Y1 (or 6 numbers in 3-D), m",
+    )
+    g.add_argument(
+        "--waypoints",
+        metavar="FILE",
+        help="polyline through the points of FILE (CSV/whitespace 'x y [z]' or JSON)",
+    )
+    g.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        help="samples along the path (default 120; waypoints: as given)",
+    )
+    g.add_argument("--duration", type=float, default=4.0, help="path duration, s (default 4)")
+    o = p.add_argument_group("planner")
+    o.add_argument("--a1", type=float, default=1.0, help="weight of compensability Ic")
+    o.add_argument("--a2", type=float, default=1.0, help="weight of energy Ie")
+    o.add_argument("--lam", type=float, default=2.5, help="energy scale lambda of eq. (33)")
+    o.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    o.add_argument("--optimizer", default="ga", help="division-point optimiser (default ga)")
+    o.add_argument(
+        "--strategy",
+        choices=("full", "fixed", "tip"),
+        default="full",
+        help="full: task space division (default); fixed / tip: baselines of Fig. 5",
+    )
+    p.add_argument("--out", required=True, metavar="FILE", help="output plan: .json, .npz or .csv")
+    p.set_defaults(func=cmd_plan)
+
+    p = add("simulate")
+    _arm_args(p)
+    p.add_argument("plan", metavar="PLAN", help="plan file written by 'mmm plan'")
+    p.add_argument(
+        "--strategy",
+        choices=("full", "none", "fixed", "tip"),
+        default="full",
+        help="micro compensation strategy (default full)",
+    )
+    p.add_argument("--dt", type=float, default=1e-3, help="time step, s (default 1e-3)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time, s")
+    p.add_argument("--out", required=True, metavar="FILE", help="output simulation (.npz)")
+    p.set_defaults(func=cmd_simulate)
+
+    p = add("view")
+    _arm_args(p)
+    p.add_argument("plan", metavar="PLAN", nargs="?", help="plan file (optional)")
+    p.add_argument("--sim", metavar="FILE", help="simulation file written by 'mmm simulate'")
+    p.add_argument(
+        "--html",
+        metavar="FILE",
+        help="write a standalone HTML page instead of serving a live viewer",
+    )
+    p.add_argument("--no-open", action="store_true", help="do not open a browser")
+    p.add_argument(
+        "--exaggeration",
+        type=float,
+        default=None,
+        help="display factor for deflections (default: automatic)",
+    )
+    p.add_argument(
+        "--deflection",
+        choices=("auto", "quasi-static", "none"),
+        default="auto",
+        help="deflections drawn for a plan (default auto: the simulation's, else quasi-static)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        help="live viewer: stop the server after this many seconds (default: Ctrl-C)",
+    )
+    p.set_defaults(func=cmd_view)
+
+    p = add("reproduce")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--quick", action="store_true", help="fewer samples and generations")
+    p.set_defaults(func=cmd_reproduce)
+    return parser
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``mmm`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USER_ERROR
+    if args.command == "plan" and args.samples is None and args.waypoints is None:
+        args.samples = 120
+    from .errors import MmmError
+
+    try:
+        return int(args.func(args) or 0)
+    except (MmmError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        if args.debug:
+            raise
+        print(f"mmm: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("mmm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""Screenshots of exported viewer pages with headless Chromium (tests, README images).
+
+``python -m mmm.viewer.browser page.html shot.png [--budget MS]`` renders a page written by
+``mmm.view(..., html=...)`` after ``MS`` ms of (virtual) animation time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+__all__ = ["BrowserError", "find_chromium", "screenshot"]
+
+_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+
+
+class BrowserError(RuntimeError):
+    """Chromium is missing or failed to render the page."""
+
+
+def find_chromium() -> str | None:
+    """Path of a Chromium/Chrome executable, or ``None``."""
+    for name in _NAMES:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def screenshot(
+    html, png, budget_ms: int = 3000, size=(1024, 768), timeout: float = 120.0, chromium=None
+) -> Path:
+    """Render ``html`` headless and write a PNG to ``png`` (flags known to work without a GPU).
+
+    ``budget_ms``: virtual time given to the page before the shot (the animation plays in it).
+    """
+    exe = chromium or find_chromium()
+    if exe is None:
+        raise BrowserError(f"no Chromium found (looked for {', '.join(_NAMES)})")
+    html, png = Path(html).resolve(), Path(png).resolve()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    if png.exists():
+        png.unlink()
+    with tempfile.TemporaryDirectory(prefix="mmm-chromium-") as profile:
+        cmd = [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-unsafe-swiftshader",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            f"--user-data-dir={profile}",
+            f"--virtual-time-budget={int(budget_ms)}",
+            f"--screenshot={png}",
+            f"--window-size={int(size[0])},{int(size[1])}",
+            html.as_uri(),
+        ]
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        )
+        try:
+            _, err = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            import os
+            import signal
+
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            raise BrowserError(f"Chromium did not finish within {timeout} s") from None
+    if not png.is_file():
+        tail = err.decode(errors="replace").strip().splitlines()[-3:]
+        raise BrowserError(f"Chromium wrote no screenshot (status {proc.returncode}): {tail}")
+    return png
+
+
+def _main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mmm.viewer.browser", description=__doc__)
+    p.add_argument("html")
+    p.add_argument("png")
+    p.add_argument("--budget", type=int, default=3000, help="virtual time, ms")
+    p.add_argument("--size", type=int, nargs=2, default=(1024, 768))
+    args = p.parse_args(argv)
+    print(screenshot(args.html, args.png, args.budget, args.size))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(_main())

@@ -1,0 +1,401 @@
+"""mmm.view: deflected kinematics, beam shapes, quasi-static loads, scene content, servers."""
+
+from __future__ import annotations
+
+import base64
+import os
+import re
+import urllib.request
+import warnings
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import umsgpack
+
+import mmm
+from mmm.view import View, auto_exaggeration
+from mmm.viewer import Frames, build_scene, quasi_static_deflection, shape
+from mmm.viewer.scene import _DeflectedKinematics, _frame_world
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "urdf" / "paper_4dof.urdf"
+SPATIAL = ROOT / "urdf" / "spatial_6dof.urdf"
+
+
+def ik_plan(arm, n=60, duration=2.0, radius=0.2, center=(0.8, 0.2), arm_hash=None):
+    """A plan-like object built from split IK along a circle (division point 0.2 m inboard)."""
+    t = np.linspace(0.0, duration, n)
+    th = 2 * np.pi * t / duration
+    p = np.column_stack([center[0] + radius * np.cos(th), center[1] + radius * np.sin(th)])
+    d = p * (1 - 0.2 / np.linalg.norm(p, axis=1))[:, None]
+    q = np.unwrap(
+        np.array([arm.ik(pk, dk, branch=(1, 1)).q for pk, dk in zip(p, d, strict=True)]), axis=0
+    )
+    return SimpleNamespace(
+        t=t,
+        q=q,
+        path=SimpleNamespace(points=p),
+        division_points=d,
+        arm_hash=arm.hash if arm_hash is None else arm_hash,
+    )
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return mmm.load(PAPER)
+
+
+@pytest.fixture(scope="module")
+def plan(arm):
+    return ik_plan(arm)
+
+
+def decode_scene(window):
+    """Recorded meshcat messages as dicts (type, path, ...)."""
+    return [umsgpack.unpackb(data) for _, _, data in window.commands]
+
+
+def html_messages(html: str):
+    blobs = re.findall(r"octet-binary;base64,([A-Za-z0-9+/=]+)", html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def animation_tracks(messages):
+    """{node path: {"position": (F, 3) array, ...}} from the set_animation message."""
+    (anim,) = [m for m in messages if m["type"] == "set_animation"]
+    out = {}
+    for entry in anim["animations"]:
+        tracks = {}
+        for tr in entry["clip"]["tracks"]:
+            tracks[tr["name"].lstrip(".")] = np.array([k["value"] for k in tr["keys"]])
+        out[entry["path"]] = tracks
+    return out
+
+
+def _root_shift(messages):
+    (root,) = [m for m in messages if m["type"] == "set_transform" and m["path"] == "/meshcat"]
+    return np.array(root["matrix"]).reshape(4, 4).T[:3, 3]
+
+
+# --------------------------------------------------------------------------------- kinematics
+@pytest.mark.parametrize("urdf", [PAPER, SPATIAL])
+def test_deflected_kinematics_agrees_with_arm(urdf):
+    """The viewer's deflected FK (beam_transform at the tip) is mmm.Arm's deflected FK."""
+    arm = mmm.load(urdf)
+    rng = np.random.default_rng(0)
+    kin = _DeflectedKinematics(arm)
+    shape_ = (len(arm.flexible),) if arm.planes_per_link == 1 else (len(arm.flexible), 2)
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, arm.nq)
+        eps = rng.normal(0, 0.03, shape_)
+        alpha = rng.normal(0, 0.1, shape_)
+        kin.forward(q, eps, alpha)
+        tip = arm.to_task(_frame_world(arm, kin, arm.tip_frame, eps, alpha))
+        div = arm.to_task(_frame_world(arm, kin, arm.division_frame, eps, alpha))
+        np.testing.assert_allclose(tip, arm.tip(q, eps, alpha), atol=1e-12)
+        np.testing.assert_allclose(div, arm.division_point(q, eps, alpha), atol=1e-12)
+        # and zero deflection is the rigid arm
+        kin.forward(q, np.zeros(shape_), np.zeros(shape_))
+        rigid = arm.to_task(_frame_world(arm, kin, arm.tip_frame, 0 * eps, 0 * alpha))
+        np.testing.assert_allclose(rigid, arm.tip(q), atol=1e-12)
+
+
+def test_shape_is_the_cantilever_under_tip_force_and_moment():
+    L, EI, P, M = 0.5, 4.725, 0.7, -0.2
+    s = np.linspace(0, L, 11)
+    exact = P * s**2 * (3 * L - s) / (6 * EI) + M * s**2 / (2 * EI)
+    slope = P * s * (2 * L - s) / (2 * EI) + M * s / EI
+    eps = P * L**3 / (3 * EI) + M * L**2 / (2 * EI)
+    alpha = P * L**2 / (2 * EI) + M * L / EI
+    w, dw = shape(s, L, eps, alpha)
+    np.testing.assert_allclose(w, exact, atol=1e-15)
+    np.testing.assert_allclose(dw, slope, atol=1e-15)
+    # the slope is the derivative of the displacement
+    h = 1e-6
+    w_p, _ = shape(s[1:-1] + h, L, eps, alpha)
+    w_m, _ = shape(s[1:-1] - h, L, eps, alpha)
+    np.testing.assert_allclose((w_p - w_m) / (2 * h), dw[1:-1], atol=1e-9)
+
+
+# --------------------------------------------------------------------------------- quasi-static
+# Bodies of urdf/paper_4dof.urdf outboard of link2's root, straight arm along x:
+# (mass kg, x of the centre of mass m, izz kg m^2).  macro_tip sits on link2's tip.
+OUTBOARD_LINK2 = [
+    (0.12, 1.00, 2.4e-5),
+    (0.04, 1.08, 8.53e-5),
+    (0.06, 1.16, 6.75e-6),
+    (0.03, 1.24, 6.4e-5),
+    (0.02, 1.32, 8e-7),
+]
+EI, RHO, L = 4.725, 0.243, 0.5
+
+
+def test_quasi_static_rigid_rotation_matches_closed_form(arm):
+    """Straight arm at rest, joint 1 accelerating at c rad/s^2: link 2 is a cantilever loaded by
+    the outboard inertia forces (tip force + moment) and by its own triangular-plus-uniform
+    distributed load -rho_A c (0.5 + s)."""
+    c = 2.0
+    t = np.linspace(-1, 1, 21)
+    q = np.zeros((21, 4))
+    q[:, 0] = 0.5 * c * t**2  # v = 0, a = c at t = 0
+    d = quasi_static_deflection(arm, t, q)
+    P = -sum(m * c * x for m, x, _ in OUTBOARD_LINK2)
+    M = -sum(m * c * x * (x - 1.0) + izz * c for m, x, izz in OUTBOARD_LINK2)
+    e_dist = -RHO * c * (0.5 * L**4 / 8 + 11 * L**5 / 120)
+    a_dist = -RHO * c * (0.5 * L**3 / 6 + L**4 / 8)
+    eps2 = (P * L**3 / 3 + M * L**2 / 2 + e_dist) / EI
+    alpha2 = (P * L**2 / 2 + M * L + a_dist) / EI
+    assert d.source == "quasi-static"
+    np.testing.assert_allclose(d.eps[10, 1], eps2, rtol=1e-9)
+    np.testing.assert_allclose(d.alpha[10, 1], alpha2, rtol=1e-9)
+    # rotating the other way mirrors the deflection
+    d2 = quasi_static_deflection(arm, t, -q)
+    np.testing.assert_allclose(d2.eps[10], -d.eps[10], rtol=1e-12)
+
+
+def test_quasi_static_gravity_sag_in_a_vertical_plane():
+    """The paper arm turned into the x-z plane (axes along y), straight and at rest: link 2 sags
+    under gravity: tip weights + moment of the outboard bodies + uniform load rho_A g."""
+    xml = PAPER.read_text().replace('<axis xyz="0 0 1"/>', '<axis xyz="0 1 0"/>')
+    arm = mmm.load(xml)
+    assert arm.plane is not None
+    g = 9.81
+    t = np.linspace(0, 1, 5)
+    d = quasi_static_deflection(arm, t, np.zeros((5, 4)))
+    f = arm.flexible[1]
+    n1 = f.beam_rotation[:, 1]  # a x u = y x x = -z: gravity is along +n1
+    np.testing.assert_allclose(n1, [0, 0, -1], atol=1e-12)
+    P = sum(m * g for m, _, _ in OUTBOARD_LINK2)
+    M = sum(m * g * (x - 1.0) for m, x, _ in OUTBOARD_LINK2)
+    eps2 = (P * L**3 / 3 + M * L**2 / 2 + RHO * g * L**4 / 8) / EI
+    alpha2 = (P * L**2 / 2 + M * L + RHO * g * L**3 / 6) / EI
+    np.testing.assert_allclose(d.eps[:, 1], eps2, rtol=1e-9)
+    np.testing.assert_allclose(d.alpha[:, 1], alpha2, rtol=1e-9)
+
+
+def test_quasi_static_spatial_shapes():
+    arm = mmm.load(SPATIAL)
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-1, 1, (7, arm.nq))
+    d = quasi_static_deflection(arm, np.linspace(0, 1, 7), q)
+    assert d.eps.shape == d.alpha.shape == (7, len(arm.flexible), 2)
+    assert np.all(np.isfinite(d.eps)) and np.any(d.eps != 0)
+
+
+# --------------------------------------------------------------------------------- exaggeration
+def test_auto_exaggeration_rule(arm):
+    target = 0.15 * 0.5
+    assert auto_exaggeration(arm, np.array([target / 22])) == 20
+    assert auto_exaggeration(arm, np.array([target / 40])) == 50
+    assert auto_exaggeration(arm, np.array([target / 0.5])) == 1
+    assert auto_exaggeration(arm, np.zeros(3)) == 1
+
+
+# --------------------------------------------------------------------------------- scenes
+def test_static_export_plays_the_plan(arm, plan, tmp_path):
+    out = tmp_path / "motion.html"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        v = mmm.view(arm, plan, html=out)
+    assert isinstance(v, View) and isinstance(v, str)
+    assert v == out.resolve().as_uri() and v.html == out and v.server_pid is None
+    assert v.deflection == "quasi-static" and v.exaggeration >= 2
+    html = out.read_text()
+    assert "MeshCat.Viewer" in html
+    msgs = html_messages(html)
+    tracks = animation_tracks(msgs)
+    fps = 30.0
+    n_frames = round(plan.t[-1] * fps) + 1
+    tip_track = tracks["/meshcat/arm/visuals/tip_0"]["position"]
+    assert tip_track.shape == (n_frames, 3)
+    # compensate=True (default for a plan): the drawn tip stays on the rigid tip although the
+    # macro is drawn deflected
+    t_frames = np.arange(n_frames) / fps
+    q_f = _frames_q(arm, plan, t_frames)
+    rigid_tip = np.array([arm.tip(qk) for qk in q_f])
+    np.testing.assert_allclose(arm.to_task(tip_track), rigid_tip, atol=1e-8)
+    beam_tip = tracks["/meshcat/beams/link2/11"]["position"]
+    macro_tip = tracks["/meshcat/arm/visuals/macro_tip_0"]["position"]
+    rigid = np.array([arm.frame_position("macro_tip", qk) for qk in q_f])
+    # the macro is visibly bent: its tip hub is centimetres away from the rigid one ...
+    assert np.max(np.linalg.norm(macro_tip - rigid, axis=1)) > 0.02
+    # ... and the last beam segment ends at the hub
+    assert np.max(np.linalg.norm(beam_tip - macro_tip, axis=1)) < 0.5 / 12
+
+
+def test_too_large_exaggeration_warns(arm, plan, tmp_path):
+    with pytest.warns(UserWarning, match="cannot compensate"):
+        v = mmm.view(arm, plan, html=tmp_path / "x.html", exaggeration=50)
+    assert v.exaggeration == 50
+
+
+def _frames_q(arm, plan, t_frames):
+    return np.column_stack([np.interp(t_frames, plan.t, plan.q[:, k]) for k in range(arm.nq)])
+
+
+def test_exaggeration_scales_the_drawn_deflection(arm, plan, tmp_path):
+    """Drawn tip hub offsets from the rigid arm scale linearly with the factor (small ones)."""
+    offsets = []
+    for k in (0.0, 1.0, 2.0):
+        v = mmm.view(arm, plan, html=tmp_path / f"x{k}.html", exaggeration=k, compensate=False)
+        tracks = animation_tracks(html_messages(v.html.read_text()))
+        offsets.append(tracks["/meshcat/arm/visuals/elbow_hub_0"]["position"])
+    t_frames = np.arange(len(offsets[0])) / 30.0
+    rigid = np.array([arm.frame_position("elbow_hub", qk) for qk in _frames_q(arm, plan, t_frames)])
+    np.testing.assert_allclose(offsets[0], rigid, atol=1e-12)
+    d1, d2 = offsets[1] - rigid, offsets[2] - rigid
+    assert np.max(np.abs(d1)) > 1e-4
+    np.testing.assert_allclose(d2, 2 * d1, atol=1e-12)  # the elbow hub is the link-1 tip
+
+
+def test_overlays_and_camera(arm, plan):
+    n = 5
+    frames = Frames(
+        t=np.arange(n) / 30.0,
+        q=plan.q[:n],
+        eps=np.zeros((n, 2)),
+        alpha=np.zeros((n, 2)),
+        target=plan.path.points[:n],
+        path=plan.path.points,
+        division=plan.division_points,
+    )
+    scene = build_scene(arm, frames)
+    msgs = decode_scene(scene.window)
+    objects = {m["path"] for m in msgs if m["type"] == "set_object"}
+    for node in ("path", "division_path", "region", "division_point", "target"):
+        assert f"/meshcat/overlays/{node}" in objects
+    assert sum(p.startswith("/meshcat/beams/") for p in objects) == 2 * 12
+    # the division region is a disc of the micro reach around the task point
+    region = next(m for m in msgs if m["path"] == "/meshcat/overlays/region")
+    geom = region["object"]["geometries"][0]
+    assert geom["type"] == "CylinderGeometry"
+    assert geom["radiusTop"] == pytest.approx(arm.reach().micro_max)
+    tracks = animation_tracks(msgs)
+    np.testing.assert_allclose(
+        arm.to_task(tracks["/meshcat/overlays/region"]["position"]), plan.path.points[:n]
+    )
+    # the division-point marker is on the planned division point (no deflection drawn)
+    np.testing.assert_allclose(
+        arm.to_task(tracks["/meshcat/overlays/division_point"]["position"]),
+        plan.division_points[:n],
+        atol=1e-9,
+    )
+    # the scene is shifted so that the camera (which looks at the origin) sees its centre
+    np.testing.assert_allclose(_root_shift(msgs), -scene.center)
+
+
+def test_static_arm_and_user_deflection(arm, tmp_path):
+    q = np.array([0.3, -0.6, 0.9, 0.4])
+    v0 = mmm.view(arm, q=q, html=tmp_path / "a.html")
+    assert v0.deflection == "zero"
+    eps, alpha = np.array([0.03, -0.02]), np.array([0.05, 0.0])
+    v1 = mmm.view(arm, q=q, deflection=(eps, alpha), exaggeration=1, html=tmp_path / "b.html")
+    assert v1.deflection == "user"
+    msgs = html_messages(v1.html.read_text())
+    (tip,) = [m for m in msgs if m["type"] == "set_transform" and "visuals/tip_0" in m["path"]]
+    p = np.array(tip["matrix"]).reshape(4, 4).T[:3, 3]
+    comp = arm.compensate(q, eps, alpha, iterations=10).q
+    # a static pose with a deflection is drawn compensated only when asked
+    np.testing.assert_allclose(arm.to_task(p), arm.tip(q, eps, alpha), atol=1e-9)
+    v2 = mmm.view(
+        arm, q=q, deflection=(eps, alpha), exaggeration=1, compensate=True, html=tmp_path / "c.html"
+    )
+    msgs = html_messages(v2.html.read_text())
+    (tip,) = [m for m in msgs if m["type"] == "set_transform" and "visuals/tip_0" in m["path"]]
+    p = np.array(tip["matrix"]).reshape(4, 4).T[:3, 3]
+    np.testing.assert_allclose(arm.to_task(p), arm.tip(comp, eps, alpha), atol=1e-9)
+    np.testing.assert_allclose(arm.to_task(p), arm.tip(q), atol=1e-9)
+
+
+def test_simulation_is_drawn_with_its_own_deflection(arm, plan, tmp_path):
+    T = len(plan.t)
+    eps = np.column_stack([0.01 * np.sin(plan.t), 0.004 * np.cos(plan.t)])
+    sim = SimpleNamespace(
+        t=plan.t,
+        q=plan.q,
+        eps=eps,
+        alpha=2 * eps,
+        tip=plan.path.points + 0.001,
+        tip_desired=plan.path.points,
+        arm_hash=arm.hash,
+    )
+    v = mmm.view(arm, sim=sim, html=tmp_path / "s.html", exaggeration=3)
+    assert v.deflection == "simulation" and v.exaggeration == 3
+    msgs = html_messages(v.html.read_text())
+    assert any(m["path"] == "/meshcat/overlays/tip" for m in msgs if m["type"] == "set_object")
+    tracks = animation_tracks(msgs)
+    hub = tracks["/meshcat/arm/visuals/elbow_hub_0"]["position"]
+    t_frames = np.arange(len(hub)) / 30.0
+    q_f = _frames_q(arm, plan, t_frames)
+    e_f = np.column_stack([np.interp(t_frames, plan.t, eps[:, k]) for k in range(2)])
+    expect = np.array(
+        [arm.frame_position("joint2", qk) for qk in q_f]
+    )  # rigid link-1 tip, then displaced by 3 * eps_1 along the link normal
+    normal = np.array([[-np.sin(qk[0]), np.cos(qk[0]), 0.0] for qk in q_f])
+    np.testing.assert_allclose(hub, expect + 3 * e_f[:, :1] * normal, atol=1e-12)
+    assert T == len(sim.t)
+
+
+# --------------------------------------------------------------------------------- errors
+def test_plan_for_another_arm_is_refused(arm, tmp_path):
+    bad = ik_plan(arm, n=5, arm_hash="0" * 64)
+    with pytest.raises(mmm.ArmMismatchError, match=r"made for"):
+        mmm.view(arm, bad, html=tmp_path / "x.html")
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"deflection": "wobbly"}, "deflection"),
+        ({"deflection": 3.0}, "deflection"),
+        ({"exaggeration": -1.0}, "exaggeration"),
+        ({"exaggeration": float("nan")}, "exaggeration"),
+    ],
+)
+def test_bad_options(arm, plan, tmp_path, kwargs, match):
+    with pytest.raises(mmm.MmmError, match=match):
+        mmm.view(arm, plan, html=tmp_path / "x.html", **kwargs)
+
+
+def test_bad_plan_shape(arm, tmp_path):
+    bad = ik_plan(arm, n=5)
+    bad.q = bad.q[:, :3]
+    with pytest.raises(mmm.InputError, match="shape"):
+        mmm.view(arm, bad, html=tmp_path / "x.html")
+
+
+# --------------------------------------------------------------------------------- live server
+def _group_members(pgid: int) -> list[int]:
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def test_live_server_serves_the_scene_and_stops(arm, plan):
+    v = mmm.view(arm, plan)
+    try:
+        assert v.startswith("http://127.0.0.1:") and v.html is None
+        pid = v.server_pid
+        assert _group_members(pid)
+        page = urllib.request.urlopen(v, timeout=20).read().decode()
+        assert "meshcat" in page.lower()
+    finally:
+        v.close()
+    assert _group_members(pid) == []
+    v.close()  # idempotent
+
+
+def test_live_server_stops_on_context_exit(arm):
+    with mmm.view(arm) as v:
+        pid = v.server_pid
+        assert _group_members(pid)
+    assert _group_members(pid) == []
