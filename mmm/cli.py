@@ -207,19 +207,18 @@ def _make_path(args):
 
 
 def cmd_plan(args) -> int:
-    import mmm
-
     from . import paths
+    from .planner import plan as make_plan
+    from .planner import plan_baseline
 
     arm = _load_arm(args)
     path = _make_path(args)
     paths.check_reachable(arm, path)
-    progress = Progress(f"planning {len(path)} samples", args.quiet)
+    progress = Progress(f"planning {len(path)} samples ({args.strategy})", args.quiet)
+    progress("started")
     if args.strategy == "full":
-        options = {}
-        if _accepts(mmm.plan, "progress"):
-            options["progress"] = progress
-        plan = mmm.plan(
+        options = {"progress": progress} if _accepts(make_plan, "progress") else {}
+        plan = make_plan(
             arm,
             path,
             a1=args.a1,
@@ -230,7 +229,7 @@ def cmd_plan(args) -> int:
             **options,
         )
     else:
-        plan = mmm.plan_baseline(arm, path, strategy=args.strategy, seed=args.seed)
+        plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
     out = Path(args.out)
     plan.save(out)
     ic = np.asarray(plan.compensability, dtype=float)
@@ -242,17 +241,18 @@ def cmd_plan(args) -> int:
 
 # ---------------------------------------------------------------------------------- simulate
 def cmd_simulate(args) -> int:
-    import mmm
+    from .simulate import simulate
 
     arm = _load_arm(args)
     plan = _load_plan(args.plan, arm)
     progress = Progress(f"simulating ({args.strategy})", args.quiet)
     options = {}
-    if _accepts(mmm.simulate, "progress"):
-        options["progress"] = progress
+    if _accepts(simulate, "progress") and not args.quiet:
+        options["progress"] = lambda fraction, t=None: progress(round(100 * fraction), 100)
     if args.duration is not None:
         options["duration"] = args.duration
-    sim = mmm.simulate(arm, plan, strategy=args.strategy, dt=args.dt, **options)
+        options["extend"] = "hold"
+    sim = simulate(arm, plan, strategy=args.strategy, dt=args.dt, **options)
     out = Path(args.out)
     sim.save(out)
     progress.done(

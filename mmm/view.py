@@ -64,9 +64,10 @@ class View(str):
 
 
 def auto_exaggeration(arm, eps) -> float:
-    """Display factor making the largest tip deflection about 15 % of the longest flexible
-    link, rounded to the nearest 1, 2 or 5 times a power of ten, never below 1."""
-    peak = float(np.max(np.abs(eps))) if np.size(eps) else 0.0
+    """Display factor making the tip deflections (their 90th percentile over time and links)
+    about 15 % of the longest flexible link, rounded to the nearest 1, 2 or 5 times a power of
+    ten, never below 1."""
+    peak = float(np.percentile(np.abs(eps), 90)) if np.size(eps) else 0.0
     if peak <= 0 or not arm.flexible:
         return 1.0
     raw = 0.15 * max(f.length for f in arm.flexible) / peak

@@ -191,6 +191,10 @@ def test_auto_exaggeration_rule(arm):
     assert auto_exaggeration(arm, np.array([target / 40])) == 50
     assert auto_exaggeration(arm, np.array([target / 0.5])) == 1
     assert auto_exaggeration(arm, np.zeros(3)) == 1
+    # a rare spike does not set the scale: the 90th percentile does
+    eps = np.full(100, target / 22)
+    eps[0] = 100 * target
+    assert auto_exaggeration(arm, eps) == 20
 
 
 # --------------------------------------------------------------------------------- scenes

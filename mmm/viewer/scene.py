@@ -283,6 +283,11 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
     for extra in (frames.path, frames.division, frames.tip):
         if extra is not None:
             points.extend(_to_world(arm, extra))
+    if frames.target is not None:  # the division region around the task points
+        axes = arm.plane.T if arm.plane is not None else np.eye(3)
+        for p in _to_world(arm, frames.target):
+            points.extend(p + r_out * axes)
+            points.extend(p - r_out * axes)
     pts = np.array(points)
     center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
@@ -327,7 +332,7 @@ def _set_camera(vis, center, extent, normal) -> None:
     if np.linalg.norm(side) < 1e-6:
         side = np.cross(n, [0.0, 1.0, 0.0])
     side /= np.linalg.norm(side)
-    offset = extent * (0.72 * n - 0.34 * side)
+    offset = extent * (0.8 * n - 0.38 * side)
     T = np.eye(4)
     T[:3, 3] = -np.asarray(center)
     vis.set_transform(T)
