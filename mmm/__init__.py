@@ -5,9 +5,11 @@ Load an annotated URDF (:func:`load`), compensate measured deflections with the 
 the split inverse kinematics of task space division (:func:`split_ik`, eqs. 14-20).
 """
 
+from . import paths
 from .annotations import NAMESPACE, Annotations, ArmSpec, FlexibleSpec, JointSpec
 from .arm import Arm, Compensation, FlexibleLink, InputError, Jacobians, JointInfo
 from .compose import ComposeError, compose
+from .dynamics import FlexibleModel, natural_frequencies
 from .errors import (
     AnnotationError,
     ArmMismatchError,
@@ -18,6 +20,10 @@ from .errors import (
 )
 from .ik import IKSolution, Reach, reach, split_ik
 from .load import UrdfError, example_robot_data_dir, load
+from .paths import Path
+from .plan import Plan
+from .planner import plan, plan_baseline
+from .simulate import Simulation, simulate
 from .view import View, view
 
 __version__ = "0.1.0"
@@ -32,6 +38,7 @@ __all__ = [
     "Compensation",
     "ComposeError",
     "FlexibleLink",
+    "FlexibleModel",
     "FlexibleSpec",
     "IKSolution",
     "InputError",
@@ -40,7 +47,10 @@ __all__ = [
     "JointSpec",
     "MissingFileError",
     "MmmError",
+    "Path",
+    "Plan",
     "Reach",
+    "Simulation",
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
@@ -49,7 +59,12 @@ __all__ = [
     "compose",
     "example_robot_data_dir",
     "load",
+    "natural_frequencies",
+    "paths",
+    "plan",
+    "plan_baseline",
     "reach",
+    "simulate",
     "split_ik",
     "view",
 ]

@@ -580,6 +580,13 @@ class Arm:
 
         return reach(self)
 
+    def natural_frequencies(self, q) -> np.ndarray:
+        """Flexural natural frequencies (rad/s) at ``q``, joints locked: see
+        :func:`mmm.dynamics.natural_frequencies`."""
+        from .dynamics import natural_frequencies
+
+        return natural_frequencies(self, q)
+
 
 def resolve_flexible(model, chain, n_macro, spec, urdf_links, planar_axis) -> FlexibleLink:
     """Resolve one ``FlexibleSpec`` against the model (defaults for length and rho_A)."""

@@ -1,0 +1,23 @@
+"""``natural_frequencies(arm, q)``: flexural modes of the whole arm with every joint locked."""
+
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+
+from .model import FlexibleModel
+
+__all__ = ["natural_frequencies"]
+
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def natural_frequencies(arm, q, n_segments: int = 20) -> np.ndarray:
+    """Natural frequencies (rad/s, ascending) of ``arm`` at joint angles ``q`` (rad), all joints
+    locked: one per assumed mode, from the :class:`~mmm.dynamics.FlexibleModel` with
+    ``n_segments`` segments per link (cached per arm).  Divide by ``2 pi`` for Hz."""
+    models = _CACHE.setdefault(arm, {})
+    if n_segments not in models:
+        models[n_segments] = FlexibleModel(arm, n_segments=n_segments)
+    return models[n_segments].natural_frequencies(q)

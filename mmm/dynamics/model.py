@@ -1,0 +1,240 @@
+"""``FlexibleModel``: the assumed-modes equations of motion of a flexible macro-micro arm.
+
+State ``x = [q; delta]``: the arm's joint angles ``q`` (rad, mmm order) and the modal
+coordinates ``delta`` (m, tip deflection per mode, see :mod:`mmm.dynamics.modes`).  Equations::
+
+    M(x) xdd + h(x, xd) + K x + D xd = S tau + f_ext
+
+with ``M = T^T M_seg T`` and ``h = T^T h_seg`` from Pinocchio's CRBA and RNEA
+(``nonLinearEffects``) on the segment model (:mod:`mmm.dynamics.segments`) at
+``q_seg = T x``, ``K = T^T K_seg T`` from the segment springs, ``D`` modal damping
+(``2 zeta omega m`` per clamped mode, ``zeta`` the link's ``damping`` ratio) and ``S`` the
+joint selection.  Because ``q_seg = T x`` is a constant linear map, this is exact Lagrangian
+mechanics of the constrained segment chain (no term is dropped): the energy of the undamped,
+torque-free motion is conserved, and an arm without flexible links reduces to the rigid
+Pinocchio model exactly (``T`` is then the identity).
+
+Why this design (brief, section 3): Pinocchio does all the rigid-body algebra (centrifugal,
+Coriolis and gravity coupling of modes and joints included, for any URDF tree), the flexible
+physics is only springs and rods, and the reduced system is small (joints + a few modes), so a
+fixed-step RK4 at the control rate is stable and cheap.  The cost per evaluation is one CRBA and
+one RNEA on a chain of ``nq + (n_s + 1) * planes * n_flexible`` joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+from scipy.linalg.lapack import dposv as _dposv
+
+from ..errors import MmmError
+from .modes import ModeBasis, clamped_modes
+from .segments import SegmentModel, build_segment_model
+
+__all__ = ["Energy", "FlexibleModel", "ModelError"]
+
+
+def _solve_spd(A, b):
+    """LAPACK ``dposv`` (Cholesky solve), 5x cheaper than ``np.linalg.solve`` on 8x8."""
+    _, sol, info = _dposv(A, b)
+    return info, sol
+
+
+class ModelError(MmmError, ValueError):
+    """Bad input to the flexible model (state shapes, gravity, options)."""
+
+
+@dataclass(frozen=True)
+class Energy:
+    """Energies (J): kinetic, elastic (springs), gravity (potential, 0 at the base height) and
+    their sum ``total``."""
+
+    kinetic: float
+    elastic: float
+    gravity: float
+
+    @property
+    def total(self) -> float:
+        return self.kinetic + self.elastic + self.gravity
+
+
+class FlexibleModel:
+    """Assumed-modes model of ``arm`` (see the module docstring).
+
+    ``n_segments``: rigid segments per flexible link (accuracy, docs/dynamics.md); ``q_basis``:
+    joint angles (rad) at which the clamped modes are computed (default ``arm.neutral()``);
+    ``tip_load``: ``"body"`` or ``"lumped"`` (:func:`~mmm.dynamics.modes.clamped_modes`);
+    ``gravity``: world gravity vector (m/s^2), default none; ``rotor_inertia``: motor rotor
+    inertia (kg m^2) about each joint axis, on its output side (scalar or (nq,), default none).
+
+    Attributes: ``nq``, ``n_modes``, ``nx = nq + n_modes``, ``K``, ``D`` (nx, nx), ``S``
+    (nx, nq), ``basis`` (:class:`~mmm.dynamics.modes.ModeBasis`), ``segments``
+    (:class:`~mmm.dynamics.segments.SegmentModel`).
+    """
+
+    def __init__(
+        self,
+        arm,
+        n_segments: int = 10,
+        q_basis=None,
+        tip_load: str = "body",
+        gravity=None,
+        rotor_inertia=None,
+    ):
+        self.arm = arm
+        self.rotor_inertia = rotor_inertia
+        self.segments: SegmentModel = build_segment_model(arm, n_segments, rotor_inertia)
+        self.basis: ModeBasis = clamped_modes(arm, self.segments, q_basis, tip_load)
+        seg = self.segments
+        g = np.zeros(3) if gravity is None else np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ModelError(f"gravity = {gravity!r}; expected a finite world vector (3,) m/s^2")
+        seg.model.gravity = pin.Motion(g, np.zeros(3))
+        self.gravity = g
+        self.nq = arm.nq
+        self.n_modes = self.basis.n_modes
+        self.nx = self.nq + self.n_modes
+        T = self.basis.T
+        self.T = T
+        k_seg = np.zeros(seg.nv)
+        for lk in seg.links:
+            k_seg[lk.v_idx.reshape(-1)] = lk.stiffness.reshape(-1)
+        self.k_seg = k_seg
+        self.K = T.T @ (k_seg[:, None] * T)
+        self.K[np.abs(self.K) < 1e-12 * max(np.abs(self.K).max(), 1e-300)] = 0.0
+        self.D = np.zeros((self.nx, self.nx))
+        for f, lm in zip(self._link_of_blocks(), self.basis.links, strict=True):
+            c = self.nq + lm.columns
+            self.D[c, c] = 2.0 * f.damping * lm.omega * lm.modal_mass
+        self.S = np.zeros((self.nx, self.nq))
+        self.S[: self.nq] = np.eye(self.nq)
+        # hot-path helpers
+        self._bend_q = seg.bend_q
+        self._bend = self.basis.bend
+        self._q0 = pin.neutral(seg.model)
+        c = seg.continuous
+        self._cont = np.flatnonzero(c)
+        self._lin = np.flatnonzero(~c)
+        self._jq_cos = seg.joint_q[c]
+        self._jq_sin = seg.joint_q[c] + 1
+        self._jq_lin = seg.joint_q[~c]
+        self._jv = seg.joint_v
+        self._bend_v = seg.bend_v
+        self._TT = np.ascontiguousarray(T.T)
+
+    def _link_of_blocks(self):
+        k = self.arm.planes_per_link
+        return [f for f in self.arm.flexible for _ in range(k)]
+
+    # ------------------------------------------------------------------ state conversion
+    def check_state(self, x, name: str = "x") -> np.ndarray:
+        arr = np.asarray(x, dtype=float)
+        if arr.shape != (self.nx,):
+            raise ModelError(
+                f"{name} has shape {arr.shape}; expected ({self.nx},) = {self.nq} joint angles + "
+                f"{self.n_modes} modal coordinates"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ModelError(f"{name} = {arr.tolist()} contains NaN or inf")
+        return arr
+
+    def state(self, q, delta=None) -> np.ndarray:
+        """``x = [q; delta]`` from joint angles (rad) and modal coordinates (m, default 0)."""
+        q = self.arm.check_q(q)
+        d = np.zeros(self.n_modes) if delta is None else np.asarray(delta, dtype=float)
+        if d.shape != (self.n_modes,):
+            raise ModelError(f"delta has shape {d.shape}; expected ({self.n_modes},)")
+        return np.concatenate([q, d])
+
+    def segment_configuration(self, x) -> np.ndarray:
+        """Pinocchio configuration of the segment model for the state ``x``."""
+        qp = self._q0.copy()
+        q = x[: self.nq]
+        if self._lin.size:
+            qp[self._jq_lin] = q[self._lin]
+        qc = q[self._cont]
+        qp[self._jq_cos] = np.cos(qc)
+        qp[self._jq_sin] = np.sin(qc)
+        qp[self._bend_q] = self._bend @ x[self.nq :]
+        return qp
+
+    def segment_velocity(self, xd) -> np.ndarray:
+        """Segment-model velocity ``T xd``."""
+        return self.T @ xd
+
+    # ------------------------------------------------------------------ dynamics terms
+    def mass(self, x) -> np.ndarray:
+        """``M(x)`` (nx, nx), kg m^2 / kg m / kg blocks."""
+        x = self.check_state(x)
+        return self._mass(self.segment_configuration(x))
+
+    def _mass(self, qp) -> np.ndarray:
+        Ms = pin.crba(self.segments.model, self.segments.data, qp)
+        return self._TT @ Ms @ self.T
+
+    def bias(self, x, xd) -> np.ndarray:
+        """``h(x, xd)``: centrifugal, Coriolis and gravity generalized forces (N m, N)."""
+        x = self.check_state(x)
+        xd = self.check_state(xd, "xd")
+        qp = self.segment_configuration(x)
+        hs = pin.nonLinearEffects(
+            self.segments.model, self.segments.data, qp, self.segment_velocity(xd)
+        )
+        return self._TT @ hs
+
+    def forward_dynamics(self, x, xd, tau, f_ext=None) -> np.ndarray:
+        """``xdd`` for joint torques ``tau`` (nq,) N m and extra generalized forces ``f_ext``
+        (nx,)."""
+        x = self.check_state(x)
+        xd = self.check_state(xd, "xd")
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nq,):
+            raise ModelError(f"tau has shape {tau.shape}; expected ({self.nq},)")
+        rhs = -self.K @ x - self.D @ xd
+        rhs[: self.nq] += tau
+        if f_ext is not None:
+            rhs = rhs + f_ext
+        return self._accel(x, xd, rhs)
+
+    def _accel(self, x, xd, rhs) -> np.ndarray:
+        """Unchecked hot path: ``M^-1 (rhs - h)``; one CRBA + one RNEA on the segment model."""
+        model, data = self.segments.model, self.segments.data
+        qp = self.segment_configuration(x)
+        T, TT = self.T, self._TT
+        hs = pin.nonLinearEffects(model, data, qp, T @ xd)
+        Ms = pin.crba(model, data, qp)
+        Mr = TT @ Ms @ T
+        info, sol = _solve_spd(Mr, rhs - TT @ hs)
+        if info != 0:
+            raise ModelError(
+                f"the reduced mass matrix is not positive definite at x = {x.tolist()} "
+                "(a body without inertia on a joint?)"
+            )
+        return sol
+
+    def energy(self, x, xd) -> Energy:
+        """Kinetic, elastic and gravity energy (J) of the state."""
+        x = self.check_state(x)
+        xd = self.check_state(xd, "xd")
+        M = self.mass(x)
+        qp = self.segment_configuration(x)
+        pot = pin.computePotentialEnergy(self.segments.model, self.segments.data, qp)
+        return Energy(
+            kinetic=float(0.5 * xd @ M @ xd),
+            elastic=float(0.5 * x @ self.K @ x),
+            gravity=float(pot),
+        )
+
+    def natural_frequencies(self, q) -> np.ndarray:
+        """Flexural natural frequencies (rad/s, ascending) of the whole arm at joint angles
+        ``q`` with every joint locked: eigenvalues of ``K_dd w^2 = M_dd(q)`` over the modes."""
+        x = self.state(q)
+        if self.n_modes == 0:
+            return np.zeros(0)
+        M = self.mass(x)[self.nq :, self.nq :]
+        Kd = self.K[self.nq :, self.nq :]
+        w2 = scipy.linalg.eigh(Kd, M, eigvals_only=True)
+        return np.sqrt(np.maximum(w2, 0.0))

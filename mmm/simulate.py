@@ -1,0 +1,552 @@
+"""Closed-loop tracking simulation of a plan on the flexible (assumed-modes) arm.
+
+Every control period ``dt`` (default 1 ms): the deflections ``eps``, ``alpha`` are measured from
+the modal state (:func:`mmm.dynamics.measure.deflection`), the micro reference is corrected by the
+paper's compensation (eq. 11 with the brief's sign, ``dq_m = -J_m^+ J_defl delta`` evaluated at
+the planned configuration; the rate correction from the measured deflection rate), and the joint
+torques come from computed torque on the *rigid* model plus PD::
+
+    tau = M_rigid(q) (qdd_ref + Kd (qd_ref - qd) + Kp (q_ref - q)) + h_rigid(q, qd)
+
+(one Pinocchio RNEA).  The torques are held over the period while the flexible model is integrated
+by fixed-step RK4 (``substeps`` per period).  The plan's joint trajectory is a C2 cubic spline in
+time through its samples.  Strategies: ``"none"`` (plan, no compensation), ``"full"`` (plan +
+compensation, the paper's scheme), ``"fixed"`` (the ``fixed`` baseline plan, micro held, no
+compensation), ``"tip"`` (the ``tip`` baseline plan: division point on the task point, micro
+only compensates, through a damped inverse near its singularity).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+from .dynamics.segments import rotor_inertias
+from .errors import ArmMismatchError, MmmError, SingularityWarning
+from .linalg import damped_pinv
+
+__all__ = [
+    "Disturbance",
+    "Gains",
+    "Simulation",
+    "SimulationError",
+    "default_gains",
+    "default_rotor_inertia",
+    "simulate",
+    "sinusoid",
+]
+
+STRATEGIES = ("full", "none", "fixed", "tip")
+EXTEND = ("hold",)
+
+
+class SimulationError(MmmError, ValueError):
+    """Bad simulation request (strategy, duration, gains, disturbance)."""
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Joint-space PD gains of the computed-torque law: ``kp`` (1/s^2), ``kd`` (1/s), (nq,)."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+
+
+def default_rotor_inertia(arm, macro: float = 0.02, micro: float = 1e-3) -> np.ndarray:
+    """Motor rotor inertias (kg m^2, reflected through the gearbox) assumed when the URDF has
+    none: 0.02 on macro joints (e.g. a 2e-6 kg m^2 rotor behind a 100:1 gear), 1e-3 on micro
+    joints.  Without any, a joint torque acts on the bare root of a flexible link, whose
+    high-frequency inertia (joint free, modes free) is about 2e-4 kg m^2 on the paper arm, and
+    a 1 kHz sampled joint controller with useful gains is unstable (docs/dynamics.md)."""
+    J = np.full(arm.nq, float(macro))
+    J[arm.micro_idx] = float(micro)
+    return J
+
+
+def default_gains(arm, macro_hz: float = 2.0, micro_hz: float = 8.0) -> Gains:
+    """Critically damped error dynamics ``e'' + 2 w e' + w^2 e = 0`` with natural frequency
+    ``macro_hz`` for the macro joints (about twice the arm's first flexural mode, so the loop
+    does not fight the flexible links) and ``micro_hz`` for the stiff micro joints."""
+    w = np.full(arm.nq, 2 * np.pi * macro_hz)
+    w[arm.micro_idx] = 2 * np.pi * micro_hz
+    return Gains(kp=w**2, kd=2 * w)
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Optional disturbances, callables of time ``t`` (s).
+
+    tip_force(t): force (N) on the tip, task-space vector (task_dim,);
+    deflection(t): extra ``[eps; alpha]`` (n_deflection,) added to the measured deflection and,
+    to first order, to the tip (the paper's Fig. 5 test: a sinusoid of amplitude 0.05).
+    """
+
+    tip_force: object = None
+    deflection: object = None
+
+
+def sinusoid(amplitude, frequency_hz: float, phase: float = 0.0):
+    """``t -> amplitude * sin(2 pi f t + phase)`` (``amplitude`` scalar or vector)."""
+    a = np.asarray(amplitude, dtype=float)
+    w = 2 * np.pi * float(frequency_hz)
+    return lambda t: a * np.sin(w * t + phase)
+
+
+@dataclass
+class Simulation:
+    """Result of :func:`simulate`, sampled at every control step (T samples).
+
+    t (T,) s; q (T, nq) joint angles (rad); qd (T, nq) rad/s; eps (T, F) m and alpha (T, F) rad
+    ((T, F, 2) for spatial arms); tip, tip_desired (T, task_dim) m; q_ref (T, nq) the joint
+    reference after compensation; q_plan (T, nq) before it; tau (T, nq) N m; modal (T, n_modes)
+    m; strategy; arm_hash; settings (dict).  Metrics (m): ``tip_error_rms``, ``tip_error_max``;
+    micro correction (rad) ``micro_correction_rms`` and its rate ``micro_rate_rms`` (rad/s).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    eps: np.ndarray
+    alpha: np.ndarray
+    tip: np.ndarray
+    tip_desired: np.ndarray
+    q_ref: np.ndarray
+    q_plan: np.ndarray
+    tau: np.ndarray
+    modal: np.ndarray
+    strategy: str
+    arm_hash: str
+    settings: dict = field(default_factory=dict)
+    wall_time: float = 0.0
+
+    @property
+    def tip_error(self) -> np.ndarray:
+        """|tip - tip_desired| (T,) m."""
+        return np.linalg.norm(self.tip - self.tip_desired, axis=-1)
+
+    @property
+    def tip_error_rms(self) -> float:
+        return float(np.sqrt(np.mean(self.tip_error**2)))
+
+    @property
+    def tip_error_max(self) -> float:
+        return float(np.max(self.tip_error))
+
+    @property
+    def micro_correction(self) -> np.ndarray:
+        """q_ref - q_plan over the micro joints (T, m) rad (zero where the plan is not
+        corrected)."""
+        n = self.q.shape[1] - self._n_micro
+        return (self.q_ref - self.q_plan)[:, n:]
+
+    @property
+    def _n_micro(self) -> int:
+        return int(self.settings.get("n_micro", 0))
+
+    @property
+    def micro_correction_rms(self) -> float:
+        c = self.micro_correction
+        return float(np.sqrt(np.mean(np.sum(c**2, axis=1)))) if c.size else 0.0
+
+    @property
+    def micro_rate_rms(self) -> float:
+        """RMS of the micro joints' measured velocity minus the plan's (rad/s)."""
+        n = self.q.shape[1] - self._n_micro
+        dt = float(self.settings.get("dt", 1.0))
+        plan_rate = np.gradient(self.q_plan[:, n:], dt, axis=0)
+        r = self.qd[:, n:] - plan_rate
+        return float(np.sqrt(np.mean(np.sum(r**2, axis=1)))) if r.size else 0.0
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        span = float(self.t[-1] - self.t[0])
+        return span / self.wall_time if self.wall_time > 0 else float("inf")
+
+    def summary(self) -> dict:
+        return {
+            "strategy": self.strategy,
+            "tip_error_rms_m": self.tip_error_rms,
+            "tip_error_max_m": self.tip_error_max,
+            "micro_correction_rms_rad": self.micro_correction_rms,
+            "micro_rate_rms_rad_s": self.micro_rate_rms,
+            "duration_s": float(self.t[-1] - self.t[0]),
+        }
+
+    _ARRAYS = ("t", "q", "qd", "eps", "alpha", "tip", "tip_desired", "q_ref", "q_plan", "tau")
+
+    def save(self, filename) -> None:
+        """Save to a ``.npz`` file (arrays + strategy, arm hash and settings as JSON)."""
+        import json
+
+        filename = str(filename)
+        if not filename.endswith(".npz"):
+            raise SimulationError(f"filename {filename!r}: Simulation.save writes .npz files")
+        arrays = {k: getattr(self, k) for k in (*self._ARRAYS, "modal")}
+        meta = {
+            "strategy": self.strategy,
+            "arm_hash": self.arm_hash,
+            "settings": self.settings,
+            "wall_time": self.wall_time,
+        }
+        np.savez_compressed(filename, meta=np.array(json.dumps(meta)), **arrays)
+
+    @classmethod
+    def load(cls, filename) -> Simulation:
+        import json
+        import os
+
+        filename = str(filename)
+        if not os.path.isfile(filename):
+            raise SimulationError(f"simulation file {filename!r} does not exist")
+        with np.load(filename, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in (*cls._ARRAYS, "modal")}
+        return cls(**arrays, **meta)
+
+    def check_arm(self, arm) -> None:
+        if self.arm_hash != arm.hash:
+            raise ArmMismatchError(
+                f"simulation was made for arm {self.arm_hash[:12]}..., not {arm.name!r} "
+                f"({arm.hash[:12]}...)"
+            )
+
+
+# ---------------------------------------------------------------------- helpers
+def _check_plan(arm, plan) -> None:
+    check = getattr(plan, "check_arm", None)
+    if callable(check):
+        check(arm)
+        return
+    if getattr(plan, "arm_hash", None) != arm.hash:
+        raise ArmMismatchError(
+            f"plan was made for arm {str(getattr(plan, 'arm_hash', None))[:12]}..., not for "
+            f"{arm.name!r} ({arm.hash[:12]}...)"
+        )
+
+
+def _plan_for(arm, plan, strategy, seed):
+    if strategy in ("full", "none") or getattr(plan, "strategy", None) == strategy:
+        return plan
+    from .plan import plan_baseline
+
+    return plan_baseline(arm, plan.path, strategy=strategy, seed=seed)
+
+
+def _gravity_vector(arm, gravity) -> np.ndarray:
+    if gravity is False or gravity is None:
+        return np.zeros(3)
+    if gravity is True:
+        if arm.plane is not None:
+            return -9.81 * arm.plane[:, 1]
+        return np.array([0.0, 0.0, -9.81])
+    g = np.asarray(gravity, dtype=float)
+    if g.shape != (arm.task_dim,) or not np.all(np.isfinite(g)):
+        raise SimulationError(
+            f"gravity = {gravity!r}; expected False, True (9.81 m/s^2 along -y of the task "
+            f"plane, or -z for spatial arms) or a task-space vector of shape ({arm.task_dim},)"
+        )
+    return arm.from_task(g) if arm.plane is not None else g
+
+
+def _fast_to_pin(arm, q_pin0, c_idx, c_q, l_idx, l_q):
+    def to_pin(q):
+        qp = q_pin0.copy()
+        qp[c_q] = np.cos(q[c_idx])
+        qp[c_q + 1] = np.sin(q[c_idx])
+        if l_idx.size:
+            qp[l_q] = q[l_idx]
+        return qp
+
+    return to_pin
+
+
+def _compensation_maps(arm, q_plan: np.ndarray, threshold: float) -> tuple[np.ndarray, bool]:
+    """``-J_m^+ J_defl`` at every planned sample (T, m, n_deflection); damped near
+    singularities.  Returns the maps and whether any was damped."""
+    maps = np.zeros((len(q_plan), arm.n_micro, arm.n_deflection))
+    damped = False
+    for k, q in enumerate(q_plan):
+        _, Jm = arm.jacobians(q)
+        inv = damped_pinv(Jm, threshold)
+        damped |= inv.damped
+        maps[k] = -inv.matrix @ arm.deflection_jacobian(q)
+    return maps, damped
+
+
+# ---------------------------------------------------------------------- simulate
+def simulate(
+    arm,
+    plan,
+    duration: float | None = None,
+    strategy: str = "full",
+    dt: float = 1e-3,
+    *,
+    gains: Gains | None = None,
+    substeps: int = 1,
+    n_segments: int = 8,
+    rotor_inertia="default",
+    model=None,
+    gravity=False,
+    disturbance: Disturbance | None = None,
+    extend: str | None = None,
+    iterations: int = 1,
+    singular_threshold: float = 1e-3,
+    seed: int = 0,
+    progress=False,
+) -> Simulation:
+    """Run ``plan`` on the flexible arm in closed loop (see the module docstring).
+
+    duration: simulated time (s), default the plan's span; longer needs ``extend="hold"`` (the
+    reference stays at the last sample).  dt: control period (s).  substeps: RK4 steps per
+    period.  n_segments / model: the :class:`~mmm.dynamics.FlexibleModel` (built with
+    ``n_segments`` segments per link unless given).  gravity: False, True or a task vector
+    (m/s^2).  iterations: 1 = the paper's one-step compensation with maps precomputed along
+    the plan; > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
+    progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+    """
+    from .dynamics.measure import deflection, deflection_map
+    from .dynamics.model import FlexibleModel
+
+    if strategy not in STRATEGIES:
+        raise SimulationError(f"strategy = {strategy!r}; valid: {list(STRATEGIES)}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise SimulationError(f"dt = {dt!r}; expected a control period > 0 s")
+    if int(substeps) != substeps or substeps < 1:
+        raise SimulationError(f"substeps = {substeps!r}; expected an integer >= 1")
+    if extend is not None and extend not in EXTEND:
+        raise SimulationError(f"extend = {extend!r}; valid: {[None, *EXTEND]}")
+    _check_plan(arm, plan)
+    plan = _plan_for(arm, plan, strategy, seed)
+    t_plan = np.asarray(plan.t, dtype=float)
+    q_samples = np.asarray(plan.q, dtype=float)
+    if q_samples.ndim != 2 or q_samples.shape[1] != arm.nq or len(t_plan) != len(q_samples):
+        raise SimulationError(
+            f"plan.q has shape {q_samples.shape} for {len(t_plan)} times; expected "
+            f"({len(t_plan)}, {arm.nq})"
+        )
+    if len(t_plan) < 2:
+        raise SimulationError("the plan has fewer than 2 samples; nothing to interpolate")
+    span = float(t_plan[-1] - t_plan[0])
+    if duration is None:
+        duration = span
+    if not (np.isfinite(duration) and duration > 0):
+        raise SimulationError(f"duration = {duration!r}; expected > 0 s")
+    if duration > span + 1e-9 and extend is None:
+        raise SimulationError(
+            f"duration = {duration:g} s is longer than the plan's time span {span:g} s; pass "
+            f"extend='hold' to hold the last planned configuration, or duration <= {span:g}"
+        )
+    gains = gains if gains is not None else default_gains(arm)
+    kp = np.broadcast_to(np.asarray(gains.kp, dtype=float), (arm.nq,)).copy()
+    kd = np.broadcast_to(np.asarray(gains.kd, dtype=float), (arm.nq,)).copy()
+    if np.any(kp < 0) or np.any(kd < 0) or not np.all(np.isfinite(kp + kd)):
+        raise SimulationError(f"gains kp={kp.tolist()}, kd={kd.tolist()} must be finite, >= 0")
+    g_world = _gravity_vector(arm, gravity)
+    if isinstance(rotor_inertia, str) and rotor_inertia == "default":
+        rotor_inertia = default_rotor_inertia(arm)
+    if model is None:
+        model = FlexibleModel(
+            arm, n_segments=n_segments, gravity=g_world, rotor_inertia=rotor_inertia
+        )
+    elif model.arm.hash != arm.hash:
+        raise ArmMismatchError(
+            f"model was built for arm {model.arm.name!r} ({model.arm.hash[:12]}...), not for "
+            f"{arm.name!r} ({arm.hash[:12]}...)"
+        )
+    fm = model
+    fm.segments.model.gravity = pin.Motion(g_world, np.zeros(3))
+    rigid = pin.Model(arm.model)
+    for jt, Jr in zip(arm.joints, rotor_inertias(arm, fm.rotor_inertia), strict=True):
+        rigid.armature[jt.idx_v] += Jr
+    rigid.gravity = pin.Motion(g_world, np.zeros(3))
+    rdata = rigid.createData()
+
+    # --- reference trajectory (C2 cubic spline in time), sampled at the control steps
+    n_steps = round(duration / dt)
+    t = t_plan[0] + dt * np.arange(n_steps + 1)
+    spline = CubicSpline(t_plan, q_samples, axis=0)
+    tip_spline = CubicSpline(t_plan, np.asarray(plan.path.points, dtype=float), axis=0)
+    tc = np.minimum(t, t_plan[-1])
+    q_plan = spline(tc)
+    qd_plan = spline(tc, 1)
+    qdd_plan = spline(tc, 2)
+    tip_des = tip_spline(tc)
+    after = t > t_plan[-1]
+    qd_plan[after] = 0.0
+    qdd_plan[after] = 0.0
+
+    compensate = strategy in ("full", "tip")
+    if compensate and iterations == 1:
+        maps, was_damped = _compensation_maps(arm, q_plan, singular_threshold)
+        if was_damped:
+            warnings.warn(
+                f"strategy {strategy!r}: the micro Jacobian is near singular along the plan; "
+                "the compensation uses a damped inverse there",
+                SingularityWarning,
+                stacklevel=2,
+            )
+    C = deflection_map(fm)
+    nq, nm = arm.nq, fm.n_modes
+    micro = arm.micro_idx
+    c_idx = np.flatnonzero([j.kind == "continuous" for j in arm.joints])
+    l_idx = np.flatnonzero([j.kind != "continuous" for j in arm.joints])
+    idx_q = np.array([j.idx_q for j in arm.joints])
+    to_pin = _fast_to_pin(arm, pin.neutral(rigid), c_idx, idx_q[c_idx], l_idx, idx_q[l_idx])
+    idx_v = np.array([j.idx_v for j in arm.joints])
+
+    dist = disturbance or Disturbance()
+    seg = fm.segments
+    tip_fid = seg.tip_frame
+    T_red = fm.T
+
+    # --- state and records
+    x = np.concatenate([q_plan[0], np.zeros(nm)])
+    xd = np.concatenate([qd_plan[0], np.zeros(nm)])
+    T = n_steps + 1
+    rec_q = np.zeros((T, nq))
+    rec_qd = np.zeros((T, nq))
+    rec_tip = np.zeros((T, arm.task_dim))
+    rec_qref = np.zeros((T, nq))
+    rec_tau = np.zeros((T, nq))
+    rec_modal = np.zeros((T, nm))
+    rec_defl = np.zeros((T, arm.n_deflection))
+    h = dt / substeps
+    K, D = fm.K, fm.D
+    accel = fm._accel
+    report = progress if callable(progress) else None
+    next_report = 0.1
+    wall0 = time.perf_counter()
+    for k in range(T):
+        # measurement
+        qp_seg = fm.segment_configuration(x)
+        pin.forwardKinematics(seg.model, seg.data, qp_seg)
+        pin.updateFramePlacement(seg.model, seg.data, tip_fid)
+        tip = arm.to_task(seg.data.oMf[tip_fid].translation)
+        delta = deflection(fm, x, forward=False).vector()
+        delta_rate = C @ xd[nq:]
+        if dist.deflection is not None:
+            extra = np.asarray(dist.deflection(t[k]), dtype=float)
+            if extra.shape != (arm.n_deflection,):
+                raise SimulationError(
+                    f"disturbance.deflection(t) has shape {extra.shape}; expected "
+                    f"({arm.n_deflection},) = [eps; alpha]"
+                )
+            delta = delta + extra
+            tip = tip + arm.deflection_jacobian(x[:nq]) @ extra
+        # reference and compensation
+        q_ref = q_plan[k].copy()
+        qd_ref = qd_plan[k].copy()
+        if compensate:
+            if iterations == 1:
+                q_ref[micro] += maps[k] @ delta
+                qd_ref[micro] += maps[k] @ delta_rate
+            else:
+                nf, kk = len(arm.flexible), arm.planes_per_link
+                e = delta[: nf * kk].reshape((nf, kk) if kk > 1 else (nf,))
+                a = delta[nf * kk :].reshape((nf, kk) if kk > 1 else (nf,))
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", SingularityWarning)
+                    comp = arm.compensate(q_plan[k], e, a, iterations=iterations)
+                q_ref = comp.q
+                qd_ref[micro] += arm.micro_deflection_map(q_plan[k]) @ delta_rate
+        # computed torque on the rigid model + PD
+        q, qd = x[:nq], xd[:nq]
+        a_cmd = qdd_plan[k] + kd * (qd_ref - qd) + kp * (q_ref - q)
+        qpr = to_pin(q)
+        vr = np.zeros(rigid.nv)
+        vr[idx_v] = qd
+        ar = np.zeros(rigid.nv)
+        ar[idx_v] = a_cmd
+        tau = pin.rnea(rigid, rdata, qpr, vr, ar)[idx_v]
+        rec_q[k], rec_qd[k], rec_tip[k] = q, qd, tip
+        rec_qref[k], rec_tau[k], rec_modal[k], rec_defl[k] = q_ref, tau, x[nq:], delta
+        if k == T - 1:
+            break
+        f_ext = np.zeros(fm.nx)
+        f_ext[:nq] = tau
+        if dist.tip_force is not None:
+            F = np.asarray(dist.tip_force(t[k]), dtype=float)
+            if F.shape != (arm.task_dim,):
+                raise SimulationError(
+                    f"disturbance.tip_force(t) has shape {F.shape}; expected ({arm.task_dim},) N"
+                )
+            Fw = arm.from_task(F) if arm.plane is not None else F
+            J = pin.computeFrameJacobian(
+                seg.model, seg.data, qp_seg, tip_fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )[:3]
+            f_ext += T_red.T @ (J.T @ Fw)
+        # RK4 with the torque held over the period
+        for _ in range(substeps):
+            x, xd = _rk4(accel, K, D, x, xd, f_ext, h)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
+            raise SimulationError(
+                f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or raise "
+                "substeps"
+            )
+        if progress and (k + 1) / T >= next_report:
+            frac = (k + 1) / T
+            if report is not None:
+                report(frac, t[k])
+            else:
+                print(
+                    f"mmm.simulate [{strategy}]: {100 * frac:3.0f} % (t = {t[k]:.2f} s)",
+                    file=sys.stderr,
+                )
+            next_report += 0.1
+    wall = time.perf_counter() - wall0
+    nf, kk = len(arm.flexible), arm.planes_per_link
+    shape = (T, nf) if kk == 1 else (T, nf, kk)
+    settings = {
+        "dt": dt,
+        "substeps": int(substeps),
+        "n_segments": fm.segments.n_segments,
+        "kp": kp.tolist(),
+        "kd": kd.tolist(),
+        "gravity": g_world.tolist(),
+        "iterations": int(iterations),
+        "extend": extend,
+        "n_micro": int(arm.n_micro),
+        "plan_strategy": getattr(plan, "strategy", None),
+    }
+    return Simulation(
+        t=t,
+        q=rec_q,
+        qd=rec_qd,
+        eps=rec_defl[:, : nf * kk].reshape(shape),
+        alpha=rec_defl[:, nf * kk :].reshape(shape),
+        tip=rec_tip,
+        tip_desired=tip_des,
+        q_ref=rec_qref,
+        q_plan=q_plan,
+        tau=rec_tau,
+        modal=rec_modal,
+        strategy=strategy,
+        arm_hash=arm.hash,
+        settings=settings,
+        wall_time=wall,
+    )
+
+
+def _rk4(accel, K, D, x, xd, f, h):
+    """One classical RK4 step of ``xdd = accel(x, xd, f - K x - D xd)``."""
+
+    def acc(x_, xd_):
+        return accel(x_, xd_, f - K @ x_ - D @ xd_)
+
+    a1 = acc(x, xd)
+    x2, v2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
+    a2 = acc(x2, v2)
+    x3, v3 = x + 0.5 * h * v2, xd + 0.5 * h * a2
+    a3 = acc(x3, v3)
+    x4, v4 = x + h * v3, xd + h * a3
+    a4 = acc(x4, v4)
+    x_new = x + (h / 6.0) * (xd + 2 * v2 + 2 * v3 + v4)
+    xd_new = xd + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
+    return x_new, xd_new
