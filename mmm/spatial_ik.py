@@ -37,6 +37,7 @@ __all__ = [
     "ChainPoints",
     "SerialChain",
     "SubArmSolutions",
+    "batch_compensability",
     "batch_split_ik",
     "solve_sub_arm",
     "sub_arm_solutions",
@@ -93,6 +94,8 @@ class SerialChain:
         div = model.frames[arm._div_fid]
         tip = model.frames[arm._tip_fid]
         self.div_joint = ids.index(div.parentJoint)
+        if self.div_joint != arm.n_macro - 1:
+            raise MmmError("the division frame is not on the last macro joint's body")
         self.div_offset = div.placement.translation.copy()
         self.tip_offset = tip.placement.translation.copy()
         if ids.index(tip.parentJoint) != self.nq - 1:
@@ -100,33 +103,71 @@ class SerialChain:
         self.plane = arm.plane
         self.task_dim = arm.task_dim
 
+    def _walk(self, q, k0: int, k1: int, R, o, rotations=None):
+        """Joints ``k0..k1-1`` from the frame (R, o) of joint ``k0 - 1``: their world origins and
+        axes (..., k1 - k0, 3) and the frame of joint ``k1 - 1`` (``rotations``: a list that
+        collects each joint's world rotation)."""
+        origins, axes = [], []
+        for k in range(k0, k1):
+            o = o + R @ self.p0[k]
+            if self.prismatic[k]:
+                R = R @ self.R0[k]
+                a = R @ self.axis[k]
+                o = o + a * q[..., k, None]
+            else:
+                a = R @ self.R0axis[k]
+                qk = q[..., k, None, None]
+                R = R @ (self.R0[k] + np.sin(qk) * self.R0K[k] + (1.0 - np.cos(qk)) * self.R0K2[k])
+            origins.append(o)
+            axes.append(a)
+            if rotations is not None:
+                rotations.append(R)
+        return np.stack(origins, axis=-2), np.stack(axes, axis=-2), R, o
+
     def points(self, q) -> ChainPoints:
         """World joint origins, axes, division point and tip for ``q`` of shape (..., nq)."""
         q = np.asarray(q, dtype=float)
         batch = q.shape[:-1]
+        R0 = np.broadcast_to(np.eye(3), (*batch, 3, 3))
+        o0 = np.zeros((*batch, 3))
+        M = self.div_joint + 1
+        om, am, R, o = self._walk(q, 0, M, R0, o0)
+        div = o + R @ self.div_offset
+        ou, au, R, o = self._walk(q, M, self.nq, R, o)
+        tip = o + R @ self.tip_offset
+        origins = np.concatenate([om, ou], axis=-2)
+        axes = np.concatenate([am, au], axis=-2)
+        return ChainPoints(origins=origins, axes=axes, division=div, tip=tip)
+
+    def base(self, q, which: str):
+        """Frame (R, o) from which sub-arm ``which`` starts (identity for the macro)."""
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
         R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
         o = np.zeros((*batch, 3))
-        origins = np.empty((*batch, self.nq, 3))
-        axes = np.empty((*batch, self.nq, 3))
-        div = None
-        for k in range(self.nq):
-            o = o + np.einsum("...ij,j->...i", R, self.p0[k])
-            qk = q[..., k, None, None]
-            if self.prismatic[k]:
-                Rk = R @ self.R0[k]
-                axes[..., k, :] = np.einsum("...ij,j->...i", Rk, self.axis[k])
-                o = o + axes[..., k, :] * q[..., k, None]
-                origins[..., k, :] = o
-            else:
-                local = self.R0[k] + np.sin(qk) * self.R0K[k] + (1.0 - np.cos(qk)) * self.R0K2[k]
-                axes[..., k, :] = np.einsum("...ij,j->...i", R, self.R0axis[k])
-                origins[..., k, :] = o
-                Rk = R @ local
-            R = Rk
-            if k == self.div_joint:
-                div = o + np.einsum("...ij,j->...i", R, self.div_offset)
-        tip = o + np.einsum("...ij,j->...i", R, self.tip_offset)
-        return ChainPoints(origins=origins, axes=axes, division=div, tip=tip)
+        if which == "micro":
+            _, _, R, o = self._walk(q, 0, self.div_joint + 1, R, o)
+        return R, o
+
+    def end_and_jacobian(self, q, which: str, base):
+        """Task position of the sub-arm's end and its Jacobian w.r.t. the sub-arm's joints,
+        (..., d) and (..., d, n), from the sub-arm's base frame (see :meth:`base`)."""
+        R, o = base
+        if which == "macro":
+            org, ax, R, o = self._walk(q, 0, self.div_joint + 1, R, o)
+            end = o + R @ self.div_offset
+            pris = self.prismatic[: self.div_joint + 1]
+        else:
+            org, ax, R, o = self._walk(q, self.div_joint + 1, self.nq, R, o)
+            end = o + R @ self.tip_offset
+            pris = self.prismatic[self.div_joint + 1 :]
+        cols = np.cross(ax, end[..., None, :] - org)
+        if pris.any():
+            cols = np.where(pris[:, None], ax, cols)
+        J = np.swapaxes(cols, -1, -2)
+        if self.plane is not None:
+            return end @ self.plane, np.swapaxes(self.plane, 0, 1) @ J
+        return end, J
 
     def to_task(self, x: np.ndarray) -> np.ndarray:
         return x @ self.plane if self.plane is not None else x
@@ -145,6 +186,45 @@ class SerialChain:
     def sub_end(self, pts: ChainPoints, which: str) -> np.ndarray:
         return self.to_task(pts.division if which == "macro" else pts.tip)
 
+    def compensability(self, q) -> np.ndarray:
+        """Batched :meth:`Arm.compensability` (eq. 32) for ``q`` (..., nq); 0 where the micro
+        Jacobian is singular, ``inf`` for an arm without flexible links."""
+        arm = self.arm
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        if not arm.flexible:
+            return np.full(batch, np.inf)
+        rots: list = []
+        R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
+        o = np.zeros((*batch, 3))
+        org, _, R, o = self._walk(q, 0, self.nq, R, o, rotations=rots)
+        tip = o + R @ self.tip_offset
+        nf, k = len(arm.flexible), arm.planes_per_link
+        cols = np.empty((*batch, 3, 2 * nf * k))
+        for i, f in enumerate(arm.flexible):
+            kk = f.macro_index
+            RB = rots[kk] @ f.beam_rotation
+            oB = org[..., kk, :] + rots[kk] @ f.tip_point
+            r = tip - oB
+            for plane in range(k):
+                c = i * k + plane
+                cols[..., c] = RB[..., :, 1 + plane]
+                axis = RB[..., :, 2] if plane == 0 else -RB[..., :, 1]
+                cols[..., nf * k + c] = np.cross(axis, r)
+        Jdef = np.swapaxes(self.plane, 0, 1) @ cols if self.plane is not None else cols
+        base = self.base(q, "micro")
+        _, Jm = self.end_and_jacobian(q, "micro", base)
+        s = np.linalg.svd(Jm, compute_uv=False)
+        ok = s[..., -1] > 1e-10 * np.maximum(s[..., 0], 1e-300)
+        eye = np.eye(Jm.shape[-1])
+        safe = np.where(ok[..., None, None], Jm, eye)
+        Jd = -np.linalg.solve(safe, Jdef)
+        Jt = Jd * arm.deflection_scale() / arm.costs[arm.micro_idx][:, None]
+        lam = np.linalg.eigvalsh(Jt @ np.swapaxes(Jt, -1, -2))[..., -1]
+        with np.errstate(divide="ignore"):
+            ic = np.where(lam > 0, 1.0 / np.where(lam > 0, lam, 1.0), np.inf)
+        return np.where(ok, ic, 0.0)
+
 
 def chain_of(arm) -> SerialChain:
     """The arm's cached :class:`SerialChain`."""
@@ -153,6 +233,12 @@ def chain_of(arm) -> SerialChain:
         ch = SerialChain(arm)
         arm._serial_chain = ch
     return ch
+
+
+def batch_compensability(arm, q) -> np.ndarray:
+    """Compensability ``Ic`` (eq. 32) of configurations ``q`` (..., nq), batched; equals
+    :meth:`Arm.compensability` row by row (for square micros: m == task_dim)."""
+    return chain_of(arm).compensability(q)
 
 
 def _indices(arm, which: str) -> np.ndarray:
@@ -201,7 +287,7 @@ def _project(arm, q: np.ndarray, idx) -> np.ndarray:
     return q
 
 
-def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters: int = 80):
+def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters: int = 60):
     """Projected Levenberg-Marquardt on rows of ``q`` (B, nq); returns (q, error norm).
 
     Each iteration only touches the rows still active (not converged to ``_TOL``, not stalled).
@@ -209,7 +295,9 @@ def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters:
     ch = chain_of(arm)
     q = _project(arm, np.array(q, dtype=float), idx)
     target = np.broadcast_to(np.asarray(target, dtype=float), (len(q), ch.task_dim))
-    err = target - ch.sub_end(ch.points(q), which)
+    Rb, ob = ch.base(q, which)  # the other sub-arm does not move
+    x, J = ch.end_and_jacobian(q, which, (Rb, ob))
+    err = target - x
     e2 = np.sum(err**2, axis=-1)
     mu = np.full(q.shape[0], 1e-3)
     slow = np.zeros(q.shape[0], dtype=int)  # consecutive iterations with < 10 % progress
@@ -220,23 +308,28 @@ def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters:
         act = np.flatnonzero((e2 > _TOL**2) & (mu < 1e6) & (slow < 6))
         if act.size == 0:
             break
-        qa, ea = q[act], err[act]
-        J = ch.sub_jacobian(ch.points(qa), which)
-        JT = np.swapaxes(J, -1, -2)
-        scale = np.einsum("bij,bij->b", J, J) / n
-        A = JT @ J + (mu[act] * np.maximum(scale, 1e-12))[:, None, None] * eye
+        qa, ea, Ja = q[act], err[act], J[act]
+        JT = np.swapaxes(Ja, -1, -2)
+        scale = np.einsum("bij,bij->b", Ja, Ja) / n
+        A = JT @ Ja + (mu[act] * np.maximum(scale, 1e-12))[:, None, None] * eye
         dq = np.linalg.solve(A, JT @ ea[..., None])[..., 0]
         big = np.max(np.abs(dq), axis=-1, keepdims=True)
         dq = dq * np.minimum(1.0, 0.5 / np.maximum(big, 1e-300))
         q_new = qa.copy()
         q_new[:, idx] += dq
         q_new = _project(arm, q_new, idx)
-        err_new = target[act] - ch.sub_end(ch.points(q_new), which)
+        x_new, J_new = ch.end_and_jacobian(q_new, which, (Rb[act], ob[act]))
+        err_new = target[act] - x_new
         e2_new = np.sum(err_new**2, axis=-1)
         better = e2_new < e2[act]
         slow[act] = np.where(e2_new > 0.81 * e2[act], slow[act] + 1, 0)
         acc = act[better]
-        q[acc], err[acc], e2[acc] = q_new[better], err_new[better], e2_new[better]
+        q[acc], err[acc], e2[acc], J[acc] = (
+            q_new[better],
+            err_new[better],
+            e2_new[better],
+            J_new[better],
+        )
         mu[act] = np.clip(np.where(better, mu[act] / 3.0, mu[act] * 4.0), 1e-9, 1e6)
     return q, np.sqrt(e2)
 

@@ -215,3 +215,15 @@ def test_spatial_eps_shape_is_checked(arm):
     q = np.zeros(arm.nq)
     with pytest.raises(mmm.InputError, match=r"one row of 2 bending planes"):
         arm.tip(q, np.zeros(2), np.zeros(2))
+
+
+@pytest.mark.parametrize("urdf", ["spatial_6dof.urdf", "paper_4dof.urdf"])
+def test_batch_compensability_equals_arm_compensability(urdf):
+    arm = mmm.load(ROOT / "urdf" / urdf)
+    qs = np.random.default_rng(7).uniform(-2.5, 2.5, (50, arm.nq))
+    ic = spatial_ik.batch_compensability(arm, qs)
+    ref = np.array([arm.compensability(q) for q in qs])
+    np.testing.assert_allclose(ic, ref, rtol=1e-10)
+    # a singular micro (elbow straight) gives 0 in both
+    q = np.zeros(arm.nq)
+    assert spatial_ik.batch_compensability(arm, q[None])[0] == arm.compensability(q) == 0.0
