@@ -5,6 +5,7 @@ Load an annotated URDF (:func:`load`), compensate measured deflections with the 
 the split inverse kinematics of task space division (:func:`split_ik`, eqs. 14-20).
 """
 
+from . import paths
 from .annotations import NAMESPACE, Annotations, ArmSpec, FlexibleSpec, JointSpec
 from .arm import Arm, Compensation, FlexibleLink, InputError, Jacobians, JointInfo
 from .compose import ComposeError, compose
@@ -19,6 +20,9 @@ from .errors import (
 )
 from .ik import IKSolution, Reach, reach, split_ik
 from .load import UrdfError, example_robot_data_dir, load
+from .paths import Path
+from .plan import Plan
+from .planner import plan, plan_baseline
 from .simulate import Simulation, simulate
 from .view import View, view
 
@@ -43,6 +47,8 @@ __all__ = [
     "JointSpec",
     "MissingFileError",
     "MmmError",
+    "Path",
+    "Plan",
     "Reach",
     "Simulation",
     "SingularityWarning",
@@ -54,6 +60,9 @@ __all__ = [
     "example_robot_data_dir",
     "load",
     "natural_frequencies",
+    "paths",
+    "plan",
+    "plan_baseline",
     "reach",
     "simulate",
     "split_ik",

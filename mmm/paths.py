@@ -1,0 +1,228 @@
+"""Task-space paths: sampled tip positions with a time stamp per sample.
+
+A :class:`Path` holds ``points`` (N, task_dim) in metres and ``t`` (N,) in seconds, uniform over
+``duration``.  Build one with :func:`circle` (centre + start point, the paper's way, section 3),
+:func:`line` or :func:`waypoints`; :func:`check_reachable` refuses a path with a sample outside
+the arm's workspace (:class:`~mmm.errors.UnreachableError` naming the first such sample).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MmmError, UnreachableError
+
+__all__ = [
+    "Path",
+    "PathError",
+    "Workspace",
+    "check_reachable",
+    "circle",
+    "line",
+    "waypoints",
+    "workspace",
+]
+
+
+class PathError(MmmError, ValueError):
+    """A malformed path request (shapes, sample counts, durations, degenerate geometry)."""
+
+
+@dataclass(frozen=True)
+class Path:
+    """A sampled tip path: ``points`` (N, d) m, ``t`` (N,) s, ``kind`` and its ``params``."""
+
+    points: np.ndarray
+    t: np.ndarray
+    kind: str = "waypoints"
+    params: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        pts = np.asarray(self.points, dtype=float)
+        t = np.asarray(self.t, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 1:
+            raise PathError(f"points has shape {pts.shape}; expected (N, 2) or (N, 3), N >= 1")
+        if t.shape != (len(pts),):
+            raise PathError(f"t has shape {t.shape}; expected ({len(pts)},), one time per point")
+        if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(t))):
+            raise PathError("points and t must be finite (no NaN or inf)")
+        if len(t) > 1 and np.any(np.diff(t) <= 0):
+            raise PathError("t must be strictly increasing")
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "t", t)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def dim(self) -> int:
+        """Task-space dimension (2 planar, 3 spatial)."""
+        return self.points.shape[1]
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample, s."""
+        return float(self.t[-1] - self.t[0])
+
+    def to_dict(self) -> dict:
+        """JSON-ready description (lists instead of arrays)."""
+        return {
+            "points": self.points.tolist(),
+            "t": self.t.tolist(),
+            "kind": self.kind,
+            "params": self.params,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Path:
+        return cls(np.array(d["points"]), np.array(d["t"]), d.get("kind", "waypoints"), d["params"])
+
+
+def _times(samples: int, duration: float) -> np.ndarray:
+    if int(samples) != samples or samples < 2:
+        raise PathError(f"samples = {samples!r}; expected an integer >= 2")
+    if not (np.isfinite(duration) and duration > 0):
+        raise PathError(f"duration = {duration!r} s; expected a positive number")
+    return np.linspace(0.0, float(duration), int(samples))
+
+
+def _vec(v, name: str) -> np.ndarray:
+    arr = np.asarray(v, dtype=float)
+    if arr.shape not in ((2,), (3,)) or not np.all(np.isfinite(arr)):
+        raise PathError(
+            f"{name} = {np.asarray(v).tolist()}; expected 2 or 3 finite coordinates (m)"
+        )
+    return arr
+
+
+def circle(
+    center, start, samples: int = 120, duration: float = 4.0, turns: float = 1.0, normal=None
+):
+    """Circle through ``start`` about ``center`` (m), ``turns`` revolutions in ``duration`` s.
+
+    Planar: counter-clockwise for ``turns > 0``.  Spatial: right-handed about ``normal``
+    (default +z), which must be perpendicular to ``start - center``.  The last sample returns
+    to the start when ``turns`` is an integer.
+    """
+    c, s = _vec(center, "center"), _vec(start, "start")
+    if c.shape != s.shape:
+        raise PathError(f"center has {c.size} coordinates but start has {s.size}")
+    r_vec = s - c
+    radius = float(np.linalg.norm(r_vec))
+    if radius < 1e-12:
+        raise PathError(f"start {s.tolist()} coincides with center {c.tolist()}: zero radius")
+    if not (np.isfinite(turns) and turns != 0):
+        raise PathError(f"turns = {turns!r}; expected a non-zero number of revolutions")
+    t = _times(samples, duration)
+    phi = 2 * np.pi * turns * t / t[-1]
+    if c.size == 2:
+        if normal is not None:
+            raise PathError("normal is only meaningful for a spatial (3-D) circle")
+        e1 = r_vec
+        e2 = np.array([-r_vec[1], r_vec[0]])
+        nrm = None
+    else:
+        n = np.array([0.0, 0.0, 1.0]) if normal is None else _vec(normal, "normal")
+        n = n / np.linalg.norm(n)
+        if abs(n @ r_vec) > 1e-9 * radius:
+            raise PathError(
+                f"normal {n.tolist()} is not perpendicular to start - center {r_vec.tolist()}"
+            )
+        e1, e2, nrm = r_vec, np.cross(n, r_vec), n.tolist()
+    pts = c + np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
+    params = {
+        "center": c.tolist(),
+        "start": s.tolist(),
+        "radius": radius,
+        "turns": float(turns),
+        "normal": nrm,
+        "duration": float(duration),
+    }
+    return Path(pts, t, "circle", params)
+
+
+def line(start, end, samples: int = 50, duration: float = 2.0) -> Path:
+    """Straight line from ``start`` to ``end`` (m) at constant speed over ``duration`` s."""
+    a, b = _vec(start, "start"), _vec(end, "end")
+    if a.shape != b.shape:
+        raise PathError(f"start has {a.size} coordinates but end has {b.size}")
+    t = _times(samples, duration)
+    s = t / t[-1]
+    pts = a + s[:, None] * (b - a)
+    params = {"start": a.tolist(), "end": b.tolist(), "duration": float(duration)}
+    return Path(pts, t, "line", params)
+
+
+def waypoints(points, samples: int | None = None, duration: float = 2.0) -> Path:
+    """Polyline through ``points`` (K, d) m; ``samples=None`` keeps the points as they are,
+    otherwise they are resampled at constant speed (uniform arc length)."""
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 2:
+        raise PathError(f"points has shape {pts.shape}; expected (K, 2) or (K, 3), K >= 2")
+    if not np.all(np.isfinite(pts)):
+        raise PathError("points must be finite (no NaN or inf)")
+    params = {"waypoints": pts.tolist(), "duration": float(duration)}
+    if samples is None:
+        return Path(pts, _times(len(pts), duration), "waypoints", params)
+    t = _times(samples, duration)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        raise PathError("waypoints are all the same point: zero-length path")
+    u = t / t[-1] * s[-1]
+    out = np.column_stack([np.interp(u, s, pts[:, k]) for k in range(pts.shape[1])])
+    return Path(out, t, "waypoints", params)
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Reachable set of the tip in task space: an annulus (shell) about the macro ``base`` (m),
+    the Minkowski sum of the macro (eq. 19) and micro (eq. 20) reach annuli."""
+
+    base: np.ndarray
+    r_min: float
+    r_max: float
+
+    def missing(self, points) -> np.ndarray:
+        """Distance (m) by which each point misses the workspace (0 inside)."""
+        r = np.linalg.norm(np.asarray(points, dtype=float) - self.base, axis=-1)
+        return np.maximum(np.maximum(r - self.r_max, self.r_min - r), 0.0)
+
+
+def workspace(arm) -> Workspace:
+    """The tip workspace of ``arm`` from its sub-arm reach (eqs. 19-20)."""
+    from .planner.region import reach_geometry
+
+    g = reach_geometry(arm)
+    r_max = g.macro_max + g.micro_max
+    r_min = max(0.0, g.macro_min - g.micro_max, g.micro_min - g.macro_max)
+    return Workspace(base=g.base, r_min=r_min, r_max=r_max)
+
+
+def check_reachable(arm, path: Path) -> None:
+    """Raise :class:`UnreachableError` for the first sample of ``path`` out of ``arm``'s reach."""
+    if not isinstance(path, Path):
+        raise PathError(f"expected an mmm.paths.Path, got {type(path).__name__}")
+    if path.dim != arm.task_dim:
+        raise PathError(
+            f"path points are {path.dim}-D but the arm's task space is {arm.task_dim}-D "
+            f"({'planar' if arm.task_dim == 2 else 'spatial'} arm {arm.name!r})"
+        )
+    ws = workspace(arm)
+    miss = ws.missing(path.points)
+    bad = np.flatnonzero(miss > 1e-12)
+    if bad.size:
+        i = int(bad[0])
+        p = path.points[i]
+        r = float(np.linalg.norm(p - ws.base))
+        raise UnreachableError(
+            f"path sample {i} (of {len(path)}) at {p.tolist()} m is out of reach of arm "
+            f"{arm.name!r}: distance {r:.6g} m from the base {ws.base.tolist()}, reachable "
+            f"[{ws.r_min:.6g}, {ws.r_max:.6g}] m; missing {float(miss[i]):.6g} m "
+            f"({bad.size} of {len(path)} samples unreachable)",
+            point=p,
+            index=i,
+            missing=float(miss[i]),
+        )

@@ -1,0 +1,86 @@
+"""Baseline strategies for the figures (paper Fig. 5a, 5b).
+
+* ``"fixed"``: the micro is held at a constant configuration and the macro alone tracks the
+  tip (a flexible arm without macro-micro architecture).  The micro configuration defaults to
+  the one the full planner picks for the first sample (``a1 = 1, a2 = 0``); the macro follows
+  by Newton steps on the Pinocchio model from the previous sample.
+* ``"tip"``: the division point is put on the task point (or as close as the micro's inner
+  radius allows) and the micro is folded (``p_m = 0``, eq. 14): it does not take part in the
+  planning and only compensates.  A folded 2R micro with equal links is singular (``Ic = 0``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import MmmError, UnreachableError
+from ..linalg import damped_pinv, wrap_angle
+
+__all__ = ["fixed_micro", "tip_division"]
+
+
+def _macro_newton(arm, q, p, iters: int = 60, tol: float = 1e-12) -> tuple[np.ndarray, float]:
+    """Move the macro joints of ``q`` to put the tip on ``p`` (micro frozen)."""
+    q = q.copy()
+    M = arm.macro_idx
+    err = p - arm.tip(q)
+    for _ in range(iters):
+        if np.linalg.norm(err) < tol:
+            break
+        J = arm.jacobians(q).macro
+        q[M] += damped_pinv(J, 1e-6).matrix @ err
+        err = p - arm.tip(q)
+    return q, float(np.linalg.norm(err))
+
+
+def fixed_micro(arm, path, q0) -> tuple[np.ndarray, np.ndarray]:
+    """Joint trajectory (N, nq) with the micro at ``q0``'s micro angles; returns (q, branches)."""
+    q = np.empty((len(path), arm.nq))
+    cur = np.asarray(q0, dtype=float).copy()
+    for i, p in enumerate(path.points):
+        cur, res = _macro_newton(arm, cur, p)
+        if res > 1e-9:
+            raise UnreachableError(
+                f"fixed-micro baseline: path sample {i} at {p.tolist()} m cannot be reached by "
+                f"the macro with the micro held at {cur[arm.micro_idx].tolist()} rad "
+                f"(residual {res:.3g} m)",
+                point=p,
+                index=i,
+                missing=res,
+            )
+        q[i] = cur
+    return q, np.ones((len(path), 2), dtype=int)
+
+
+def tip_division(arm, path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Division point on the task point, micro folded; returns (q, branches)."""
+    from ..ik import two_link_models
+    from .region import reach_geometry
+
+    g = reach_geometry(arm)
+    _, micro = two_link_models(arm)
+    q = np.empty((len(path), arm.nq))
+    prev = None
+    for i, p in enumerate(path.points):
+        pM = p.copy()
+        if g.micro_min > 0:
+            # as close as possible: on the micro's inner circle, towards the macro base
+            v = g.base - p
+            nv = np.linalg.norm(v)
+            pM = p + g.micro_min * (v / nv if nv > 0 else np.eye(arm.task_dim)[0])
+        if micro is not None and g.micro_min == 0:
+            sol = arm.ik(pM + 0.0, pM, branch=(branch, 1), q_seed=prev)  # places the macro
+            qi = sol.q.copy()
+            k1, k2 = micro.joints
+            qi[k1] = 0.0 if prev is None else prev[k1]
+            qi[k2] = float(wrap_angle(micro.s2 * (np.pi - micro.beta0)))
+        else:
+            qi = arm.ik(p, pM, branch=(branch, 1), q_seed=prev).q
+        res = float(np.linalg.norm(arm.tip(qi) - p))
+        if res > 1e-6:
+            raise MmmError(
+                f"tip-division baseline: sample {i} leaves the tip {res:.3g} m off the path"
+            )
+        q[i] = qi
+        prev = qi
+    return q, np.tile([branch, 1], (len(path), 1))

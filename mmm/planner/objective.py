@@ -1,0 +1,350 @@
+"""The planner's objective (brief section 1): minimise ``G = a2 * Ie - a1 * Ic``.
+
+``Ic`` is the compensability of eq. (32) (larger = less micro motion per unit deflection, so it
+is rewarded) and ``Ie`` the energy index of eq. (33) against the previous sample's
+configuration, with wrapped angle differences (so it is penalised).  The paper prints
+``G = a1 Ic + a2 Ie`` but calls for compensability to grow with ``a1``; only the signed form is
+consistent with its text and figures (see docs/planning.md).
+
+Two evaluators compute ``G`` for a batch of candidates (division point + IK branches):
+
+* :class:`PlanarEvaluator`, for planar arms whose macro and micro are closed-form 2R sub-arms:
+  all of IK, the Jacobians, ``Ic`` and ``Ie`` in closed form on complex numbers (a 2-D vector is
+  one complex number, a rotation one product), about 80 numpy calls per batch whatever its size.
+* :class:`GeneralEvaluator`, for every other arm (spatial arms, numeric sub-arms): batched
+  numeric split IK, then one Pinocchio-backed :meth:`Arm.compensability` per candidate.
+
+Both agree (tests compare them, and both with :meth:`Arm.compensability` /
+:meth:`Arm.energy`); infeasible candidates (IK failure, joint limits) get ``G = +inf``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MmmError
+
+__all__ = [
+    "Evaluation",
+    "GeneralEvaluator",
+    "PlanarEvaluator",
+    "Previous",
+    "make_evaluator",
+]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Objective terms for a batch: ``fitness`` G, ``compensability`` Ic, ``energy`` Ie (n,)."""
+
+    fitness: np.ndarray
+    compensability: np.ndarray
+    energy: np.ndarray
+
+
+@dataclass(frozen=True)
+class Previous:
+    """The previous sample's configuration ``q`` (rad) and evaluator-specific precomputation."""
+
+    q: np.ndarray
+    cache: object = None
+
+
+def _c(v) -> complex:
+    return complex(v[0], v[1])
+
+
+def _angle(z):
+    return np.arctan2(z.imag, z.real)
+
+
+class PlanarEvaluator:
+    """Closed-form batched objective for a planar 2R macro + 2R micro (the paper's arm)."""
+
+    @staticmethod
+    def unsupported(arm) -> str | None:
+        """Why this evaluator cannot handle ``arm`` (``None`` when it can)."""
+        from ..ik import two_link_models
+
+        if arm.plane is None:
+            return "the arm is spatial"
+        macro, micro = two_link_models(arm)
+        if macro is None or micro is None:
+            return "a sub-arm is not a planar 2R arm"
+        ch = arm._planar_chain
+        if np.linalg.norm(ch.r0[micro.joints[0]] - ch.div0) > 1e-9:
+            return "the micro's first joint is not at the division point"
+        if macro.joints != (0, 1) or micro.joints != (2, 3) or arm.nq != 4:
+            return "the chain is not macro joints 0, 1 then micro joints 2, 3"
+        for j in arm.joints:
+            if j.kind == "revolute" and (j.upper - j.lower) < 2 * np.pi:
+                return f"joint {j.name!r} has limits (closed form ignores them)"
+        return None
+
+    def __init__(self, arm):
+        why = self.unsupported(arm)
+        if why:
+            raise MmmError(f"PlanarEvaluator cannot handle arm {arm.name!r}: {why}")
+        from ..ik import two_link_models
+
+        self.arm = arm
+        macro, micro = two_link_models(arm)
+        ch = arm._planar_chain
+        self.base = _c(ch.r0[0])
+        self.a, self.b = macro.a, macro.b
+        self.am, self.bm = micro.a, micro.b
+        self.cM = (macro.a**2 - macro.b**2) / 2.0
+        self.cm = (micro.a**2 - micro.b**2) / 2.0
+        self.cab = np.array([[self.cM], [self.cm]])
+        self.aa = np.array([[macro.a**2], [micro.a**2]])
+        # link directions at q = 0: joint 0 -> 1 and joint 1 -> division point
+        seg = [ch.r0[1] - ch.r0[0], ch.div0 - ch.r0[1]]
+        lengths = [macro.a, macro.b]
+        c3, c4 = ch.costs
+        # S and P as linear maps of the rows of B (see terms): c2 for sum w^2 c^2, c0 for
+        # sum w^2 |c|^2.  The eps column n_i = u_i kappa_i (u_i the unit link direction),
+        # rotated by -90 deg like every other column.
+        c2 = np.zeros((2, 8), dtype=complex)
+        c0 = np.zeros((2, 8))
+        for i, k in enumerate(int(j) for j in ch.flex_joint):
+            kappa = -1j * _c(ch.flex_n0[i]) / (_c(seg[k]) / np.linalg.norm(seg[k]))
+            we2, wa2 = ch.eps_weight[i] ** 2, ch.alpha_weight[i] ** 2
+            c2[0, 1 + k] += we2 * kappa**2 / lengths[k] ** 2  # eps: (v_k / |v_k|)^2 kappa^2
+            c0[0, 0] += we2  # |n_i|^2 = 1 (row 0 of B is ones)
+            row = 7 if k == 0 else 6  # alpha column: tip minus the link's tip (x or dm)
+            c2[0, row] += wa2
+            c0[0, row] += wa2
+        c2[1, 6], c2[1, 4] = 1 / c3**2, 1 / c4**2  # micro columns: dm and v4
+        c0[1, 6], c0[1, 4] = 1 / c3**2, 1 / c4**2
+        self.c2, self.c0 = c2, c0
+        self.kweights = arm.weights.astype(float)
+        self._sides_cache: dict = {}
+
+    @staticmethod
+    def sides(branches) -> np.ndarray:
+        """Complex elbow sides for IK branches (+-1): ``-1j * branch``."""
+        return -1j * np.asarray(branches, dtype=float)
+
+    def previous(self, q_prev) -> Previous:
+        q_prev = self.arm.check_q(q_prev, "q_prev")
+        pts = self.arm._planar_chain.points(q_prev)
+        P = [_c(x) for x in pts.joints] + [_c(pts.tip)]
+        v = [P[k + 1] - P[k] for k in range(4)]
+        z = [v[0]] + [v[k] * np.conj(v[k - 1]) for k in (1, 2, 3)]
+        return Previous(q_prev, np.array([np.conj(x) / abs(x) for x in z])[:, None])
+
+    def terms(self, p: complex, pM, sides, prev: Previous | None):
+        """(Ic, Ie / lam) for complex division points ``pM`` (n,) and complex elbow sides
+        ``sides`` (2, n) (macro, micro; see :meth:`sides`).
+
+        Both sub-arm IKs (eqs. 17-18) in one pass on (2, n) arrays: for a 2R arm from ``o``
+        to ``t`` with links ``a``, ``b``, ``d = t - o`` and the elbow at ``o + d (u + s h)``,
+        ``u = 1/2 + (a^2 - b^2) / (2 |d|^2)``, ``h = sqrt(a^2 / |d|^2 - u^2)``, ``s = +-i``.
+        """
+        B = self._geometry(p, pM, sides)
+        ic = self._ic(B)
+        if prev is None:
+            return ic, None
+        # wrapped joint differences: angle of (relative link orientation) / (previous one)
+        Z = B[1:5] * B[0:4].conj()
+        Z *= prev.cache
+        dq = np.arctan2(Z.imag, Z.real)
+        return ic, self.kweights @ (dq * dq)
+
+    def _geometry(self, p, pM, sides):
+        """Rows 1, v1 (base->e), v2 (e->pM), v3 (pM->w), v4 (w->p), d (base->pM), dm (pM->p),
+        x (e->p) of both sub-arm IKs (complex, (8, n))."""
+        n = pM.shape[0]
+        B = np.empty((8, n), dtype=complex)
+        B[0] = 1.0
+        D = B[5:7]
+        np.subtract(pM, self.base, out=B[5])
+        np.subtract(p, pM, out=B[6])
+        r2 = (D * D.conj()).real
+        u = 0.5 + self.cab / r2
+        h = np.sqrt(np.maximum(self.aa / r2 - u * u, 0.0))
+        np.multiply(D, u + sides * h, out=B[1:5:2])
+        np.subtract(D, B[1:5:2], out=B[2:5:2])
+        np.add(B[6], B[2], out=B[7])
+        return B
+
+    def _ic(self, B):
+        """Ic of eq. (32) in closed form.
+
+        With ``Jt = T_m Jm^-1 Jd T_delta^-1``, the eigenvalues of ``Jt Jt^T`` are those of
+        ``S P^-1`` (``S = Jd W^2 Jd^T``, ``P = Jm T_m^-2 Jm^T``), the roots of
+        ``det(S - lambda P) = 0``; so ``Ic = 1 / lambda_max = 2 det P / (tau + sqrt(tau^2 -
+        4 det P det S))`` with ``tau = S11 P22 + S22 P11 - 2 S12 P12``.  A 2x2 ``sum_j w_j^2
+        c_j c_j^T`` is held as ``(sum w^2 |c|^2, sum w^2 c^2)`` (complex ``c``), which makes
+        both linear in the rows of ``B`` squared and turns determinants and ``tau`` into
+        complex products.  All columns may be rotated together (here by -90 deg), which
+        changes no eigenvalue.  ``Ic -> 0`` as the micro becomes singular (``det P -> 0``).
+        """
+        sq = self.c2 @ (B * B)  # (2, n): sum w^2 c^2 for S and P
+        ab = self.c0 @ (B * B.conj()).real  # (2, n): sum w^2 |c|^2
+        det = ab * ab - (sq * sq.conj()).real  # 4 det S, 4 det P
+        tau = ab[0] * ab[1] - (sq[0] * sq[1].conj()).real  # 2 tau
+        d_p = det[1]
+        return d_p / (tau + np.sqrt(np.maximum(tau * tau - det[0] * d_p, 0.0)) + 1e-300)
+
+    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
+        """A callable genomes (n,) -> G (n,) for the GA (the hot path)."""
+        pts = region.centres
+        p = complex(region.point[0], region.point[1])
+        nbr = region.n_branches
+        pm_table = np.repeat(pts[:, 0] + 1j * pts[:, 1], nbr)
+        key = (len(pts), nbr)
+        sides_table = self._sides_cache.get(key)
+        if sides_table is None:
+            sides = self.sides(region.branches_of(np.arange(nbr)))  # (nbr, 2)
+            sides_table = np.tile(sides, (len(pts), 1))
+            self._sides_cache[key] = sides_table
+        use_e = prev is not None and a2 != 0
+        terms = self.terms
+        ka = a2 * lam * self.kweights  # fold a2 * lam into the joint weights
+
+        if use_e:
+            cache = prev.cache
+
+            def fitness(genomes):
+                B = self._geometry(p, pm_table[genomes], sides_table[genomes].T)
+                Z = B[1:5] * B[0:4].conj()
+                Z *= cache
+                dq = np.arctan2(Z.imag, Z.real)
+                return ka @ (dq * dq) - a1 * self._ic(B)
+
+        else:
+
+            def fitness(genomes):
+                return -a1 * terms(p, pm_table[genomes], sides_table[genomes].T, None)[0]
+
+        return fitness
+
+    def solve(self, p, point, branch, prev) -> np.ndarray:
+        """The configuration (closed-form split IK, :meth:`Arm.ik`) of one candidate."""
+        seed = prev.q if prev is not None else None
+        return self.arm.ik(p, point, branch=tuple(int(b) for b in branch), q_seed=seed).q
+
+    def solve_batch(self, points, division_points, branches) -> np.ndarray:
+        """Closed-form split IK (eqs. 17-18, :func:`mmm.ik.solve_two_link`) for many rows:
+        task points, division points (N, 2) m, branches (N, 2) -> q (N, 4) rad."""
+        from ..ik import solve_two_link, two_link_models
+
+        arm = self.arm
+        macro, micro = two_link_models(arm)
+        ch = arm._planar_chain
+        P, PM = np.asarray(points, dtype=float), np.asarray(division_points, dtype=float)
+        br = np.asarray(branches)
+        q = np.zeros((len(P), arm.nq))
+        k1, k2 = macro.joints
+        seg = ch.r0[k2] - ch.r0[k1]
+        q[:, k1], q[:, k2], miss_M = solve_two_link(
+            macro, ch.r0[k1], np.arctan2(seg[1], seg[0]), PM, br[:, 0]
+        )
+        pts = ch.points(q)
+        m1, m2 = micro.joints
+        seg = ch.r0[m2] - ch.r0[m1]
+        phi = pts.theta[:, m1] - ch.signs[m1] * q[:, m1] + np.arctan2(seg[1], seg[0])
+        q[:, m1], q[:, m2], miss_m = solve_two_link(micro, pts.joints[:, m1], phi, P, br[:, 1])
+        bad = np.flatnonzero((miss_M > 1e-9) | (miss_m > 1e-9))
+        if bad.size:
+            i = int(bad[0])
+            raise MmmError(
+                f"internal: division point {PM[i].tolist()} for task point {P[i].tolist()} "
+                f"is out of the sub-arms' reach by {max(miss_M[i], miss_m[i]):.3g} m"
+            )
+        return q
+
+    def previous_from(self, p, point, branch) -> Previous:
+        """:meth:`previous` computed from a candidate's geometry (no IK; ``q`` left None)."""
+        pM = np.array([complex(point[0], point[1])])
+        sides = self.sides(np.asarray(branch, dtype=float))[:, None]
+        B = self._geometry(complex(p[0], p[1]), pM, sides)
+        v = B[1:5, 0]
+        z = np.array([v[0], v[1] * np.conj(v[0]), v[2] * np.conj(v[1]), v[3] * np.conj(v[2])])
+        return Previous(None, (np.conj(z) / np.abs(z))[:, None])
+
+    def evaluate_points(self, p, points, branches, prev, a1, a2, lam) -> Evaluation:
+        """Objective terms at arbitrary division points (n, 2) m and branches (n, 2)."""
+        points = np.atleast_2d(points)
+        branches = np.atleast_2d(branches)
+        pM = points[:, 0] + 1j * points[:, 1]
+        ic, ie = self.terms(complex(p[0], p[1]), pM, self.sides(branches.T), prev)
+        ie = np.zeros_like(ic) if ie is None else lam * ie
+        return Evaluation(a2 * ie - a1 * ic, ic, ie)
+
+
+class GeneralEvaluator:
+    """Objective through the Pinocchio-backed :class:`Arm` (any arm): batched numeric split IK
+    (:func:`mmm.spatial_ik.batch_split_ik`, seeded with the previous configuration), then
+    :meth:`Arm.compensability` per candidate and the eq. (33) energy with wrapped differences.
+    """
+
+    def __init__(self, arm):
+        self.arm = arm
+
+    def previous(self, q_prev) -> Previous:
+        return Previous(self.arm.check_q(q_prev, "q_prev"))
+
+    def _ik(self, p, points, branches, prev):
+        from ..spatial_ik import batch_split_ik
+
+        seed = prev.q if prev is not None else self.arm.neutral()
+        n = len(points)
+        return batch_split_ik(
+            self.arm, np.repeat(np.asarray(p)[None], n, 0), points, branches, seed
+        )
+
+    def solve(self, p, point, branch, prev) -> np.ndarray:
+        """The configuration the objective was evaluated at (same IK as :meth:`evaluate_points`)."""
+        r = self._ik(p, np.asarray(point)[None], np.asarray(branch)[None], prev)
+        if r.ok[0] and r.residual[0] < 1e-9:
+            return r.q[0]
+        seed = prev.q if prev is not None else None
+        return self.arm.ik(p, point, branch=tuple(int(b) for b in branch), q_seed=seed).q
+
+    def evaluate_points(self, p, points, branches, prev, a1, a2, lam) -> Evaluation:
+        arm = self.arm
+        points = np.atleast_2d(points)
+        branches = np.atleast_2d(branches)
+        n = len(points)
+        r = self._ik(p, points, branches, prev)
+        ok = r.ok & (r.residual < 1e-9)
+        ic = np.full(n, np.nan)
+        ie = np.zeros(n)
+        for i in np.flatnonzero(ok):
+            ic[i] = arm.compensability(r.q[i])
+        if prev is not None:
+            d = arm.joint_difference(r.q, prev.q)
+            ie = lam * (d * d) @ arm.weights
+        ie = np.where(ok, ie, np.nan)
+        fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
+        return Evaluation(fit, ic, ie)
+
+    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
+        p = region.point
+        a2 = a2 if prev is not None else 0.0
+
+        def fitness(genomes):
+            g = np.asarray(genomes)
+            uniq, inv = np.unique(g, return_inverse=True)
+            ev = self.evaluate_points(
+                p, region.division_points(uniq), region.branches_of(uniq), prev, a1, a2, lam
+            )
+            return ev.fitness[inv]
+
+        return fitness
+
+
+def make_evaluator(arm, kind: str = "auto"):
+    """``"planar"`` (closed form, batched), ``"general"`` (Pinocchio per candidate) or
+    ``"auto"`` (planar whenever the arm allows it)."""
+    if kind == "auto":
+        kind = "planar" if PlanarEvaluator.unsupported(arm) is None else "general"
+    if kind == "planar":
+        return PlanarEvaluator(arm)
+    if kind == "general":
+        return GeneralEvaluator(arm)
+    raise MmmError(f"evaluator = {kind!r}; valid: 'auto', 'planar', 'general'")

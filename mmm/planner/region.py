@@ -1,0 +1,273 @@
+"""The division region of a task point, discretised, and its 0-1 encoding (paper section 2.2).
+
+For a task point ``p`` the division point ``p_M`` must lie where both sub-arms reach (eqs. 19-20):
+``micro_min <= |p_M - p| <= micro_max`` (a disc, or the annulus / spherical shell the micro's
+inner radius leaves) and ``macro_min <= |p_M - base| <= macro_max`` (the macro's annulus/shell).
+The bounding square (cube) ``p + [-micro_max, micro_max]^d`` is cut into ``2^bits`` cells per
+coordinate; a cell is *legal* when its centre satisfies both conditions.
+
+Genome (an integer, read as a bit string, most significant first): the coordinates' cell
+indices, ``bits`` each, then one IK branch bit per closed-form sub-arm (macro, then micro;
+bit value 0 -> branch +1, 1 -> -1).  Legality is kept by *repair*: any code is mapped to the
+nearest legal cell (Euclidean distance between cell indices, precomputed once per region with
+a distance transform), so initialisation, crossover and mutation never leave an illegal
+individual in the population; legal codes are left unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from ..errors import UnreachableError
+
+__all__ = ["ReachGeometry", "Region", "division_region", "reach_geometry"]
+
+_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class ReachGeometry:
+    """Macro base (task coordinates, m) and the sub-arm reach radii (m) of eqs. 19-20;
+    ``branch_bits`` = (macro, micro): 1 for a non-redundant sub-arm (two IK branches: the
+    elbow sign of a planar 2R arm, the aspect of a numeric one, see :mod:`mmm.spatial_ik`)."""
+
+    base: np.ndarray
+    macro_min: float
+    macro_max: float
+    micro_min: float
+    micro_max: float
+    branch_bits: tuple[int, int]
+
+
+def reach_geometry(arm) -> ReachGeometry:
+    """Reach radii and macro base of ``arm`` (cached on the arm)."""
+    cached = getattr(arm, "_reach_geometry_cache", None)
+    if cached is not None:
+        return cached
+    import pinocchio as pin
+
+    r = arm.reach()
+    data = arm.model.createData()
+    pin.framesForwardKinematics(arm.model, data, arm.to_pin(arm.neutral()))
+    base = arm.to_task(data.oMi[arm.joints[int(arm.macro_idx[0])].joint_id].translation)
+    g = ReachGeometry(
+        base=np.asarray(base, dtype=float),
+        macro_min=float(r.macro_min),
+        macro_max=float(r.macro_max),
+        micro_min=float(r.micro_min),
+        micro_max=float(r.micro_max),
+        branch_bits=(int(arm.n_macro == arm.task_dim), int(arm.n_micro == arm.task_dim)),
+    )
+    arm._reach_geometry_cache = g
+    return g
+
+
+@dataclass(frozen=True)
+class Region:
+    """A task point's discretised division region.
+
+    point: task point (m); bits: per coordinate; centres: (2^(bits*d), d) cell centres (m);
+    legal: (n_cells,) bool; legal_cells: the legal cell codes; repair_table: nearest legal cell
+    per cell code; branch_bits: (macro, micro) bits per sub-arm; geometry: the reach radii.
+    """
+
+    point: np.ndarray
+    bits: int
+    centres: np.ndarray
+    legal: np.ndarray
+    legal_cells: np.ndarray
+    repair_table: np.ndarray
+    branch_bits: tuple[int, int]
+    geometry: ReachGeometry
+
+    @property
+    def dim(self) -> int:
+        return len(self.point)
+
+    @property
+    def n_branch_bits(self) -> int:
+        return sum(self.branch_bits)
+
+    @property
+    def genome_bits(self) -> int:
+        """Length of the 0-1 string: ``bits * dim`` coordinate bits plus the branch bits."""
+        return self.bits * self.dim + self.n_branch_bits
+
+    @property
+    def cell_size(self) -> float:
+        """Edge of a cell, m."""
+        return 2.0 * self.geometry.micro_max / 2**self.bits
+
+    @property
+    def n_branches(self) -> int:
+        return 2**self.n_branch_bits
+
+    def cell_of(self, genomes) -> np.ndarray:
+        return np.asarray(genomes) >> self.n_branch_bits
+
+    def branches_of(self, genomes) -> np.ndarray:
+        """IK branches (n, 2) of ``genomes``: (macro, micro), each +1 or -1."""
+        g = np.asarray(genomes)
+        low = g & (self.n_branches - 1)
+        out = np.ones((*g.shape, 2), dtype=int)
+        bm, bu = self.branch_bits
+        if bu:
+            out[..., 1] = 1 - 2 * (low & 1)
+        if bm:
+            out[..., 0] = 1 - 2 * ((low >> bu) & 1)
+        return out
+
+    def branch_code(self, branches) -> np.ndarray:
+        """Inverse of :meth:`branches_of`: low genome bits of branches (n, 2)."""
+        b = np.asarray(branches)
+        bm, bu = self.branch_bits
+        code = np.zeros(b.shape[:-1], dtype=np.int64)
+        if bu:
+            code |= (b[..., 1] < 0).astype(np.int64)
+        if bm:
+            code |= (b[..., 0] < 0).astype(np.int64) << bu
+        return code
+
+    def division_points(self, genomes) -> np.ndarray:
+        """Division points (n, d) of ``genomes`` (cell centres, m)."""
+        return self.centres[self.cell_of(genomes)]
+
+    def genome(self, cells, branch_code=0) -> np.ndarray:
+        return (np.asarray(cells, dtype=np.int64) << self.n_branch_bits) | branch_code
+
+    def is_legal(self, genomes) -> np.ndarray:
+        g = np.asarray(genomes)
+        inside = (g >= 0) & (g < (len(self.legal) << self.n_branch_bits))
+        return inside & self.legal[np.where(inside, g >> self.n_branch_bits, 0)]
+
+    @property
+    def genome_repair_table(self) -> np.ndarray:
+        """:meth:`repair` as one lookup table over all ``2^genome_bits`` genomes (cached)."""
+        t = self.__dict__.get("_genome_table")
+        if t is None:
+            nb = self.n_branch_bits
+            low = np.arange(1 << nb, dtype=np.int64)
+            t = ((self.repair_table << nb)[:, None] | low).ravel()
+            object.__setattr__(self, "_genome_table", t)
+        return t
+
+    def repair(self, genomes) -> np.ndarray:
+        """Map every genome onto the nearest legal cell, keeping its branch bits (identity on
+        legal genomes)."""
+        g = np.asarray(genomes, dtype=np.int64)
+        nb = self.n_branch_bits
+        return (self.repair_table[g >> nb] << nb) | (g & ((1 << nb) - 1))
+
+    def nearest_cell(self, points) -> np.ndarray:
+        """Legal cell codes nearest to division points (n, d) m (quantise, then repair)."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        n = 2**self.bits
+        idx = np.floor((pts - self.point + self.geometry.micro_max) / self.cell_size).astype(int)
+        idx = np.clip(idx, 0, n - 1)
+        code = np.ravel_multi_index(tuple(idx.T), (n,) * self.dim)
+        return self.repair_table[code]
+
+    def random_genomes(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` legal genomes, cells uniform over the legal cells, branches uniform."""
+        cells = self.legal_cells[rng.integers(0, len(self.legal_cells), n)]
+        return self.genome(cells, rng.integers(0, self.n_branches, n))
+
+    def all_genomes(self) -> np.ndarray:
+        """Every legal genome (all legal cells times all branch codes)."""
+        cells = np.repeat(self.legal_cells, self.n_branches)
+        codes = np.tile(np.arange(self.n_branches), len(self.legal_cells))
+        return self.genome(cells, codes)
+
+    def violation(self, points) -> np.ndarray:
+        """Distance (m) by which division points (n, d) violate eqs. 19-20 (0 when legal)."""
+        g = self.geometry
+        pts = np.asarray(points, dtype=float)
+        rm = np.linalg.norm(pts - self.point, axis=-1)
+        rM = np.linalg.norm(pts - g.base, axis=-1)
+        return (
+            np.maximum(rm - g.micro_max, 0)
+            + np.maximum(g.micro_min - rm, 0)
+            + np.maximum(rM - g.macro_max, 0)
+            + np.maximum(g.macro_min - rM, 0)
+        )
+
+
+_DISC_CACHE: dict = {}
+
+
+def _offsets(g: ReachGeometry, bits: int, dim: int):
+    """Cell-centre offsets from the task point and the micro-reach mask (cached)."""
+    key = (g.micro_min, g.micro_max, bits, dim)
+    hit = _DISC_CACHE.get(key)
+    if hit is None:
+        n = 2**bits
+        c = g.micro_max * (-1.0 + (2.0 * np.arange(n) + 1.0) / n)
+        grids = np.meshgrid(*([c] * dim), indexing="ij")
+        off = np.stack([x.ravel() for x in grids], axis=-1)
+        r = np.linalg.norm(off, axis=-1)
+        # cells at the task point itself are excluded (a 2R micro would be singular there)
+        mask = (r <= g.micro_max + _TOL) & (r >= max(g.micro_min - _TOL, 1e-9))
+        hit = (off, mask, None)
+        _DISC_CACHE[key] = hit
+    return hit
+
+
+def _repair_table(mask: np.ndarray, bits: int, dim: int) -> np.ndarray:
+    shape = (2**bits,) * dim
+    idx = ndimage.distance_transform_edt(
+        ~mask.reshape(shape), return_distances=False, return_indices=True
+    )
+    return np.ravel_multi_index(tuple(idx), shape).ravel().astype(np.int64)
+
+
+def division_region(arm, p, bits: int = 7) -> Region:
+    """The discretised division region of task point ``p`` (m) with ``bits`` per coordinate.
+
+    Raises :class:`UnreachableError` when no cell centre is legal (``p`` out of reach, or the
+    region thinner than a cell: use more bits).
+    """
+    if int(bits) != bits or not 1 <= bits <= 12:
+        from ..arm import InputError
+
+        raise InputError(f"bits = {bits!r}; expected an integer in [1, 12] per coordinate")
+    bits = int(bits)
+    p = arm.check_point(p, "task point")
+    g = reach_geometry(arm)
+    dim = arm.task_dim
+    off, disc_mask, _ = _offsets(g, bits, dim)
+    centres = p + off
+    dp = float(np.linalg.norm(p - g.base))
+    macro_inactive = dp + g.micro_max <= g.macro_max and dp - g.micro_max >= max(g.macro_min, 1e-9)
+    if macro_inactive:
+        mask = disc_mask
+        key = (g.micro_min, g.micro_max, bits, dim)
+        off_, m_, table = _DISC_CACHE[key]
+        if table is None:
+            table = _repair_table(mask, bits, dim)
+            _DISC_CACHE[key] = (off_, m_, table)
+    else:
+        rM = np.linalg.norm(centres - g.base, axis=-1)
+        mask = disc_mask & (rM <= g.macro_max + _TOL) & (rM >= max(g.macro_min - _TOL, 1e-9))
+        if not mask.any():
+            raise UnreachableError(
+                f"task point {p.tolist()} has no legal division cell at {bits} bits per "
+                f"coordinate: distance {dp:.6g} m from the macro base, macro reach "
+                f"[{g.macro_min:.6g}, {g.macro_max:.6g}] m, micro reach [{g.micro_min:.6g}, "
+                f"{g.micro_max:.6g}] m (eqs. 19-20)",
+                point=p,
+                missing=max(0.0, dp - g.macro_max - g.micro_max),
+            )
+        table = _repair_table(mask, bits, dim)
+    return Region(
+        point=p,
+        bits=bits,
+        centres=centres,
+        legal=mask,
+        legal_cells=np.flatnonzero(mask),
+        repair_table=table,
+        branch_bits=g.branch_bits,
+        geometry=g,
+    )
