@@ -218,21 +218,25 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
         _polyline(vis["overlays/tip"], _to_world(arm, frames.tip), TIP_COLOR)
     reach = arm.reach()
     r_out = float(reach.micro_max)
-    region = vis["overlays/region"]
-    if arm.plane is not None:
-        region.set_object(
-            mg.Cylinder(0.002, r_out),
-            mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.18, transparent=True),
-        )
-    else:
-        region.set_object(
-            mg.Sphere(r_out),
-            mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.12, transparent=True),
+    if frames.target is not None:
+        # the division region of the current task point: disc (planar) or ball, eq. (20)
+        region = vis["overlays/region"]
+        if arm.plane is not None:
+            region.set_object(
+                mg.Cylinder(0.002, r_out),
+                mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.18, transparent=True),
+            )
+        else:
+            region.set_object(
+                mg.Sphere(r_out),
+                mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.12, transparent=True),
+            )
+        vis["overlays/target"].set_object(
+            mg.Sphere(0.008), mg.MeshLambertMaterial(color=PATH_COLOR)
         )
     vis["overlays/division_point"].set_object(
         mg.Sphere(0.012), mg.MeshLambertMaterial(color=DIVISION_COLOR)
     )
-    vis["overlays/target"].set_object(mg.Sphere(0.008), mg.MeshLambertMaterial(color=PATH_COLOR))
 
     # animation
     kin = _DeflectedKinematics(arm)
