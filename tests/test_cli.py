@@ -1,0 +1,363 @@
+"""The ``mmm`` command line: help, subcommands, files, user errors (exit 2, one line)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mmm
+from mmm.cli import build_parser, main
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = str(ROOT / "urdf" / "paper_4dof.urdf")
+CIRCLE = ["--circle", "0.8", "0.2", "--start", "1.0", "0.2"]
+COMMANDS = ("info", "plan", "simulate", "view", "reproduce")
+
+
+def run(*argv, env=None, timeout=300):
+    """The real console script, in a subprocess."""
+    return subprocess.run(
+        [sys.executable, "-c", "import sys; from mmm.cli import main; sys.exit(main())", *argv],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "plan.json"
+    assert (
+        main(
+            ["plan", PAPER, *CIRCLE, "--samples", "30", "--duration", "2", "--out", str(out), "-q"]
+        )
+        == 0
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def other_arm_urdf(tmp_path_factory):
+    """The paper arm with a stiffer link 1: another arm (another hash)."""
+    xml = Path(PAPER).read_text().replace('EI="4.725"', 'EI="9.0"', 1)
+    p = tmp_path_factory.mktemp("other") / "other.urdf"
+    p.write_text(xml)
+    return str(p)
+
+
+# --------------------------------------------------------------------------------- help
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_subcommand_has_help_with_examples(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert f"usage: mmm {command}" in out
+    assert "examples:" in out and f"mmm {command} " in out.split("examples:")[1]
+
+
+def test_top_level_help_lists_the_subcommands(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for command in COMMANDS:
+        assert command in out
+    assert main([]) == 2  # no command: help and a usage error
+
+
+def test_console_script_entry_point():
+    r = run("--version")
+    assert r.returncode == 0 and mmm.__version__ in r.stdout
+    parser = build_parser()
+    assert parser.prog == "mmm"
+
+
+# --------------------------------------------------------------------------------- info
+def test_info_reports_joints_flexible_links_and_reach(capsys):
+    arm = mmm.load(PAPER)
+    assert main(["info", PAPER]) == 0
+    out = capsys.readouterr().out
+    for j in arm.joints:
+        assert j.name in out
+    for f in arm.flexible:
+        assert f.link in out
+    assert "4.725" in out and "0.243" in out
+    r = arm.reach()
+    assert f"[{r.micro_min:.4g}, {r.micro_max:.4g}] m" in out
+    assert "natural frequencies" in out
+    assert arm.hash[:16] in out
+
+
+def test_info_with_sidecar(tmp_path, capsys):
+    # the URDF without its <mmm:*> elements plus the bundled sidecar: the same arm
+    import re
+
+    plain = re.sub(r"<mmm:[^>]*/>", "", Path(PAPER).read_text())
+    p = tmp_path / "plain.urdf"
+    p.write_text(plain)
+    assert main(["info", str(p), "--annotations", str(ROOT / "urdf" / "paper_4dof.toml")]) == 0
+    assert "link1" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------------- plan
+@pytest.mark.parametrize("ext", [".json", ".npz", ".csv"])
+def test_plan_writes_hash_settings_and_version(tmp_path, ext):
+    from mmm.plan import Plan
+
+    out = tmp_path / f"plan{ext}"
+    argv = [
+        "plan",
+        PAPER,
+        *CIRCLE,
+        "--samples",
+        "20",
+        "--duration",
+        "1.5",
+        "--a1",
+        "1",
+        "--a2",
+        "0.5",
+        "--lam",
+        "2.5",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        "-q",
+    ]
+    assert main(argv) == 0
+    plan = Plan.load(out)
+    arm = mmm.load(PAPER)
+    assert plan.arm_hash == arm.hash
+    assert plan.mmm_version == mmm.__version__
+    assert len(plan.q) == 20 and plan.path.duration == pytest.approx(1.5)
+    np.testing.assert_allclose(plan.path.points[0], [1.0, 0.2])
+    # the plan reaches its path: FK of the planned joints is the path
+    tips = np.array([arm.tip(q) for q in plan.q])
+    np.testing.assert_allclose(tips, plan.path.points, atol=1e-8)
+    assert json.dumps(plan.settings)  # settings are recorded (JSON-able)
+
+
+def test_plan_line_and_waypoints(tmp_path):
+    from mmm.plan import Plan
+
+    out = tmp_path / "line.json"
+    assert (
+        main(
+            [
+                "plan",
+                PAPER,
+                "--line",
+                "0.7",
+                "0.0",
+                "0.9",
+                "0.3",
+                "--samples",
+                "10",
+                "--out",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    np.testing.assert_allclose(Plan.load(out).path.points[[0, -1]], [[0.7, 0.0], [0.9, 0.3]])
+    pts = tmp_path / "pts.csv"
+    pts.write_text("0.7, 0.0\n0.8, 0.1\n0.9, 0.1\n")
+    out2 = tmp_path / "wp.json"
+    assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(out2), "-q"]) == 0
+    np.testing.assert_allclose(Plan.load(out2).path.points, [[0.7, 0], [0.8, 0.1], [0.9, 0.1]])
+
+
+def test_plan_baseline_strategy(tmp_path):
+    from mmm.plan import Plan
+
+    out = tmp_path / "fixed.json"
+    assert (
+        main(
+            [
+                "plan",
+                PAPER,
+                *CIRCLE,
+                "--samples",
+                "10",
+                "--strategy",
+                "fixed",
+                "--out",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    assert Plan.load(out).strategy == "fixed"
+
+
+def test_quiet_and_progress(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", PAPER, *CIRCLE, "--samples", "10", "--out", str(out), "--quiet"]) == 0
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err == ""
+    assert main(["plan", PAPER, *CIRCLE, "--samples", "10", "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "done in" in cap.err and "wrote" in cap.out
+
+
+# --------------------------------------------------------------------------------- simulate
+def test_simulate_writes_a_simulation(plan_file, tmp_path):
+    from mmm.simulate import Simulation
+
+    out = tmp_path / "sim.npz"
+    assert (
+        main(["simulate", PAPER, str(plan_file), "--strategy", "none", "--out", str(out), "-q"])
+        == 0
+    )
+    sim = Simulation.load(out)
+    assert sim.arm_hash == mmm.load(PAPER).hash
+    assert sim.strategy == "none" and np.all(np.isfinite(sim.q))
+
+
+# --------------------------------------------------------------------------------- view
+def test_view_html(plan_file, tmp_path, capsys):
+    out = tmp_path / "out.html"
+    assert main(["view", PAPER, str(plan_file), "--html", str(out), "--no-open"]) == 0
+    assert out.is_file() and "MeshCat.Viewer" in out.read_text()
+    assert str(out) in capsys.readouterr().out
+
+
+def _tagged_processes(tag: str) -> list[int]:
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            env = Path(f"/proc/{d}/environ").read_bytes()
+        except OSError:
+            continue
+        if f"MMM_TEST_TAG={tag}".encode() in env:
+            found.append(int(d))
+    return found
+
+
+def test_view_live_server_leaves_no_process(plan_file):
+    """The live viewer serves, then stops its meshcat server: nothing survives the command."""
+    tag = uuid.uuid4().hex
+    env = dict(os.environ, MMM_TEST_TAG=tag)
+    r = run("view", PAPER, str(plan_file), "--no-open", "--timeout", "1", env=env)
+    assert r.returncode == 0, r.stderr
+    assert "http://127.0.0.1:" in r.stdout
+    assert _tagged_processes(tag) == []
+
+
+# --------------------------------------------------------------------------------- reproduce
+def test_reproduce_calls_the_reproduction(tmp_path, monkeypatch):
+    if importlib.util.find_spec("mmm.reproduce") is None:
+        pytest.skip("mmm.reproduce is not written yet (planner issue)")
+    import mmm.reproduce
+
+    calls = []
+    monkeypatch.setattr(mmm.reproduce, "run", lambda out, **kw: calls.append((out, kw)))
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--quick", "-q"]) == 0
+    assert calls == [(tmp_path / "r", {"quick": True})]
+
+
+# --------------------------------------------------------------------------------- errors
+def _bad_sidecar(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('[flexible.link1]\nEI = "stiff"\n')
+    return str(p)
+
+
+ERROR_CASES = {
+    "missing URDF": lambda tmp, plan, other: ["info", str(tmp / "nope.urdf")],
+    "missing plan": lambda tmp, plan, other: [
+        "view",
+        PAPER,
+        str(tmp / "nope.json"),
+        "--html",
+        str(tmp / "x.html"),
+    ],
+    "unreachable path": lambda tmp, plan, other: [
+        "plan",
+        PAPER,
+        "--circle",
+        "1.1",
+        "0.5",
+        "--start",
+        "1.1",
+        "0.0",
+        "--out",
+        str(tmp / "p.json"),
+    ],
+    "malformed annotations": lambda tmp, plan, other: [
+        "info",
+        PAPER,
+        "--annotations",
+        _bad_sidecar(tmp),
+    ],
+    "plan for another arm (view)": lambda tmp, plan, other: [
+        "view",
+        other,
+        str(plan),
+        "--html",
+        str(tmp / "x.html"),
+    ],
+    "plan for another arm (simulate)": lambda tmp, plan, other: [
+        "simulate",
+        other,
+        str(plan),
+        "--out",
+        str(tmp / "s.npz"),
+    ],
+    "no path given": lambda tmp, plan, other: ["plan", PAPER, "--out", str(tmp / "p.json")],
+    "bad waypoints": lambda tmp, plan, other: [
+        "plan",
+        PAPER,
+        "--waypoints",
+        str(plan),
+        "--out",
+        str(tmp / "p.json"),
+    ],
+}
+
+EXPECTED = {
+    "missing URDF": "does not exist",
+    "missing plan": "does not exist",
+    "unreachable path": "reach",
+    "malformed annotations": "EI",
+    "plan for another arm (view)": "hash",
+    "plan for another arm (simulate)": "hash",
+    "no path given": "--circle",
+    "bad waypoints": "waypoints",
+}
+
+
+@pytest.mark.parametrize("case", sorted(ERROR_CASES))
+def test_user_errors_exit_2_with_one_line(case, tmp_path, plan_file, other_arm_urdf, capsys):
+    argv = ERROR_CASES[case](tmp_path, plan_file, other_arm_urdf)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("mmm: error: ") and EXPECTED[case] in err[0]
+    assert "Traceback" not in err[0]
+    # --debug shows the traceback instead
+    with pytest.raises(mmm.MmmError):
+        main([*argv, "--debug"])
+
+
+def test_user_error_from_the_console_script(tmp_path):
+    r = run("info", str(tmp_path / "nope.urdf"))
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
+    r = run("info", str(tmp_path / "nope.urdf"), "--debug")
+    assert r.returncode != 0 and "Traceback" in r.stderr
