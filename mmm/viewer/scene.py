@@ -110,31 +110,55 @@ def _color_int(rgba) -> int:
     return r * 65536 + g * 256 + b
 
 
+def _local_box(g) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (m, parent joint frame) and extents along that frame's axes of a geometry's
+    bounding box (its origin and zero extents when the box is unavailable)."""
+    try:
+        g.geometry.computeLocalAABB()
+        box = g.geometry.aabb_local
+        lo, hi = np.asarray(box.min_, dtype=float), np.asarray(box.max_, dtype=float)
+    except (AttributeError, RuntimeError, TypeError):
+        return g.placement.translation.copy(), np.zeros(3)
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        return g.placement.translation.copy(), np.zeros(3)
+    R = g.placement.rotation
+    center = g.placement.rotation @ (0.5 * (lo + hi)) + g.placement.translation
+    return center, np.abs(R) @ (hi - lo)
+
+
 def _beam_section(geom: pin.GeometryModel, flex, model) -> tuple[float, float, np.ndarray]:
-    """Drawn cross-section (along n1, n2; m) and colour of a flexible link's beam."""
+    """Drawn cross-section (along n1, n2; m) and colour of a flexible link's beam.
+
+    A box visual gives its own cross-section; any other visual (a mesh, a cylinder) gives a
+    thin spine.  Either way at least 2 % of the length, so that it shows.
+    """
     import coal
 
     R = flex.beam_rotation
-    n1, n2 = R[:, 1], R[:, 2]
     min_side = 0.02 * flex.length
     for g in geom.geometryObjects:
-        if g.parentJoint == flex.joint_id and _is_beam(g, flex, model):
+        if _is_beam(g, flex, model):
+            rgba = np.array(g.meshColor, dtype=float)
+            if np.all(rgba[:3] > 0.85):  # white / untextured meshes: a visible grey
+                rgba[:3] = (0.55, 0.58, 0.62)
             if isinstance(g.geometry, coal.Box):
                 sides = 2 * np.asarray(g.geometry.halfSide)
                 Rg = g.placement.rotation
-                t1 = float(np.abs(n1 @ Rg) @ sides)
-                t2 = float(np.abs(n2 @ Rg) @ sides)
-                return max(t1, min_side), max(t2, min_side), np.asarray(g.meshColor)
-            return min_side, min_side, np.asarray(g.meshColor)
+                t1 = float(np.abs(R[:, 1] @ Rg) @ sides)
+                t2 = float(np.abs(R[:, 2] @ Rg) @ sides)
+                return max(t1, min_side), max(t2, min_side), rgba
+            return 2 * min_side, 2 * min_side, rgba
     return min_side, min_side, np.array([0.7, 0.7, 0.75, 1.0])
 
 
 def _is_beam(g, flex, model) -> bool:
     """Whether a geometry object is the flexible link's own beam: a visual of the link itself
-    centred between 10 % and 90 % of its length (hubs at the root or tip are not)."""
+    whose bounding box is centred between 10 % and 90 % of its length (hubs at the root or
+    the tip are not)."""
     if g.parentJoint != flex.joint_id or model.frames[g.parentFrame].name != flex.link:
         return False
-    s = float(flex.beam_rotation[:, 0] @ g.placement.translation)
+    center, _ = _local_box(g)
+    s = float(flex.beam_rotation[:, 0] @ center)
     return 0.1 * flex.length < s < 0.9 * flex.length
 
 
