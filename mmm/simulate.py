@@ -29,7 +29,6 @@ from scipy.interpolate import CubicSpline
 
 from .dynamics.segments import rotor_inertias
 from .errors import ArmMismatchError, MmmError, SingularityWarning
-from .linalg import damped_pinv
 
 __all__ = [
     "Disturbance",
@@ -44,6 +43,7 @@ __all__ = [
 
 STRATEGIES = ("full", "none", "fixed", "tip")
 EXTEND = ("hold",)
+INTEGRATORS = ("rk4", "rk4-frozen-mass")
 
 
 class SimulationError(MmmError, ValueError):
@@ -69,7 +69,7 @@ def default_rotor_inertia(arm, macro: float = 0.02, micro: float = 1e-3) -> np.n
     return J
 
 
-def default_gains(arm, macro_hz: float = 2.0, micro_hz: float = 8.0) -> Gains:
+def default_gains(arm, macro_hz: float = 2.0, micro_hz: float = 3.0) -> Gains:
     """Critically damped error dynamics ``e'' + 2 w e' + w^2 e = 0`` with natural frequency
     ``macro_hz`` for the macro joints (about twice the arm's first flexural mode, so the loop
     does not fight the flexible links) and ``micro_hz`` for the stiff micro joints."""
@@ -234,7 +234,7 @@ def _check_plan(arm, plan) -> None:
 def _plan_for(arm, plan, strategy, seed):
     if strategy in ("full", "none") or getattr(plan, "strategy", None) == strategy:
         return plan
-    from .plan import plan_baseline
+    from .planner import plan_baseline
 
     return plan_baseline(arm, plan.path, strategy=strategy, seed=seed)
 
@@ -268,16 +268,25 @@ def _fast_to_pin(arm, q_pin0, c_idx, c_q, l_idx, l_q):
 
 
 def _compensation_maps(arm, q_plan: np.ndarray, threshold: float) -> tuple[np.ndarray, bool]:
-    """``-J_m^+ J_defl`` at every planned sample (T, m, n_deflection); damped near
-    singularities.  Returns the maps and whether any was damped."""
-    maps = np.zeros((len(q_plan), arm.n_micro, arm.n_deflection))
-    damped = False
-    for k, q in enumerate(q_plan):
-        _, Jm = arm.jacobians(q)
-        inv = damped_pinv(Jm, threshold)
-        damped |= inv.damped
-        maps[k] = -inv.matrix @ arm.deflection_jacobian(q)
-    return maps, damped
+    """``-J_m^+ J_defl`` at every control step (T, m, n_deflection), damped like
+    :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular value is below
+    ``threshold``.  Batched with :class:`mmm.planar.PlanarChain` for planar arms."""
+    if arm.plane is not None:
+        from .planar import PlanarChain
+
+        chain = PlanarChain.from_arm(arm)
+        pts = chain.points(q_plan)
+        Jm = chain.tip_jacobian(q_plan, pts)[..., arm.n_macro :]
+        Jd = chain.deflection_jacobian(q_plan, pts)
+    else:
+        Jm = np.stack([arm.jacobians(q).micro for q in q_plan])
+        Jd = np.stack([arm.deflection_jacobian(q) for q in q_plan])
+    U, sv, Vt = np.linalg.svd(Jm, full_matrices=False)
+    full = sv.shape[-1] == min(arm.task_dim, arm.n_micro)
+    damp = (sv[..., -1] < threshold) | (not full)
+    gains = np.where(damp[..., None], sv / (sv**2 + threshold**2), 1.0 / np.where(sv > 0, sv, 1))
+    inv = (np.swapaxes(Vt, -1, -2) * gains[..., None, :]) @ np.swapaxes(U, -1, -2)
+    return -inv @ Jd, bool(damp.any())
 
 
 # ---------------------------------------------------------------------- simulate
@@ -296,7 +305,9 @@ def simulate(
     gravity=False,
     disturbance: Disturbance | None = None,
     extend: str | None = None,
+    integrator: str = "rk4",
     iterations: int = 1,
+    rate_correction: bool = True,
     singular_threshold: float = 1e-3,
     seed: int = 0,
     progress=False,
@@ -311,7 +322,7 @@ def simulate(
     the plan; > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
     progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
     """
-    from .dynamics.measure import deflection, deflection_map
+    from .dynamics.measure import deflection_map, deflection_vector
     from .dynamics.model import FlexibleModel
 
     if strategy not in STRATEGIES:
@@ -320,6 +331,9 @@ def simulate(
         raise SimulationError(f"dt = {dt!r}; expected a control period > 0 s")
     if int(substeps) != substeps or substeps < 1:
         raise SimulationError(f"substeps = {substeps!r}; expected an integer >= 1")
+    if integrator not in INTEGRATORS:
+        raise SimulationError(f"integrator = {integrator!r}; valid: {list(INTEGRATORS)}")
+    frozen = integrator == "rk4-frozen-mass"
     if extend is not None and extend not in EXTEND:
         raise SimulationError(f"extend = {extend!r}; valid: {[None, *EXTEND]}")
     _check_plan(arm, plan)
@@ -400,6 +414,8 @@ def simulate(
     idx_q = np.array([j.idx_q for j in arm.joints])
     to_pin = _fast_to_pin(arm, pin.neutral(rigid), c_idx, idx_q[c_idx], l_idx, idx_q[l_idx])
     idx_v = np.array([j.idx_v for j in arm.joints])
+    identity_v = rigid.nv == nq and np.array_equal(idx_v, np.arange(nq))
+    zeros_modes = np.zeros(nm)
 
     dist = disturbance or Disturbance()
     seg = fm.segments
@@ -418,21 +434,23 @@ def simulate(
     rec_modal = np.zeros((T, nm))
     rec_defl = np.zeros((T, arm.n_deflection))
     h = dt / substeps
-    K, D = fm.K, fm.D
-    accel = fm._accel
     report = progress if callable(progress) else None
     next_report = 0.1
     wall0 = time.perf_counter()
+    rigid_nv = rigid.nv
+    plane = arm.plane
+    dist_defl, dist_force = dist.deflection, dist.tip_force
+    extra_rate = np.zeros(arm.n_deflection)
+    extra_prev = extra_rate
     for k in range(T):
-        # measurement
-        qp_seg = fm.segment_configuration(x)
+        # measurement: tip (for the record) and deflections, one forward kinematics
+        qp_seg = fm._qp(x)
         pin.forwardKinematics(seg.model, seg.data, qp_seg)
-        pin.updateFramePlacement(seg.model, seg.data, tip_fid)
-        tip = arm.to_task(seg.data.oMf[tip_fid].translation)
-        delta = deflection(fm, x, forward=False).vector()
-        delta_rate = C @ xd[nq:]
-        if dist.deflection is not None:
-            extra = np.asarray(dist.deflection(t[k]), dtype=float)
+        tip_w = pin.updateFramePlacement(seg.model, seg.data, tip_fid).translation
+        tip = tip_w @ plane if plane is not None else tip_w.copy()
+        delta = deflection_vector(fm, x, forward=False)
+        if dist_defl is not None:
+            extra = np.asarray(dist_defl(t[k]), dtype=float)
             if extra.shape != (arm.n_deflection,):
                 raise SimulationError(
                     f"disturbance.deflection(t) has shape {extra.shape}; expected "
@@ -440,13 +458,19 @@ def simulate(
                 )
             delta = delta + extra
             tip = tip + arm.deflection_jacobian(x[:nq]) @ extra
+            # its rate, as a controller would get it: backward difference of the measurement
+            extra_rate = (extra - extra_prev) / dt if k else np.zeros_like(extra)
+            extra_prev = extra
         # reference and compensation
-        q_ref = q_plan[k].copy()
-        qd_ref = qd_plan[k].copy()
+        q_ref = q_plan[k]
+        qd_ref = qd_plan[k]
         if compensate:
+            q_ref = q_ref.copy()
+            qd_ref = qd_ref.copy()
             if iterations == 1:
                 q_ref[micro] += maps[k] @ delta
-                qd_ref[micro] += maps[k] @ delta_rate
+                if rate_correction:
+                    qd_ref[micro] += maps[k] @ (C @ xd[nq:] + extra_rate)
             else:
                 nf, kk = len(arm.flexible), arm.planes_per_link
                 e = delta[: nf * kk].reshape((nf, kk) if kk > 1 else (nf,))
@@ -455,42 +479,45 @@ def simulate(
                     warnings.simplefilter("ignore", SingularityWarning)
                     comp = arm.compensate(q_plan[k], e, a, iterations=iterations)
                 q_ref = comp.q
-                qd_ref[micro] += arm.micro_deflection_map(q_plan[k]) @ delta_rate
+                if rate_correction:
+                    rate = C @ xd[nq:] + extra_rate
+                    qd_ref[micro] += arm.micro_deflection_map(q_plan[k]) @ rate
         # computed torque on the rigid model + PD
         q, qd = x[:nq], xd[:nq]
         a_cmd = qdd_plan[k] + kd * (qd_ref - qd) + kp * (q_ref - q)
-        qpr = to_pin(q)
-        vr = np.zeros(rigid.nv)
-        vr[idx_v] = qd
-        ar = np.zeros(rigid.nv)
-        ar[idx_v] = a_cmd
-        tau = pin.rnea(rigid, rdata, qpr, vr, ar)[idx_v]
+        if identity_v:
+            tau = pin.rnea(rigid, rdata, to_pin(q), qd, a_cmd)
+        else:
+            vr = np.zeros(rigid_nv)
+            vr[idx_v] = qd
+            ar = np.zeros(rigid_nv)
+            ar[idx_v] = a_cmd
+            tau = pin.rnea(rigid, rdata, to_pin(q), vr, ar)[idx_v]
         rec_q[k], rec_qd[k], rec_tip[k] = q, qd, tip
         rec_qref[k], rec_tau[k], rec_modal[k], rec_defl[k] = q_ref, tau, x[nq:], delta
         if k == T - 1:
             break
-        f_ext = np.zeros(fm.nx)
-        f_ext[:nq] = tau
-        if dist.tip_force is not None:
-            F = np.asarray(dist.tip_force(t[k]), dtype=float)
+        f_ext = np.concatenate((tau, zeros_modes))
+        if dist_force is not None:
+            F = np.asarray(dist_force(t[k]), dtype=float)
             if F.shape != (arm.task_dim,):
                 raise SimulationError(
                     f"disturbance.tip_force(t) has shape {F.shape}; expected ({arm.task_dim},) N"
                 )
-            Fw = arm.from_task(F) if arm.plane is not None else F
+            Fw = plane @ F if plane is not None else F
             J = pin.computeFrameJacobian(
                 seg.model, seg.data, qp_seg, tip_fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             )[:3]
             f_ext += T_red.T @ (J.T @ Fw)
         # RK4 with the torque held over the period
         for _ in range(substeps):
-            x, xd = _rk4(accel, K, D, x, xd, f_ext, h)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
+            x, xd = rk4_step(fm, x, xd, f_ext, h, frozen)
+        if not (np.isfinite(x).all() and np.isfinite(xd).all()):
             raise SimulationError(
                 f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or raise "
                 "substeps"
             )
-        if progress and (k + 1) / T >= next_report:
+        if progress and (k + 1) / T >= next_report and next_report < 0.95:
             frac = (k + 1) / T
             if report is not None:
                 report(frac, t[k])
@@ -500,6 +527,11 @@ def simulate(
                     file=sys.stderr,
                 )
             next_report += 0.1
+    if progress:
+        if report is not None:
+            report(1.0, t[-1])
+        else:
+            print(f"mmm.simulate [{strategy}]: 100 % (t = {t[-1]:.2f} s)", file=sys.stderr)
     wall = time.perf_counter() - wall0
     nf, kk = len(arm.flexible), arm.planes_per_link
     shape = (T, nf) if kk == 1 else (T, nf, kk)
@@ -534,11 +566,23 @@ def simulate(
     )
 
 
-def _rk4(accel, K, D, x, xd, f, h):
-    """One classical RK4 step of ``xdd = accel(x, xd, f - K x - D xd)``."""
+def rk4_step(fm, x, xd, f, h, frozen_mass: bool = False):
+    """One classical RK4 step of the flexible model under the generalized force ``f`` (held).
 
-    def acc(x_, xd_):
-        return accel(x_, xd_, f - K @ x_ - D @ xd_)
+    ``frozen_mass``: factor ``M`` once at the start of the step and reuse it in the four stages
+    (one CRBA per step instead of four; the bias, spring and damping forces are evaluated at every
+    stage).  Its local error has an ``h^2 |dM/dt|`` term, so it is first order in ``h`` with a
+    tiny constant; tests/test_simulate.py measures it against the exact RK4.
+    """
+    if frozen_mass:
+        chol = fm._mass_factor(x)
+
+        def acc(x_, xd_):
+            return fm._rhs_frozen(x_, xd_, f, chol)
+    else:
+
+        def acc(x_, xd_):
+            return fm._rhs(x_, xd_, f)
 
     a1 = acc(x, xd)
     x2, v2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
@@ -550,3 +594,19 @@ def _rk4(accel, K, D, x, xd, f, h):
     x_new = x + (h / 6.0) * (xd + 2 * v2 + 2 * v3 + v4)
     xd_new = xd + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
     return x_new, xd_new
+
+
+def _rk4(accel, K, D, x, xd, f, h):
+    """RK4 step of ``xdd = accel(x, xd, f - K x - D xd)`` (kept for callers of ``_accel``)."""
+
+    def acc(x_, xd_):
+        return accel(x_, xd_, f - K @ x_ - D @ xd_)
+
+    a1 = acc(x, xd)
+    x2, v2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
+    a2 = acc(x2, v2)
+    x3, v3 = x + 0.5 * h * v2, xd + 0.5 * h * a2
+    a3 = acc(x3, v3)
+    x4, v4 = x + h * v3, xd + h * a3
+    a4 = acc(x4, v4)
+    return x + (h / 6.0) * (xd + 2 * v2 + 2 * v3 + v4), xd + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)

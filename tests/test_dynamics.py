@@ -9,7 +9,7 @@ import scipy.optimize
 
 import mmm
 from mmm.dynamics import FlexibleModel, deflection, deflection_map
-from mmm.simulate import _rk4
+from mmm.simulate import rk4_step
 
 RHO_A, L, EI = 0.2, 0.5, 1.0
 
@@ -202,7 +202,7 @@ def test_large_EI_reproduces_the_rigid_arm():
     f[: arm.nq] = tau
     h, n = 1e-5, 5000  # 50 ms
     for _ in range(n):
-        x, xd = _rk4(fm._accel, fm.K, fm.D, x, xd, f, h)
+        x, xd = rk4_step(fm, x, xd, f, h)
     qr_ang, vr_ang = q0.copy(), np.zeros(arm.nq)
     for _ in range(n // 10):  # rigid reference, RK4 on Pinocchio ABA
 
@@ -232,7 +232,7 @@ def test_energy_conserved_torque_free_undamped():
     f = np.zeros(fm.nx)
     h = 5e-5  # the tightest setting: RK4's energy error scales as h^5 here
     for _ in range(round(2.0 / h)):
-        x, xd = _rk4(fm._accel, fm.K, fm.D, x, xd, f, h)
+        x, xd = rk4_step(fm, x, xd, f, h)
     e1 = fm.energy(x, xd).total
     assert abs(e1 - e0) / abs(e0) < 1e-6
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["Deflection", "deflection", "deflection_map"]
+__all__ = ["Deflection", "deflection", "deflection_map", "deflection_vector"]
 
 
 @dataclass(frozen=True)
@@ -36,24 +36,35 @@ def deflection(fm, x, forward: bool = True) -> Deflection:
     """Exact tip deflection of every flexible link for the state ``x`` of ``fm``
     (a :class:`~mmm.dynamics.model.FlexibleModel`).  ``forward=False`` reuses the forward
     kinematics already in ``fm.segments.data``."""
-    arm, seg = fm.arm, fm.segments
-    model, data = seg.model, seg.data
-    if forward:
-        pin.forwardKinematics(model, data, fm.segment_configuration(x))
-    k = arm.planes_per_link
-    nf = len(arm.flexible)
-    eps = np.zeros((nf, k))
-    alpha = np.zeros((nf, k))
-    for i, (f, lk) in enumerate(zip(arm.flexible, seg.links, strict=True)):
-        root = data.oMi[seg.model_joint(f.joint_id)] * f.beam_frame
-        X = root.actInv(data.oMi[lk.tip_joint])
-        v, w = X.translation, pin.log3(X.rotation)
-        eps[i, 0], alpha[i, 0] = v[1], w[2]
-        if k == 2:
-            eps[i, 1], alpha[i, 1] = v[2], -w[1]
+    vec = deflection_vector(fm, x, forward)
+    nf, k = len(fm.arm.flexible), fm.arm.planes_per_link
     if k == 1:
-        return Deflection(eps[:, 0], alpha[:, 0])
-    return Deflection(eps, alpha)
+        return Deflection(vec[:nf], vec[nf:])
+    return Deflection(vec[: nf * k].reshape(nf, k), vec[nf * k :].reshape(nf, k))
+
+
+def deflection_vector(fm, x, forward: bool = True) -> np.ndarray:
+    """:func:`deflection` as the stacked vector ``[eps; alpha]`` (the simulator's hot path)."""
+    seg = fm.segments
+    data = seg.data
+    if forward:
+        pin.forwardKinematics(seg.model, data, fm._qp(x))
+    k = fm.arm.planes_per_link
+    nf = len(fm.arm.flexible)
+    out = np.zeros(2 * nf * k)
+    for i, (jroot, R_B, p_B, jtip) in enumerate(fm._measure):
+        Mr, Mt = data.oMi[jroot], data.oMi[jtip]
+        R0 = Mr.rotation @ R_B
+        v = R0.T @ (Mt.translation - (Mr.rotation @ p_B + Mr.translation))
+        R = R0.T @ Mt.rotation
+        if k == 1:
+            out[i] = v[1]
+            out[nf + i] = np.arctan2(R[1, 0], R[0, 0])
+        else:
+            w = pin.log3(R)
+            out[2 * i], out[2 * i + 1] = v[1], v[2]
+            out[2 * nf + 2 * i], out[2 * nf + 2 * i + 1] = w[2], -w[1]
+    return out
 
 
 def deflection_map(fm) -> np.ndarray:

@@ -29,6 +29,8 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 from scipy.linalg.lapack import dposv as _dposv
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from ..errors import MmmError
 from .modes import ModeBasis, clamped_modes
@@ -124,6 +126,23 @@ class FlexibleModel:
         self._jv = seg.joint_v
         self._bend_v = seg.bend_v
         self._TT = np.ascontiguousarray(T.T)
+        # qp = _qp0 + _P @ [cos q_c; sin q_c; q_lin; delta]: one product per evaluation
+        nc, nl = len(self._cont), len(self._lin)
+        self._P = np.zeros((seg.model.nq, 2 * nc + nl + self.n_modes))
+        self._qp0 = self._q0.copy()
+        self._qp0[self._jq_cos] = 0.0
+        self._qp0[self._jq_sin] = 0.0
+        self._qp0[self._jq_lin] = 0.0
+        self._qp0[self._bend_q] = 0.0
+        self._P[self._jq_cos, np.arange(nc)] = 1.0
+        self._P[self._jq_sin, nc + np.arange(nc)] = 1.0
+        self._P[self._jq_lin, 2 * nc + np.arange(nl)] = 1.0
+        self._P[self._bend_q, 2 * nc + nl :] = self._bend
+        self._KD = np.hstack([self.K, self.D])
+        self._measure = [
+            (seg.model_joint(f.joint_id), f.beam_rotation, f.tip_point, lk.tip_joint)
+            for f, lk in zip(arm.flexible, seg.links, strict=True)
+        ]
 
     def _link_of_blocks(self):
         k = self.arm.planes_per_link
@@ -200,20 +219,55 @@ class FlexibleModel:
         return self._accel(x, xd, rhs)
 
     def _accel(self, x, xd, rhs) -> np.ndarray:
-        """Unchecked hot path: ``M^-1 (rhs - h)``; one CRBA + one RNEA on the segment model."""
+        """Unchecked: ``M^-1 (rhs - h)`` (``rhs`` includes the spring and damping forces)."""
         model, data = self.segments.model, self.segments.data
         qp = self.segment_configuration(x)
         T, TT = self.T, self._TT
         hs = pin.nonLinearEffects(model, data, qp, T @ xd)
         Ms = pin.crba(model, data, qp)
-        Mr = TT @ Ms @ T
-        info, sol = _solve_spd(Mr, rhs - TT @ hs)
+        info, sol = _solve_spd(TT @ Ms @ T, rhs - TT @ hs)
         if info != 0:
             raise ModelError(
-                f"the reduced mass matrix is not positive definite at x = {x.tolist()} "
-                "(a body without inertia on a joint?)"
+                f"the reduced mass matrix is not positive definite at x = {x.tolist()}"
             )
         return sol
+
+    def _qp(self, x) -> np.ndarray:
+        qc = x[self._cont]
+        z = np.concatenate((np.cos(qc), np.sin(qc), x[self._lin], x[self.nq :]))
+        return self._qp0 + self._P @ z
+
+    def _rhs(self, x, xd, f) -> np.ndarray:
+        """Unchecked hot path: ``xdd`` for generalized forces ``f`` (torques + external):
+        one CRBA and one RNEA on the segment model, one 'dposv'."""
+        model, data = self.segments.model, self.segments.data
+        qp = self._qp(x)
+        T, TT = self.T, self._TT
+        hs = pin.nonLinearEffects(model, data, qp, T @ xd)
+        Ms = pin.crba(model, data, qp)
+        b = f - self._KD @ np.concatenate((x, xd)) - TT @ hs
+        _, sol, info = _dposv(TT @ Ms @ T, b)
+        if info != 0:
+            raise ModelError(
+                f"the reduced mass matrix is not positive definite at x = {x.tolist()}"
+            )
+        return sol
+
+    def _mass_factor(self, x):
+        """Cholesky factor of ``M(x)`` (for :meth:`_rhs_frozen`)."""
+        Ms = pin.crba(self.segments.model, self.segments.data, self._qp(x))
+        c, info = _dpotrf(self._TT @ Ms @ self.T)
+        if info != 0:
+            raise ModelError(
+                f"the reduced mass matrix is not positive definite at x = {x.tolist()}"
+            )
+        return c
+
+    def _rhs_frozen(self, x, xd, f, chol) -> np.ndarray:
+        """``xdd`` with a given Cholesky factor of the mass matrix (one RNEA only)."""
+        hs = pin.nonLinearEffects(self.segments.model, self.segments.data, self._qp(x), self.T @ xd)
+        b = f - self._KD @ np.concatenate((x, xd)) - self._TT @ hs
+        return _dpotrs(chol, b)[0]
 
     def energy(self, x, xd) -> Energy:
         """Kinetic, elastic and gravity energy (J) of the state."""
