@@ -310,3 +310,34 @@ def test_bad_model_input():
         fm.mass(np.zeros(3))
     with pytest.raises(mmm.MmmError, match="tip_load"):
         FlexibleModel(arm, tip_load="x")
+
+
+def test_spatial_arm_bends_in_two_planes():
+    xml = open("urdf/spatial_6dof.urdf").read().replace('damping="0.02"', 'damping="0"')
+    arm = mmm.load(xml)
+    fm = FlexibleModel(arm, n_segments=6)
+    assert fm.n_modes == sum(2 * f.modes for f in arm.flexible)
+    assert {(lm.link, lm.plane) for lm in fm.basis.links} == {
+        (f.link, p) for f in arm.flexible for p in (0, 1)
+    }
+    q = np.array([0.3, -0.5, 0.7, 0.2, 0.1, 0.4])
+    errs = []
+    for s in (1e-2, 5e-3):
+        d = s * np.linspace(1.0, -0.5, fm.n_modes)
+        x = fm.state(q, d)
+        D = deflection(fm, x)
+        assert D.eps.shape == (2, 2) and D.alpha.shape == (2, 2)
+        assert np.allclose(D.vector(), deflection_map(fm) @ d, atol=5 * s**2)
+        seg = fm.segments
+        pin.framesForwardKinematics(seg.model, seg.data, fm.segment_configuration(x))
+        tip = seg.data.oMf[seg.tip_frame].translation
+        errs.append(np.linalg.norm(tip - arm.tip(q, D.eps, D.alpha)))
+        assert errs[-1] < 0.05 * np.linalg.norm(tip - arm.tip(q))
+    assert 3.0 < errs[0] / errs[1] < 5.0
+    # torque-free, undamped: energy conserved (stiff: the bare micro joints are light)
+    x = fm.state(q, 1e-3 * np.ones(fm.n_modes))
+    xd = np.concatenate([0.5 * np.ones(arm.nq), np.zeros(fm.n_modes)])
+    e0 = fm.energy(x, xd).total
+    for _ in range(2000):
+        x, xd = rk4_step(fm, x, xd, np.zeros(fm.nx), 1e-5)
+    assert abs(fm.energy(x, xd).total / e0 - 1) < 1e-6

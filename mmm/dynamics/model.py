@@ -139,6 +139,13 @@ class FlexibleModel:
         self._P[self._jq_lin, 2 * nc + np.arange(nl)] = 1.0
         self._P[self._bend_q, 2 * nc + nl :] = self._bend
         self._KD = np.hstack([self.K, self.D])
+        self._KDT = np.hstack([self.K, self.D, self._TT])  # [K D T^T] @ [x; xd; h_seg]
+        # qp = _qp0 + _Pall @ [cos x; sin x; x]
+        self._Pall = np.zeros((seg.model.nq, 3 * self.nx))
+        self._Pall[:, self._cont] = self._P[:, :nc]
+        self._Pall[:, self.nx + self._cont] = self._P[:, nc : 2 * nc]
+        self._Pall[:, 2 * self.nx + self._lin] = self._P[:, 2 * nc : 2 * nc + nl]
+        self._Pall[:, 2 * self.nx + self.nq :] = self._P[:, 2 * nc + nl :]
         self._measure = [
             (seg.model_joint(f.joint_id), f.beam_rotation, f.tip_point, lk.tip_joint)
             for f, lk in zip(arm.flexible, seg.links, strict=True)
@@ -233,9 +240,7 @@ class FlexibleModel:
         return sol
 
     def _qp(self, x) -> np.ndarray:
-        qc = x[self._cont]
-        z = np.concatenate((np.cos(qc), np.sin(qc), x[self._lin], x[self.nq :]))
-        return self._qp0 + self._P @ z
+        return self._qp0 + self._Pall @ np.concatenate((np.cos(x), np.sin(x), x))
 
     def _rhs(self, x, xd, f) -> np.ndarray:
         """Unchecked hot path: ``xdd`` for generalized forces ``f`` (torques + external):
@@ -245,7 +250,7 @@ class FlexibleModel:
         T, TT = self.T, self._TT
         hs = pin.nonLinearEffects(model, data, qp, T @ xd)
         Ms = pin.crba(model, data, qp)
-        b = f - self._KD @ np.concatenate((x, xd)) - TT @ hs
+        b = f - self._KDT @ np.concatenate((x, xd, hs))
         _, sol, info = _dposv(TT @ Ms @ T, b)
         if info != 0:
             raise ModelError(
@@ -266,8 +271,7 @@ class FlexibleModel:
     def _rhs_frozen(self, x, xd, f, chol) -> np.ndarray:
         """``xdd`` with a given Cholesky factor of the mass matrix (one RNEA only)."""
         hs = pin.nonLinearEffects(self.segments.model, self.segments.data, self._qp(x), self.T @ xd)
-        b = f - self._KD @ np.concatenate((x, xd)) - self._TT @ hs
-        return _dpotrs(chol, b)[0]
+        return _dpotrs(chol, f - self._KDT @ np.concatenate((x, xd, hs)))[0]
 
     def energy(self, x, xd) -> Energy:
         """Kinetic, elastic and gravity energy (J) of the state."""
