@@ -122,8 +122,13 @@ def test_cli_page_renders_the_moving_arm(cli_page, tmp_path):
     for img in imgs:
         assert img.shape == (SIZE[1], SIZE[0], 3)
         # the base hub never moves: it is drawn where the camera model puts it
-        base = _window(img, cam.pixel([0.0, 0.0, -0.03]))
-        assert _dark(base).mean() > 0.5, "base hub not drawn at its projected place"
+        # (the hub, radius 0.04 m, spans about 35 px; the root of link 1, 10 px wide, may cross
+        # it, so the 25 x 25 px window around its centre is only mostly dark)
+        base = _window(img, cam.pixel([0.0, 0.0, -0.03]), 12)
+        assert _dark(base).mean() > 0.3, "base hub not drawn at its projected place"
+        # while a point 0.2 m beside the base is background (the arm never goes there: its
+        # path lies at x > 0.6 m and the macro links point towards it)
+        assert _background_like(_window(img, cam.pixel([-0.2, 0.0, 0.0]))).mean() > 0.95
         # enough of the page is not background, and both the hubs and the micro arm show
         assert (~_background_like(img)).sum() > 5000
         assert _dark(img).sum() > 300
