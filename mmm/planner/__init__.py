@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from ..arm import InputError
-from ..errors import MmmError
+from ..errors import MmmError, UnreachableError
 from ..paths import Path, check_reachable
 from ..plan import Plan
 from .baseline import fixed_micro, tip_division
@@ -25,8 +25,16 @@ from .region import division_region
 
 __all__ = ["GAOptions", "plan", "plan_baseline"]
 
-_GA_KEYS = ("population", "generations", "elite", "crossover", "mutation", "tournament")
-_COMMON_KEYS = ("bits", "evaluator", "warm_start", "warm_fraction")
+_GA_KEYS = (
+    "population",
+    "generations",
+    "elite",
+    "crossover",
+    "mutation",
+    "tournament",
+    "islands",
+)
+_COMMON_KEYS = ("bits", "evaluator", "warm_start", "warm_fraction", "first_population")
 _DE_KEYS = ("maxiter", "popsize")
 _VALID = {
     "ga": _COMMON_KEYS + _GA_KEYS,
@@ -60,11 +68,13 @@ def plan(
     ``"grid"`` (exhaustive search of the same grid) or ``"de"`` (scipy differential
     evolution).  Options: ``bits`` per coordinate (default 7 planar, 4 spatial), ``evaluator``
     (``"auto"``, ``"planar"``, ``"general"``), ``warm_start`` (seed each sample from the
-    previous result, default True); GA: ``population`` (32), ``generations`` (100), ``elite``
-    (2), ``crossover`` (0.9), ``mutation`` (None: about 1/genome bits), ``tournament`` (2),
-    ``warm_fraction`` (0.25); DE: ``maxiter`` (100), ``popsize`` (15).  The same ``seed``
-    gives the same plan.  Raises :class:`~mmm.errors.UnreachableError` for a path sample out
-    of reach.
+    previous result, default True); GA: ``population`` (96), ``generations`` (100), ``elite``
+    (1), ``crossover`` (0.9), ``mutation`` (0.125 per bit), ``tournament`` (2),
+    ``warm_fraction`` (0.25), ``first_population`` (4 x population: the cold-started
+    first sample, whose pure-compensability landscape is the most multimodal), ``islands``
+    (True: one sub-population per IK branch combination); DE: ``maxiter`` (100),
+    ``popsize`` (15).  The same ``seed`` gives the same plan.  Raises
+    :class:`~mmm.errors.UnreachableError` for a path sample out of reach.
     """
     if optimizer not in OPTIMIZERS:
         raise InputError(f"optimizer = {optimizer!r}; valid: {list(OPTIMIZERS)}")
@@ -84,6 +94,8 @@ def plan(
     bits = options.get("bits", 7 if arm.task_dim == 2 else 4)
     warm_start = bool(options.get("warm_start", True))
     ga_opts = GAOptions(**{k: options[k] for k in (*_GA_KEYS, "warm_fraction") if k in options})
+    first_pop = int(options.get("first_population", 4 * ga_opts.population))
+    ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
     rng = np.random.default_rng(seed)
     N = len(path)
     q = np.empty((N, arm.nq))
@@ -100,7 +112,7 @@ def plan(
         warm = last if warm_start else None
         if optimizer == "ga":
             fit = ev.fitness_function(region, prev, w1, w2, lam)
-            step = ga_step(fit, region, ga_opts, rng, warm=warm)
+            step = ga_step(fit, region, ga_first if i == 0 else ga_opts, rng, warm=warm)
         elif optimizer == "grid":
             step = grid_step(ev.fitness_function(region, prev, w1, w2, lam), region)
         else:
@@ -143,6 +155,7 @@ def plan(
     }
     if optimizer == "ga":
         settings.update({k: getattr(ga_opts, k) for k in (*_GA_KEYS, "warm_fraction")})
+        settings["first_population"] = first_pop
     if optimizer == "de":
         settings.update({k: options.get(k, d) for k, d in (("maxiter", 100), ("popsize", 15))})
     return _finish(arm, path, q, pM, branches, np.array(best_h), np.array(mean_h), "full", settings)
@@ -195,9 +208,10 @@ def _finish(arm, path, q, pM, branches, best_h, mean_h, strategy, settings) -> P
 def plan_baseline(
     arm, path: Path, strategy: str = "fixed", seed: int = 0, micro_q=None, lam: float = 2.5
 ) -> Plan:
-    """A comparison plan (paper Fig. 5): ``"fixed"`` micro held constant (at ``micro_q``, by
-    default the full planner's choice for the first sample), the macro alone tracking; or
-    ``"tip"``: division point on the task point, micro folded, compensating only."""
+    """A comparison plan (paper Fig. 5): ``"fixed"`` micro held constant (at ``micro_q``; by
+    default the full planner's choice for the first sample, or the stretched micro (zeros)
+    when the macro cannot then reach the whole path), the macro alone tracking; or ``"tip"``:
+    division point on the task point, micro folded, compensating only."""
     if strategy not in ("fixed", "tip"):
         raise InputError(f"strategy = {strategy!r}; valid: 'fixed', 'tip'")
     check_reachable(arm, path)
@@ -206,8 +220,16 @@ def plan_baseline(
         q0 = first.q[0].copy()
         if micro_q is not None:
             q0[arm.micro_idx] = np.asarray(micro_q, dtype=float)
-        q, br = fixed_micro(arm, path, q0)
-        br[:] = first.branches[0]
+            q, br = fixed_micro(arm, path, q0)
+        else:
+            try:
+                q, br = fixed_micro(arm, path, q0)
+            except UnreachableError:
+                # the first sample's micro shape does not let the macro reach the whole path:
+                # hold the micro stretched (all micro angles 0) instead
+                q0[arm.micro_idx] = 0.0
+                q, br = fixed_micro(arm, path, q0)
+        br[:] = (1, 1)
     else:
         q, br = tip_division(arm, path)
     pM = np.array([arm.division_point(x) for x in q])

@@ -5,8 +5,9 @@
   the one the full planner picks for the first sample (``a1 = 1, a2 = 0``); the macro follows
   by Newton steps on the Pinocchio model from the previous sample.
 * ``"tip"``: the division point is put on the task point (or as close as the micro's inner
-  radius allows) and the micro is folded (``p_m = 0``, eq. 14): it does not take part in the
-  planning and only compensates.  A folded 2R micro with equal links is singular (``Ic = 0``).
+  radius and the macro's reach allow) and the micro is folded (``p_m = 0``, eq. 14): it does
+  not take part in the planning and only compensates.  A folded 2R micro with equal links is
+  singular (``Ic = 0``).
 """
 
 from __future__ import annotations
@@ -33,8 +34,59 @@ def _macro_newton(arm, q, p, iters: int = 60, tol: float = 1e-12) -> tuple[np.nd
     return q, float(np.linalg.norm(err))
 
 
+def _fixed_two_link(arm, path, q0):
+    """Closed form for a planar 2R macro carrying a frozen micro: one effective 2R arm whose
+    second link runs from the elbow joint to the tip."""
+    from ..ik import TwoLink, solve_two_link, two_link_models
+
+    macro, _ = two_link_models(arm)
+    ch = arm._planar_chain
+    k1, k2 = macro.joints
+    qz = q0.copy()
+    qz[[k1, k2]] = 0.0
+    tip0 = ch.points(qz).tip
+    seg1, seg2 = ch.r0[k2] - ch.r0[k1], tip0 - ch.r0[k2]
+    ang = np.arctan2
+    eff = TwoLink(
+        a=float(np.linalg.norm(seg1)),
+        b=float(np.linalg.norm(seg2)),
+        beta0=float(wrap_angle(ang(seg2[1], seg2[0]) - ang(seg1[1], seg1[0]))),
+        s1=macro.s1,
+        s2=macro.s2,
+        joints=macro.joints,
+    )
+    phi1 = float(ang(seg1[1], seg1[0]))
+    # the branch that reproduces q0's macro at the first sample
+    branch = 1
+    for b in (1, -1):
+        a1, a2, _ = solve_two_link(eff, ch.r0[k1], phi1, path.points[0], b)
+        if np.allclose(np.cos([a1 - q0[k1], a2 - q0[k2]]), 1.0, atol=1e-9):
+            branch = b
+    q1, q2, miss = solve_two_link(eff, ch.r0[k1], phi1, path.points, branch)
+    bad = np.flatnonzero(miss > 1e-9)
+    if bad.size:
+        i = int(bad[0])
+        raise UnreachableError(
+            f"fixed-micro baseline: path sample {i} at {path.points[i].tolist()} m is out of "
+            f"reach of the macro with the micro held at {q0[arm.micro_idx].tolist()} rad "
+            f"(effective reach [{eff.r_min:.4g}, {eff.r_max:.4g}] m, missing {miss[i]:.4g} m)",
+            point=path.points[i],
+            index=i,
+            missing=float(miss[i]),
+        )
+    q = np.repeat(q0[None], len(path), axis=0)
+    q[:, k1], q[:, k2] = q1, q2
+    return q
+
+
 def fixed_micro(arm, path, q0) -> tuple[np.ndarray, np.ndarray]:
     """Joint trajectory (N, nq) with the micro at ``q0``'s micro angles; returns (q, branches)."""
+    from ..ik import two_link_models
+
+    if arm.plane is not None and two_link_models(arm)[0] is not None:
+        return _fixed_two_link(arm, path, np.asarray(q0, dtype=float)), np.ones(
+            (len(path), 2), dtype=int
+        )
     q = np.empty((len(path), arm.nq))
     cur = np.asarray(q0, dtype=float).copy()
     for i, p in enumerate(path.points):
@@ -63,12 +115,16 @@ def tip_division(arm, path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
     prev = None
     for i, p in enumerate(path.points):
         pM = p.copy()
+        v = g.base - p
+        nv = np.linalg.norm(v)
+        u = v / nv if nv > 0 else np.eye(arm.task_dim)[0]
         if g.micro_min > 0:
             # as close as possible: on the micro's inner circle, towards the macro base
-            v = g.base - p
-            nv = np.linalg.norm(v)
-            pM = p + g.micro_min * (v / nv if nv > 0 else np.eye(arm.task_dim)[0])
-        if micro is not None and g.micro_min == 0:
+            pM = p + g.micro_min * u
+        if nv > g.macro_max:
+            # beyond the macro's reach: the nearest point it reaches
+            pM = g.base - g.macro_max * u
+        if micro is not None and np.linalg.norm(pM - p) < 1e-12:
             sol = arm.ik(pM + 0.0, pM, branch=(branch, 1), q_seed=prev)  # places the macro
             qi = sol.q.copy()
             k1, k2 = micro.joints

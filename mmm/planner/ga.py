@@ -4,8 +4,12 @@ Dimension-generic: a genome is an integer whose bits are the cell coordinates an
 branch bits of a :class:`~mmm.planner.region.Region`; the fitness is any callable mapping a
 batch of genomes to ``G`` (minimised).  One generation: binary tournament selection, uniform
 crossover (probability ``crossover``), independent bit-flip mutation (probability ``mutation``
-per bit, default about ``1 / genome_bits``), repair onto the nearest legal cell, one batched fitness
-call for all children, and elitism (the ``elite`` best parents survive unchanged).  All random
+per bit, default 1/8), repair onto the nearest legal cell, one batched
+fitness call for all children, and elitism (the ``elite`` best parents survive unchanged).
+By default the population is split into islands, one per IK branch combination: the branch
+landscapes have separate optima of similar value, and a single population tends to settle in
+one of them (measured: median gap to the grid optimum 2e-3, 7 of 30 points above 1 %, for
+``a1 = 1, a2 = 0``; with islands none above 1 %).  All random
 numbers of a run are drawn up front from the given :class:`numpy.random.Generator`, so a seed
 fixes the result.
 """
@@ -27,15 +31,17 @@ class GAOptions:
     ``elite`` survivors per generation, ``crossover`` probability of crossing a pair,
     ``mutation`` bit-flip probability (``None``: :func:`default_mutation`),
     ``tournament`` size, ``warm_fraction`` of the initial population seeded from a warm start
-    (the previous sample's best and its mutants) when one is given."""
+    (the previous sample's best and its mutants) when one is given; ``islands``: one
+    sub-population per IK branch combination (see :func:`run_ga`)."""
 
-    population: int = 32
+    population: int = 96
     generations: int = 100
     elite: int = 1
     crossover: float = 0.9
-    mutation: float | None = None
+    mutation: float | None = 0.125
     tournament: int = 2
     warm_fraction: float = 0.25
+    islands: bool = True
 
     def __post_init__(self):
         checks = [
@@ -95,52 +101,74 @@ def default_mutation(n_bits: int) -> float:
 def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=None) -> GAResult:
     """Minimise ``fitness`` over ``region``'s legal genomes.
 
-    ``warm``: optional legal genome to seed ``warm_fraction`` of the initial population (itself
-    plus mutants of it, repaired).
+    With ``options.islands`` (default) the population is split into one island per IK branch
+    combination (niches: the branch bits are fixed per island, crossover and mutation act on
+    the cell bits), so that every branch keeps being explored; without, one panmictic
+    population evolves all bits.  Either way all children of a generation are evaluated in one
+    ``fitness`` call.  ``warm``: optional legal genome whose cell seeds ``warm_fraction`` of
+    every island (itself plus mutants, repaired).
     """
-    n, G, e = options.population, options.generations, options.elite
+    G, e = options.generations, options.elite
     L = region.genome_bits
+    nb = region.n_branch_bits
     pm = options.mutation if options.mutation is not None else default_mutation(L)
-    k = n - e  # children per generation
-    pop = region.random_genomes(n, rng)
+    I = region.n_branches if options.islands else 1
+    m = options.population // I  # individuals per island
+    if m < 2 or e >= m:
+        raise InputError(
+            f"population {options.population} gives {m} individuals on each of {I} islands; "
+            f"need at least {e + 1} (elite + 1): raise population or set islands=False"
+        )
+    n, k = I * m, m - e  # population, children per island and generation
+    ri = np.arange(I)[:, None]
+    pop = region.random_genomes(n, rng).reshape(I, m)
+    cell_bits = ~np.int64((1 << nb) - 1) if I > 1 else ~np.int64(0)
+    if I > 1:
+        pop = (pop & cell_bits) | ri  # island i holds branch code i
     if warm is not None:
-        m = max(1, round(options.warm_fraction * n))
-        seeds = np.full(m, int(warm), dtype=np.int64)
-        seeds[1:] ^= _bit_masks(rng, (m - 1,), L, pm)
-        pop[:m] = region.repair(seeds)
-    # all random numbers up front: tournaments, crossover masks, mutation masks
+        w = max(1, round(options.warm_fraction * m))
+        seeds = np.full((I, w), int(warm), dtype=np.int64)
+        seeds[:, 1:] ^= _bit_masks(rng, (I, w - 1), L, pm)
+        if I > 1:
+            seeds = (seeds & cell_bits) | ri
+        pop[:, :w] = region.repair(seeds)
+    # all random numbers up front: tournaments (as flat indices into the population),
+    # crossover masks, mutation masks
     t = options.tournament
-    contenders = rng.integers(0, n, size=(G, t, 2 * k))
-    cross = _bit_masks(rng, (G, k), L, 0.5)
-    cross[rng.random((G, k)) >= options.crossover] = 0
-    flips = _bit_masks(rng, (G, k), L, pm)
+    contenders = rng.integers(0, m, size=(G, t, I, 2 * k)) + ri * m
+    contenders = contenders.reshape(G, t, I * 2 * k)
+    cross = _bit_masks(rng, (G, I, k), L, 0.5) & cell_bits
+    cross[rng.random((G, I, k)) >= options.crossover] = 0
+    flips = _bit_masks(rng, (G, I, k), L, pm) & cell_bits
+    pop = pop.ravel()
     fit = fitness(pop)
     history = np.empty((G, n))
     repair = region.genome_repair_table
+    offsets = np.arange(I) * m
     for g in range(G):
         c = contenders[g]
-        fc = fit[c]
-        if t == 2:
-            w = np.where(fc[1] < fc[0], c[1], c[0])
-        else:
-            w, fw = c[0], fc[0]
-            for j in range(1, t):
-                better = fc[j] < fw
-                w, fw = np.where(better, c[j], w), np.where(better, fc[j], fw)
-        parents = pop[w]
-        pa = parents[:k]
-        child = repair[pa ^ ((pa ^ parents[k:]) & cross[g]) ^ flips[g]]
-        f_child = fitness(child)
-        new_pop = np.empty(n, dtype=np.int64)
-        new_fit = history[g]
+        f0 = fit[c[0]]
+        w = c[0]
+        for j in range(1, t):
+            fj = fit[c[j]]
+            better = fj < f0
+            w = np.where(better, c[j], w)
+            if j < t - 1:
+                f0 = np.where(better, fj, f0)
+        parents = pop[w].reshape(I, 2 * k)
+        pa = parents[:, :k]
+        child = repair[pa ^ ((pa ^ parents[:, k:]) & cross[g]) ^ flips[g]]
+        f_child = fitness(child.ravel())
+        new_pop = np.empty((I, m), dtype=np.int64)
+        new_fit = history[g].reshape(I, m)
         if e == 1:
-            i = fit.argmin()
-            new_pop[0], new_fit[0] = pop[i], fit[i]
+            best = fit.reshape(I, m).argmin(axis=1) + offsets
+            new_pop[:, 0], new_fit[:, 0] = pop[best], fit[best]
         elif e:
-            order = np.argpartition(fit, e - 1)[:e]
-            new_pop[:e], new_fit[:e] = pop[order], fit[order]
-        new_pop[e:], new_fit[e:] = child, f_child
-        pop, fit = new_pop, new_fit
+            best = (np.argsort(fit.reshape(I, m), axis=1)[:, :e] + offsets[:, None]).ravel()
+            new_pop[:, :e], new_fit[:, :e] = pop[best].reshape(I, e), fit[best].reshape(I, e)
+        new_pop[:, e:], new_fit[:, e:] = child, f_child.reshape(I, k)
+        pop, fit = new_pop.ravel(), history[g]
     best_h = history.min(axis=1)
     mean_h = history.mean(axis=1)
     i = int(np.argmin(fit))
@@ -149,6 +177,6 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
         fitness=float(fit[i]),
         best_history=best_h,
         mean_history=mean_h,
-        evaluations=n + G * k,
+        evaluations=n + G * I * k,
         population=pop,
     )

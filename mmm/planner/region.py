@@ -7,10 +7,12 @@ The bounding square (cube) ``p + [-micro_max, micro_max]^d`` is cut into ``2^bit
 coordinate; a cell is *legal* when its centre satisfies both conditions.
 
 Genome (an integer, read as a bit string, most significant first): the coordinates' cell
-indices, ``bits`` each, then one IK branch bit per closed-form sub-arm (macro, then micro;
-bit value 0 -> branch +1, 1 -> -1).  Legality is kept by *repair*: any code is mapped to the
-nearest legal cell (Euclidean distance between cell indices, precomputed once per region with
-a distance transform), so initialisation, crossover and mutation never leave an illegal
+indices in reflected Gray code, ``bits`` each (neighbouring cells differ in one bit, so a
+single mutation can always make a small move), then one IK branch bit per non-redundant
+sub-arm (macro, then micro; bit value 0 -> branch +1, 1 -> -1).  Arrays of a :class:`Region`
+indexed by "cell code" use that Gray-coded cell number.  Legality is kept by *repair*: any
+code is mapped to the nearest legal cell (Euclidean distance between cell indices, precomputed
+once per region with a distance transform), so initialisation, crossover and mutation never leave an illegal
 individual in the population; legal codes are left unchanged.
 """
 
@@ -106,7 +108,14 @@ class Region:
         return 2**self.n_branch_bits
 
     def cell_of(self, genomes) -> np.ndarray:
+        """Cell codes (Gray-coded coordinates) of genomes."""
         return np.asarray(genomes) >> self.n_branch_bits
+
+    def cell_indices(self, codes) -> np.ndarray:
+        """Integer grid coordinates (n, dim) of cell codes (Gray decoded)."""
+        n = 2**self.bits
+        cells = _gray_tables(self.bits, self.dim)[1][np.asarray(codes)]
+        return np.array(np.unravel_index(cells, (n,) * self.dim)).T
 
     def branches_of(self, genomes) -> np.ndarray:
         """IK branches (n, 2) of ``genomes``: (macro, micro), each +1 or -1."""
@@ -167,8 +176,8 @@ class Region:
         n = 2**self.bits
         idx = np.floor((pts - self.point + self.geometry.micro_max) / self.cell_size).astype(int)
         idx = np.clip(idx, 0, n - 1)
-        code = np.ravel_multi_index(tuple(idx.T), (n,) * self.dim)
-        return self.repair_table[code]
+        cell = np.ravel_multi_index(tuple(idx.T), (n,) * self.dim)
+        return self.repair_table[_gray_tables(self.bits, self.dim)[0][cell]]
 
     def random_genomes(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` legal genomes, cells uniform over the legal cells, branches uniform."""
@@ -196,6 +205,25 @@ class Region:
 
 
 _DISC_CACHE: dict = {}
+_GRAY_CACHE: dict = {}
+
+
+def _gray_tables(bits: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """(encode, decode): natural C-order cell index -> Gray cell code, and back."""
+    key = (bits, dim)
+    hit = _GRAY_CACHE.get(key)
+    if hit is None:
+        n = 2**bits
+        idx = np.indices((n,) * dim).reshape(dim, -1)  # natural order coordinates
+        gray = idx ^ (idx >> 1)
+        code = np.zeros(idx.shape[1], dtype=np.int64)
+        for k in range(dim):
+            code = (code << bits) | gray[k]
+        decode = np.empty_like(code)
+        decode[code] = np.arange(len(code))
+        hit = (code, decode)
+        _GRAY_CACHE[key] = hit
+    return hit
 
 
 def _offsets(g: ReachGeometry, bits: int, dim: int):
@@ -207,6 +235,7 @@ def _offsets(g: ReachGeometry, bits: int, dim: int):
         c = g.micro_max * (-1.0 + (2.0 * np.arange(n) + 1.0) / n)
         grids = np.meshgrid(*([c] * dim), indexing="ij")
         off = np.stack([x.ravel() for x in grids], axis=-1)
+        off = off[_gray_tables(bits, dim)[1]]  # code order
         r = np.linalg.norm(off, axis=-1)
         # cells at the task point itself are excluded (a 2R micro would be singular there)
         mask = (r <= g.micro_max + _TOL) & (r >= max(g.micro_min - _TOL, 1e-9))
@@ -216,11 +245,13 @@ def _offsets(g: ReachGeometry, bits: int, dim: int):
 
 
 def _repair_table(mask: np.ndarray, bits: int, dim: int) -> np.ndarray:
+    """Nearest legal cell code for every cell code (``mask`` in code order)."""
+    encode, decode = _gray_tables(bits, dim)
     shape = (2**bits,) * dim
-    idx = ndimage.distance_transform_edt(
-        ~mask.reshape(shape), return_distances=False, return_indices=True
-    )
-    return np.ravel_multi_index(tuple(idx), shape).ravel().astype(np.int64)
+    natural = mask[encode].reshape(shape)
+    idx = ndimage.distance_transform_edt(~natural, return_distances=False, return_indices=True)
+    nearest = np.ravel_multi_index(tuple(idx), shape).ravel()
+    return encode[nearest[decode]].astype(np.int64)
 
 
 def division_region(arm, p, bits: int = 7) -> Region:
