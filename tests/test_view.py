@@ -403,3 +403,78 @@ def test_live_server_stops_on_context_exit(arm):
         pid = v.server_pid
         assert _group_members(pid)
     assert _group_members(pid) == []
+
+
+def _tagged(tag: str) -> list[int]:
+    found = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                if f"MMM_TEST_TAG={tag}".encode() in Path(f"/proc/{d}/environ").read_bytes():
+                    found.append(int(d))
+            except OSError:
+                continue
+    return found
+
+
+def _wait_gone(tag: str, timeout: float = 10.0) -> list[int]:
+    import time
+
+    end = time.monotonic() + timeout
+    while _tagged(tag) and time.monotonic() < end:
+        time.sleep(0.1)
+    return _tagged(tag)
+
+
+_START = (
+    "import sys, mmm; arm = mmm.load(sys.argv[1]); mmm.view(arm); "
+    "print('started', flush=True); {rest}"
+)
+
+
+def test_dropped_view_stays_up_then_stops_at_exit():
+    """A View nobody keeps still serves (REPL use) and its server stops at interpreter exit."""
+    import subprocess
+    import sys
+    import uuid
+
+    tag = uuid.uuid4().hex
+    env = dict(os.environ, MMM_TEST_TAG=tag)
+    code = _START.format(rest="import gc; gc.collect(); print(len(mmm.viewer.window._LIVE))")
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(PAPER)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["started", "1"]
+    assert _wait_gone(tag) == []
+
+
+def test_server_dies_with_a_killed_parent():
+    """Even when the Python process is killed (no atexit), its meshcat server goes."""
+    import signal
+    import subprocess
+    import sys
+    import uuid
+
+    tag = uuid.uuid4().hex
+    env = dict(os.environ, MMM_TEST_TAG=tag)
+    code = _START.format(rest="import time; time.sleep(60)")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(PAPER)], env=env, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout.readline().strip() == "started"
+        assert len(_tagged(tag)) == 2  # the Python process and its server
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        assert _wait_gone(tag) == []
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stdout.close()
+        for pid in _tagged(tag):  # only if the test failed: do not leave our server behind
+            os.kill(pid, signal.SIGKILL)

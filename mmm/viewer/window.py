@@ -15,7 +15,6 @@ import os
 import signal
 import subprocess
 import sys
-import weakref
 from pathlib import Path
 
 import umsgpack
@@ -135,7 +134,9 @@ class RecordingWindow:
         return self
 
 
-_LIVE: weakref.WeakSet = weakref.WeakSet()
+# Strong references: a live viewer stays up when its View is dropped (REPL use), until
+# close() or interpreter exit.
+_LIVE: set = set()
 
 
 def _close_all() -> None:
@@ -144,6 +145,17 @@ def _close_all() -> None:
 
 
 atexit.register(_close_all)
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """Linux: ask the kernel to SIGTERM the server when its parent dies (even by a signal)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 class ServerWindow:
@@ -169,6 +181,7 @@ class ServerWindow:
             stdin=subprocess.DEVNULL,
             env=env,
             start_new_session=True,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
         )
         self.pid = self.proc.pid
         _LIVE.add(self)
