@@ -3,7 +3,8 @@
 10 s of closed-loop tracking ("full" strategy) at the default 1 ms control period, for the
 exact RK4 (default) and the frozen-mass RK4, and the cost of one dynamics evaluation.
 Run: ``python benchmarks/sim_speed.py`` (prints figures; no pass/fail).  The machine's load
-average is printed too: the figures scale with the free CPU.
+average is printed too: wall-clock figures scale with the free CPU; the "per CPU second"
+figure (simulated time per second of this process's CPU time) is what an idle core gives.
 """
 
 from __future__ import annotations
@@ -32,10 +33,14 @@ def main() -> None:
     print("paper arm, 10 s simulated, dt = 1 ms, strategy 'full'")
     for n_segments in (8, 4):
         for integrator in ("rk4", "rk4-frozen-mass"):
+            c0 = time.process_time()
             sim = simulate(arm, plan, strategy="full", n_segments=n_segments, integrator=integrator)
+            cpu = time.process_time() - c0
+            span = sim.t[-1] - sim.t[0]
             print(
                 f"  n_segments={n_segments:2d} {integrator:16s}: {sim.real_time_factor:5.1f}x real "
-                f"time ({sim.wall_time:.2f} s wall), tip error rms {1e3 * sim.tip_error_rms:.3f} mm"
+                f"time ({sim.wall_time:.2f} s wall; {span / cpu:5.1f}x per CPU second), "
+                f"tip error rms {1e3 * sim.tip_error_rms:.3f} mm"
             )
     fm = mmm.FlexibleModel(arm, n_segments=8, rotor_inertia=default_rotor_inertia(arm))
     x = fm.state([0.3, -0.5, 0.7, 0.2], [0.01, 0.001, -0.01, 0.002])

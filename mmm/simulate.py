@@ -426,12 +426,11 @@ def simulate(
     x = np.concatenate([q_plan[0], np.zeros(nm)])
     xd = np.concatenate([qd_plan[0], np.zeros(nm)])
     T = n_steps + 1
-    rec_q = np.zeros((T, nq))
-    rec_qd = np.zeros((T, nq))
+    rec_x = np.zeros((T, fm.nx))
+    rec_xd = np.zeros((T, fm.nx))
     rec_tip = np.zeros((T, arm.task_dim))
     rec_qref = np.zeros((T, nq))
     rec_tau = np.zeros((T, nq))
-    rec_modal = np.zeros((T, nm))
     rec_defl = np.zeros((T, arm.n_deflection))
     h = dt / substeps
     report = progress if callable(progress) else None
@@ -447,7 +446,7 @@ def simulate(
         qp_seg = fm._qp(x)
         pin.forwardKinematics(seg.model, seg.data, qp_seg)
         tip_w = pin.updateFramePlacement(seg.model, seg.data, tip_fid).translation
-        tip = tip_w @ plane if plane is not None else tip_w.copy()
+        tip = tip_w @ plane if plane is not None else tip_w
         delta = deflection_vector(fm, x, forward=False)
         if dist_defl is not None:
             extra = np.asarray(dist_defl(t[k]), dtype=float)
@@ -493,8 +492,8 @@ def simulate(
             ar = np.zeros(rigid_nv)
             ar[idx_v] = a_cmd
             tau = pin.rnea(rigid, rdata, to_pin(q), vr, ar)[idx_v]
-        rec_q[k], rec_qd[k], rec_tip[k] = q, qd, tip
-        rec_qref[k], rec_tau[k], rec_modal[k], rec_defl[k] = q_ref, tau, x[nq:], delta
+        rec_x[k], rec_xd[k], rec_tip[k] = x, xd, tip
+        rec_qref[k], rec_tau[k], rec_defl[k] = q_ref, tau, delta
         if k == T - 1:
             break
         f_ext = np.concatenate((tau, zeros_modes))
@@ -512,7 +511,7 @@ def simulate(
         # RK4 with the torque held over the period
         for _ in range(substeps):
             x, xd = rk4_step(fm, x, xd, f_ext, h, frozen)
-        if not (np.isfinite(x).all() and np.isfinite(xd).all()):
+        if k % 50 == 49 and not np.isfinite(xd).all():
             raise SimulationError(
                 f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or raise "
                 "substeps"
@@ -533,6 +532,8 @@ def simulate(
         else:
             print(f"mmm.simulate [{strategy}]: 100 % (t = {t[-1]:.2f} s)", file=sys.stderr)
     wall = time.perf_counter() - wall0
+    if not (np.isfinite(rec_x).all() and np.isfinite(rec_xd).all()):
+        raise SimulationError("the simulation diverged; reduce dt or the gains, or raise substeps")
     nf, kk = len(arm.flexible), arm.planes_per_link
     shape = (T, nf) if kk == 1 else (T, nf, kk)
     settings = {
@@ -549,8 +550,8 @@ def simulate(
     }
     return Simulation(
         t=t,
-        q=rec_q,
-        qd=rec_qd,
+        q=rec_x[:, :nq].copy(),
+        qd=rec_xd[:, :nq].copy(),
         eps=rec_defl[:, : nf * kk].reshape(shape),
         alpha=rec_defl[:, nf * kk :].reshape(shape),
         tip=rec_tip,
@@ -558,7 +559,7 @@ def simulate(
         q_ref=rec_qref,
         q_plan=q_plan,
         tau=rec_tau,
-        modal=rec_modal,
+        modal=rec_x[:, nq:].copy(),
         strategy=strategy,
         arm_hash=arm.hash,
         settings=settings,
@@ -574,26 +575,29 @@ def rk4_step(fm, x, xd, f, h, frozen_mass: bool = False):
     stage).  Its local error has an ``h^2 |dM/dt|`` term, so it is first order in ``h`` with a
     tiny constant; tests/test_simulate.py measures it against the exact RK4.
     """
+    n = fm.nx
     if frozen_mass:
         chol = fm._mass_factor(x)
+        rhs = fm._rhs_frozen
 
-        def acc(x_, xd_):
-            return fm._rhs_frozen(x_, xd_, f, chol)
+        def acc(y):
+            return rhs(y[:n], y[n:], f, chol)
     else:
+        rhs = fm._rhs
 
-        def acc(x_, xd_):
-            return fm._rhs(x_, xd_, f)
+        def acc(y):
+            return rhs(y[:n], y[n:], f)
 
-    a1 = acc(x, xd)
-    x2, v2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
-    a2 = acc(x2, v2)
-    x3, v3 = x + 0.5 * h * v2, xd + 0.5 * h * a2
-    a3 = acc(x3, v3)
-    x4, v4 = x + h * v3, xd + h * a3
-    a4 = acc(x4, v4)
-    x_new = x + (h / 6.0) * (xd + 2 * v2 + 2 * v3 + v4)
-    xd_new = xd + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
-    return x_new, xd_new
+    y = np.concatenate((x, xd))
+    k1 = np.concatenate((xd, acc(y)))
+    y2 = y + (0.5 * h) * k1
+    k2 = np.concatenate((y2[n:], acc(y2)))
+    y3 = y + (0.5 * h) * k2
+    k3 = np.concatenate((y3[n:], acc(y3)))
+    y4 = y + h * k3
+    k4 = np.concatenate((y4[n:], acc(y4)))
+    y = y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return y[:n], y[n:]
 
 
 def _rk4(accel, K, D, x, xd, f, h):

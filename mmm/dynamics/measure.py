@@ -45,6 +45,8 @@ def deflection(fm, x, forward: bool = True) -> Deflection:
 
 def deflection_vector(fm, x, forward: bool = True) -> np.ndarray:
     """:func:`deflection` as the stacked vector ``[eps; alpha]`` (the simulator's hot path)."""
+    if fm.arm.planes_per_link == 1 and fm._planar_measure is not None:
+        return _planar(fm, x)
     seg = fm.segments
     data = seg.data
     if forward:
@@ -65,6 +67,15 @@ def deflection_vector(fm, x, forward: bool = True) -> np.ndarray:
             out[2 * i], out[2 * i + 1] = v[1], v[2]
             out[2 * nf + 2 * i], out[2 * nf + 2 * i + 1] = w[2], -w[1]
     return out
+
+
+def _planar(fm, x) -> np.ndarray:
+    """Planar arms, exact and without kinematics: each bending joint turns the rest of the link
+    about the plane normal, so with ``phi`` the running sum of the bending angles the tip slope
+    is ``phi`` at the tip and the lateral tip displacement ``sum_k dx sin(phi_k)``."""
+    nf, n1, dx = fm._planar_measure
+    phi = np.cumsum((fm._bend @ x[fm.nq :]).reshape(nf, n1), axis=1)
+    return np.concatenate((dx * np.sin(phi[:, :-1]).sum(axis=1), phi[:, -1]))
 
 
 def deflection_map(fm) -> np.ndarray:

@@ -139,13 +139,25 @@ class FlexibleModel:
         self._P[self._jq_lin, 2 * nc + np.arange(nl)] = 1.0
         self._P[self._bend_q, 2 * nc + nl :] = self._bend
         self._KD = np.hstack([self.K, self.D])
-        self._KDT = np.hstack([self.K, self.D, self._TT])  # [K D T^T] @ [x; xd; h_seg]
+        self._KDT = np.hstack([self.K, self.D, self._TT])
+        # [K D T^T] @ [x; xd; h_seg]
         # qp = _qp0 + _Pall @ [cos x; sin x; x]
         self._Pall = np.zeros((seg.model.nq, 3 * self.nx))
         self._Pall[:, self._cont] = self._P[:, :nc]
         self._Pall[:, self.nx + self._cont] = self._P[:, nc : 2 * nc]
         self._Pall[:, 2 * self.nx + self._lin] = self._P[:, 2 * nc : 2 * nc + nl]
         self._Pall[:, 2 * self.nx + self.nq :] = self._P[:, 2 * nc + nl :]
+        # every segment joint one angle (nq == nv, same order): q_seg = T x exactly
+        self._linear_q = False
+        x_probe = np.linspace(0.1, 0.7, self.nx)
+        self._linear_q = seg.model.nq == seg.model.nv and np.allclose(
+            self._qp(x_probe), T @ x_probe, atol=1e-14
+        )
+        # planar arms: the bending rows of T are link by link, station by station
+        self._planar_measure = None
+        if arm.planes_per_link == 1 and arm.flexible:
+            dx = np.array([lk.dx for lk in seg.links])
+            self._planar_measure = (len(arm.flexible), seg.n_segments + 1, dx)
         self._measure = [
             (seg.model_joint(f.joint_id), f.beam_rotation, f.tip_point, lk.tip_joint)
             for f, lk in zip(arm.flexible, seg.links, strict=True)
@@ -240,6 +252,8 @@ class FlexibleModel:
         return sol
 
     def _qp(self, x) -> np.ndarray:
+        if self._linear_q:
+            return self.T @ x
         return self._qp0 + self._Pall @ np.concatenate((np.cos(x), np.sin(x), x))
 
     def _rhs(self, x, xd, f) -> np.ndarray:

@@ -116,6 +116,20 @@ class SegmentModel:
         return np.array([self.model.idx_qs[int(j)] for j in ids], dtype=int)
 
 
+def _bounded(jm):
+    """The revolute joint (one angle) with the axis of an unbounded (cos, sin) joint, or None.
+
+    Every joint of the segment model then has ``nq == nv``, so its configuration is the linear
+    map ``T x`` of the reduced state, with no cos/sin in the hot path."""
+    name = jm.shortname()
+    if name in ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"):
+        return {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}[name[-1]]()
+    axis = getattr(jm, "axis", None)
+    if name == "JointModelRevoluteUnboundedUnaligned" and axis is not None:
+        return pin.JointModelRevoluteUnaligned(np.asarray(axis, dtype=float))
+    return None
+
+
 def _rod(mass: float, dx: float, cross: np.ndarray) -> pin.Inertia:
     """Slender rod of ``mass`` kg along local x from 0 to ``dx`` m, plus cross-section inertia."""
     I = cross.copy()
@@ -178,15 +192,20 @@ def build_segment_model(arm, n_segments: int = 10, rotor_inertia=None) -> Segmen
         p = src.parents[j]
         parent, placement = place(p, src.jointPlacements[j])
         jm = src.joints[j]
+        lo = src.lowerPositionLimit[jm.idx_q : jm.idx_q + jm.nq]
+        hi = src.upperPositionLimit[jm.idx_q : jm.idx_q + jm.nq]
+        bounded = _bounded(jm)
+        if bounded is not None:  # continuous joint as an angle: q_seg linear in the state
+            jm, lo, hi = bounded, np.array([-1e10]), np.array([1e10])
         jid = model.addJoint(
             parent,
             jm,
             placement,
             src.names[j],
-            src.effortLimit[jm.idx_v : jm.idx_v + jm.nv],
-            src.velocityLimit[jm.idx_v : jm.idx_v + jm.nv],
-            src.lowerPositionLimit[jm.idx_q : jm.idx_q + jm.nq],
-            src.upperPositionLimit[jm.idx_q : jm.idx_q + jm.nq],
+            src.effortLimit[jm.idx_v : jm.idx_v + jm.nv] if bounded is None else np.array([1e10]),
+            src.velocityLimit[jm.idx_v : jm.idx_v + jm.nv] if bounded is None else np.array([1e10]),
+            lo,
+            hi,
         )
         model.addJointFrame(jid)
         new_id[j] = jid
@@ -219,7 +238,8 @@ def build_segment_model(arm, n_segments: int = 10, rotor_inertia=None) -> Segmen
     chain_new = [new_id[jt.joint_id] for jt in arm.joints]
     joint_v = np.array([model.idx_vs[j] for j in chain_new], dtype=int)
     joint_q = np.array([model.idx_qs[j] for j in chain_new], dtype=int)
-    continuous = np.array([jt.kind == "continuous" for jt in arm.joints])
+    # continuous joints are plain revolute joints here (one angle), see _bounded
+    continuous = np.zeros(len(arm.joints), dtype=bool)
     return SegmentModel(
         model=model,
         data=data,
