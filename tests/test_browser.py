@@ -108,8 +108,8 @@ def cli_page(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("browser")
     plan = tmp / "plan.json"
     out = tmp / "out.html"
-    args = ["--circle", "0.8", "0.2", "--start", "1.0", "0.2", "--samples", "80"]
-    assert main(["plan", str(PAPER), *args, "--duration", "4", "--out", str(plan), "-q"]) == 0
+    args = ["--circle", "0.8", "0.2", "--start", "1.0", "0.2", "--samples", "60"]
+    assert main(["plan", str(PAPER), *args, "--duration", "2", "--out", str(plan), "-q"]) == 0
     assert main(["view", str(PAPER), str(plan), "--html", str(out), "--no-open", "-q"]) == 0
     return out
 
@@ -117,7 +117,7 @@ def cli_page(tmp_path_factory):
 def test_cli_page_renders_the_moving_arm(cli_page, tmp_path):
     html = cli_page.read_text()
     cam = Camera(html)
-    shots = [screenshot(cli_page, tmp_path / f"t{ms}.png", ms, SIZE) for ms in (600, 2200)]
+    shots = [screenshot(cli_page, tmp_path / f"t{ms}.png", ms, SIZE) for ms in (700, 2600)]
     imgs = [_image(s) for s in shots]
     for img in imgs:
         assert img.shape == (SIZE[1], SIZE[0], 3)
