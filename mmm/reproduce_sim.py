@@ -21,11 +21,16 @@ STRATEGIES = ("none", "fixed", "tip", "full")
 
 
 def default_path(duration: float = 4.0, samples: int = 120):
-    """The reachable variant of the paper's circle used when the summary names none: centre
-    (0.7, 0.3) m, radius 0.2 m, starting at (0.9, 0.3), one turn in ``duration`` s."""
+    """The reproduction's reachable variant of the paper's circle (``mmm.reproduce``'s
+    ``REPRODUCTION_CIRCLE``: centre (0.6, 0.3) m, start (0.6, 0.05) m), one turn in
+    ``duration`` s; used when the summary names no path."""
     from . import paths
 
-    return paths.circle(center=(0.7, 0.3), start=(0.9, 0.3), samples=samples, duration=duration)
+    try:
+        from .reproduce import REPRODUCTION_CIRCLE as circle
+    except ImportError:
+        circle = {"center": (0.6, 0.3), "start": (0.6, 0.05)}
+    return paths.circle(**circle, samples=samples, duration=duration)
 
 
 def _path_from_summary(summary: dict):

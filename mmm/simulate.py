@@ -69,7 +69,7 @@ def default_rotor_inertia(arm, macro: float = 0.02, micro: float = 1e-3) -> np.n
     return J
 
 
-def default_gains(arm, macro_hz: float = 2.0, micro_hz: float = 3.0) -> Gains:
+def default_gains(arm, macro_hz: float = 2.0, micro_hz: float = 2.0) -> Gains:
     """Critically damped error dynamics ``e'' + 2 w e' + w^2 e = 0`` with natural frequency
     ``macro_hz`` for the macro joints (about twice the arm's first flexural mode, so the loop
     does not fight the flexible links) and ``micro_hz`` for the stiff micro joints."""
