@@ -1,0 +1,139 @@
+"""Planning benchmark: a 200-sample path on the paper arm with the paper's 100 generations.
+
+Prints, all measured in the same run:
+  * wall time of ``mmm.plan`` and candidate evaluations per second (GA defaults: population 96
+    on 4 branch islands, first sample 384; and a lean variant, population 32, no islands);
+  * the per-candidate cost of a straightforward loop (closed-form IK, one Pinocchio FK /
+    frame-Jacobian evaluation, ``np.linalg.pinv``, spectral norm) and the GA's speed-up;
+  * the exhaustive grid planner's wall time on the same path (and the GA's speed-up);
+  * the GA's optimality gap at every sample against the exhaustive search of the same grid
+    with the same previous configuration, as a fraction of the objective's range over the
+    region (median, 95th percentile, max), with and without warm start.
+
+Run:  python benchmarks/plan_speed.py [--samples 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+import mmm
+from mmm.planner.objective import PlanarEvaluator
+from mmm.planner.region import division_region
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def gaps(arm, plan) -> np.ndarray:
+    """Per-sample (G_ga - G_min) / (G_max - G_min) over every legal genome of the region."""
+    ev = PlanarEvaluator(arm)
+    s = plan.settings
+    out = np.empty(len(plan))
+    for i, p in enumerate(plan.path.points):
+        reg = division_region(arm, p, s["bits"])
+        a1, a2 = (1.0, 0.0) if i == 0 else (s["a1"], s["a2"])
+        prev = None if i == 0 else ev.previous(plan.q[i - 1])
+        f = ev.fitness_function(reg, prev, a1, a2, s["lam"])(reg.all_genomes())
+        out[i] = (plan.fitness_history[i, -1] - f.min()) / (f.max() - f.min())
+    return out
+
+
+def settle_generation(plan) -> float:
+    """Median generation at which the final best fitness is first reached."""
+    h = plan.fitness_history
+    return float(np.median([np.argmax(r <= r[-1] + 1e-15) + 1 for r in h]))
+
+
+def loop_cost(arm, path, n: int = 400, seed: int = 0) -> float:
+    """Seconds per candidate of a straightforward per-candidate loop: closed-form 2R IK
+    (:func:`mmm.ik.solve_two_link`, scalar), one Pinocchio FK + frame Jacobians
+    (:meth:`Arm.jacobians`, :meth:`Arm.deflection_jacobian`), ``np.linalg.pinv`` and the
+    spectral norm for Ic, wrapped differences for Ie."""
+    from mmm.ik import solve_two_link, two_link_models
+
+    rng = np.random.default_rng(seed)
+    p = path.points[0]
+    reg = division_region(arm, p, 7)
+    g = reg.random_genomes(n, rng)
+    pts, br = reg.division_points(g), reg.branches_of(g)
+    macro, micro = two_link_models(arm)
+    ch = arm._planar_chain
+    scale = arm.deflection_scale()
+    costs = arm.costs[arm.micro_idx]
+    q_prev = arm.ik(p, pts[0]).q
+    t = time.perf_counter()
+    for k in range(n):
+        q = np.zeros(4)
+        q[0], q[1], _ = solve_two_link(macro, ch.r0[0], 0.0, pts[k], br[k, 0])
+        phi = q[0] + q[1]
+        base = pts[k]
+        q[2], q[3], _ = solve_two_link(micro, base, phi, p, br[k, 1])
+        Jm = arm.jacobians(q).micro
+        Jt = (-np.linalg.pinv(Jm) @ arm.deflection_jacobian(q)) / costs[:, None] * scale
+        ic = 1.0 / np.linalg.norm(Jt, 2) ** 2
+        d = arm.joint_difference(q, q_prev)
+        _ = 2.5 * np.sum(arm.weights * d * d) - ic
+    per = (time.perf_counter() - t) / n
+    # the loop computes the same Ic as the library
+    ref = arm.ik(p, pts[-1], branch=(int(br[-1, 0]), int(br[-1, 1]))).q
+    assert np.allclose(np.cos(ref - q), 1.0) and np.isclose(ic, arm.compensability(ref))
+    return per
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=200)
+    args = ap.parse_args()
+    arm = mmm.load(ROOT / "urdf" / "paper_4dof.urdf")
+    path = mmm.paths.circle(center=(0.6, 0.3), start=(0.6, 0.05), samples=args.samples)
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+    print(f"path: circle, centre (0.6, 0.3) m, start (0.6, 0.05) m, {len(path)} samples")
+    mmm.plan(arm, mmm.paths.line([0.6, 0.1], [0.7, 0.2], samples=3))  # warm up caches
+
+    rows = {}
+    for name, opts in (
+        ("GA default (pop 96, 4 islands)", {}),
+        ("GA lean (pop 32, no islands)", {"population": 32, "islands": False}),
+        ("GA default, no warm start", {"warm_start": False}),
+    ):
+        t = time.perf_counter()
+        plan = mmm.plan(arm, path, seed=0, **opts)
+        wall = time.perf_counter() - t
+        rows[name] = (plan, wall)
+    t = time.perf_counter()
+    grid = mmm.plan(arm, path, optimizer="grid")
+    grid_wall = time.perf_counter() - t
+    per_loop = loop_cost(arm, path)
+
+    print(f"\nstraightforward loop: {1e6 * per_loop:.1f} us per candidate")
+    print(
+        f"exhaustive grid: {grid_wall:.2f} s, {grid.settings['evaluations']} candidates "
+        f"({grid.settings['evaluations'] / grid_wall:,.0f} /s)\n"
+    )
+    head = f"{'planner':34s} {'wall s':>7s} {'evals':>9s} {'evals/s':>10s} {'x loop':>7s}"
+    head += f" {'x grid':>7s} {'gap med':>9s} {'gap p95':>9s} {'gap max':>9s} {'settle':>6s}"
+    print(head)
+    for name, (plan, wall) in rows.items():
+        ev = plan.settings["evaluations"]
+        per = wall / ev
+        gp = gaps(arm, plan)
+        print(
+            f"{name:34s} {wall:7.2f} {ev:9d} {ev / wall:10,.0f} {per_loop / per:7.1f} "
+            f"{grid_wall / wall:7.2f} {np.median(gp):9.2e} {np.percentile(gp, 95):9.2e} "
+            f"{gp.max():9.2e} {settle_generation(plan):6.0f}"
+        )
+    print(
+        "\n'x loop': straightforward per-candidate time / GA time per evaluation (all GA costs "
+        "included);\n'x grid': grid wall time / GA wall time; gap: fraction of the objective "
+        "range over the region;\n'settle': median generation at which the final best is "
+        f"first reached.  Load average at end {os.getloadavg()[0]:.2f}."
+    )
+
+
+if __name__ == "__main__":
+    main()
