@@ -94,8 +94,11 @@ def test_info_reports_joints_flexible_links_and_reach(capsys):
     assert "4.725" in out and "0.243" in out
     r = arm.reach()
     assert f"[{r.micro_min:.4g}, {r.micro_max:.4g}] m" in out
-    assert "natural frequencies" in out
     assert arm.hash[:16] in out
+    line = next(x for x in out.splitlines() if "natural frequencies (Hz)" in x)
+    shown = [float(x) for x in line.split(":")[1].split("[")[0].split(",")]
+    expect = arm.natural_frequencies(arm.neutral())[: len(shown)] / (2 * np.pi)
+    np.testing.assert_allclose(shown, expect, rtol=5e-3)
 
 
 def test_info_with_sidecar(tmp_path, capsys):

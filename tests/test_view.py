@@ -184,6 +184,54 @@ def test_quasi_static_spatial_shapes():
     assert np.all(np.isfinite(d.eps)) and np.any(d.eps != 0)
 
 
+def test_spatial_arm_plan_with_a_ball_region(tmp_path):
+    """A spatial arm: two bending planes per link, the division region is a ball."""
+    arm = mmm.load(SPATIAL)
+    rng = np.random.default_rng(2)
+    q0, q1 = rng.uniform(-0.8, 0.8, (2, arm.nq))
+    t = np.linspace(0, 1.5, 25)
+    s = 0.5 - 0.5 * np.cos(np.pi * t / t[-1])
+    q = q0 + s[:, None] * (q1 - q0)
+    plan = SimpleNamespace(
+        t=t,
+        q=q,
+        path=SimpleNamespace(points=np.array([arm.tip(qk) for qk in q])),
+        division_points=np.array([arm.division_point(qk) for qk in q]),
+        arm_hash=arm.hash,
+    )
+    v = mmm.view(arm, plan, html=tmp_path / "s.html")
+    assert v.deflection == "quasi-static"
+    msgs = html_messages(v.html.read_text())
+    region = next(m for m in msgs if m["path"] == "/meshcat/overlays/region")
+    geom = region["object"]["geometries"][0]
+    assert geom["type"] == "SphereGeometry"
+    assert geom["radius"] == pytest.approx(arm.reach().micro_max)
+    # the drawn tip (from the pose of the last link's visual) is on the path: compensated
+    import pinocchio as pin
+
+    tracks = animation_tracks(msgs)
+    g, tip_in_g = _last_visual(arm)
+    tr = tracks[f"/meshcat/arm/visuals/{g}"]
+    tip = []
+    for pos, (x, y, z, w) in zip(tr["position"], tr["quaternion"], strict=True):
+        M = pin.SE3(pin.Quaternion(w, x, y, z).toRotationMatrix(), np.asarray(pos))
+        tip.append(M.act(tip_in_g))
+    t_frames = np.arange(len(tip)) / 30.0
+    q_f = np.column_stack([np.interp(t_frames, t, q[:, k]) for k in range(arm.nq)])
+    np.testing.assert_allclose(tip, [arm.tip(qk) for qk in q_f], atol=1e-6)
+
+
+def _last_visual(arm):
+    """Name of a visual on the last link and the tip's position in that visual's frame."""
+    from mmm.viewer import visual_model
+
+    fr = arm.model.frames[arm.model.getFrameId(arm.tip_frame)]
+    for g in visual_model(arm).geometryObjects:
+        if g.parentJoint == fr.parentJoint:
+            return g.name, (g.placement.inverse() * fr.placement).translation
+    raise AssertionError("no visual on the last link")
+
+
 # --------------------------------------------------------------------------------- exaggeration
 def test_auto_exaggeration_rule(arm):
     target = 0.15 * 0.5
