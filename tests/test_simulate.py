@@ -114,7 +114,7 @@ def test_simulator_calls_the_baseline_planner(arm, plan):
 
 
 def test_compensation_cancels_a_kinematic_deflection_disturbance(arm, plan):
-    d = sinusoid(np.array([0.005, 0.005, 0.01, 0.01]), 2.0)
+    d = sinusoid(np.array([0.005, 0.005, 0.01, 0.01]), 0.5)  # within the micro bandwidth
     dist = Disturbance(deflection=d)
     none = simulate(arm, plan, duration=1.0, strategy="none", disturbance=dist)
     full = simulate(arm, plan, duration=1.0, strategy="full", disturbance=dist)
