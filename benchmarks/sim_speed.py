@@ -54,6 +54,11 @@ def main() -> None:
         f"reduced nx = {fm.nx}): {1e6 * t_rhs:.1f} us (CRBA + RNEA), "
         f"{1e6 * t_frozen:.1f} us with a frozen mass matrix (RNEA)"
     )
+    a, b = np.ones(8), np.ones(8)
+    print(
+        f"calibration: one numpy addition of two 8-vectors costs {1e6 * _per_call(lambda: a + b, 100000):.2f}"
+        " us on this machine (compare with yours: the simulator's cost is mostly such calls)"
+    )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
