@@ -104,9 +104,9 @@ def main(argv=None) -> dict:
 
     t = time.perf_counter()
     ga = (
-        {"population": 16, "generations": 12}
+        {"population": 12, "generations": 6}
         if args.quick
-        else {"population": 24, "generations": 30}
+        else {"population": 16, "generations": 12}
     )
     plan = mmm.plan(arm, path, a1=1.0, a2=1.0, lam=2.5, seed=0, **ga)
     timings["plan"] = time.perf_counter() - t
@@ -134,6 +134,13 @@ def main(argv=None) -> dict:
 
     t = time.perf_counter()
     mmm.view(arm, plan=plan, sim=sims["full"], html=out / "ur5.html")
+    try:  # a PNG of the page when a headless Chromium is available
+        from mmm.viewer.browser import find_chromium, screenshot
+
+        if find_chromium() is not None:
+            screenshot(out / "ur5.html", out / "ur5_page.png", budget_ms=1500)
+    except mmm.MmmError as exc:
+        print(f"(no page screenshot: {exc})")
     timings["view"] = time.perf_counter() - t
 
     # ------------------------------------------------------------------ figures
@@ -158,6 +165,8 @@ def main(argv=None) -> dict:
         pin.framesForwardKinematics(arm.model, data, arm.to_pin(q))
         pts = np.array([data.oMi[j.joint_id].translation for j in arm.joints] + [arm.tip(q)])
         ax3.plot(*pts.T, "-", color="0.6", lw=1)
+    every = np.vstack([path.points, plan.division_points, [[0.0, 0.0, 0.0]]])
+    ax3.set_box_aspect(np.ptp(every, axis=0) + 0.05)
     ax3.set_xlabel("x (m)")
     ax3.set_ylabel("y (m)")
     ax3.set_zlabel("z (m)")
