@@ -241,10 +241,15 @@ def view(
     if compensate and arm.flexible and (np.any(eps_frames != 0) or np.any(alpha_frames != 0)):
         # automatic factor: the largest 1-2-5 step the micro can still compensate everywhere
         while True:
+            last = not auto or exaggeration <= 1
             track = compensate_track(
-                arm, q_frames, exaggeration * eps_frames, exaggeration * alpha_frames
+                arm,
+                q_frames,
+                exaggeration * eps_frames,
+                exaggeration * alpha_frames,
+                stop_on_failure=not last,
             )
-            if np.all(track.ok) or not auto or exaggeration <= 1:
+            if np.all(track.ok) or last:
                 break
             exaggeration = _next_smaller(exaggeration)
         q_frames = track.q

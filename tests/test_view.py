@@ -279,7 +279,7 @@ def test_static_export_plays_the_plan(arm, plan, tmp_path):
 
 def test_too_large_exaggeration_warns(arm, plan, tmp_path):
     with pytest.warns(UserWarning, match="cannot compensate"):
-        v = mmm.view(arm, plan, html=tmp_path / "x.html", exaggeration=50)
+        v = mmm.view(arm, ik_plan(arm, n=20), html=tmp_path / "x.html", exaggeration=50)
     assert v.exaggeration == 50
 
 
@@ -444,6 +444,33 @@ def test_live_server_serves_the_scene_and_stops(arm, plan):
         v.close()
     assert _group_members(pid) == []
     v.close()  # idempotent
+
+
+def test_recorded_page_is_meshcat_static_export(arm, plan):
+    """The page mmm writes without a server has the drawing commands meshcat's own server
+    exports (``get_scene``, what ``Visualizer.static_html()`` returns) for the same scene."""
+    from mmm.viewer.window import ServerWindow
+
+    frames = Frames(
+        t=np.arange(4) / 30.0,
+        q=plan.q[:4],
+        eps=np.full((4, 2), 0.01),
+        alpha=np.zeros((4, 2)),
+        target=plan.path.points[:4],
+        path=plan.path.points,
+    )
+    scene = build_scene(arm, frames)
+    server = ServerWindow()
+    try:
+        server.replay(scene.window.commands)
+        server.socket.send(b"get_scene")
+        exported = server.socket.recv().decode()
+    finally:
+        server.close()
+    ours = html_messages(scene.window.get_scene())
+    theirs = html_messages(exported)
+    assert len(ours) > 50
+    assert ours == theirs
 
 
 def test_live_server_stops_on_context_exit(arm):

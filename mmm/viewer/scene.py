@@ -385,14 +385,17 @@ class CompensatedTrack:
     ok: np.ndarray
 
 
-def compensate_track(arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60):
+def compensate_track(
+    arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60, stop_on_failure: bool = False
+):
     """Micro joints putting the deflected arm's tip back on the rigid tip, frame after frame.
 
     Exact compensation (the converged form of eq. 11) by damped Gauss-Newton on the deflected
     kinematics, warm-started from the previous frame's correction and, when that fails, by
     continuation in the deflection (scaled 1/4, 1/2, 3/4, 1), so that large drawn (exaggerated)
     deflections stay on the compensated branch.  Frames the micro cannot compensate keep the
-    uncompensated angles (``ok`` is False there).
+    uncompensated angles (``ok`` is False there); ``stop_on_failure`` returns at the first
+    such frame (the later frames are then left uncompensated and not ``ok``).
     """
     import pinocchio as pin
 
@@ -449,9 +452,12 @@ def compensate_track(arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60
             qk = q[k].copy()
             for scale in (0.25, 0.5, 0.75, 1.0):
                 qk, r = solve(qk, target, scale * eps[k], scale * alpha[k])
+        res[k] = r
         if r < tol:
             out[k], ok[k], prev = qk, True, qk
+        elif stop_on_failure:
+            res[k + 1 :] = np.inf
+            break
         else:
             prev = None
-        res[k] = r
     return CompensatedTrack(q=out, residual=res, ok=ok)
