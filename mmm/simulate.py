@@ -334,6 +334,8 @@ def simulate(
     if integrator not in INTEGRATORS:
         raise SimulationError(f"integrator = {integrator!r}; valid: {list(INTEGRATORS)}")
     frozen = integrator == "rk4-frozen-mass"
+    if int(iterations) != iterations or iterations < 1:
+        raise SimulationError(f"iterations = {iterations!r}; expected an integer >= 1")
     if extend is not None and extend not in EXTEND:
         raise SimulationError(f"extend = {extend!r}; valid: {[None, *EXTEND]}")
     _check_plan(arm, plan)

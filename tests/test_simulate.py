@@ -152,6 +152,8 @@ def test_bad_input(arm, plan):
         simulate(arm, plan, dt=0.0)
     with pytest.raises(SimulationError, match="integrator"):
         simulate(arm, plan, integrator="euler")
+    with pytest.raises(SimulationError, match="iterations"):
+        simulate(arm, plan, iterations=0)
     with pytest.raises(mmm.MmmError, match="rotor_inertia"):
         simulate(arm, plan, rotor_inertia=-1.0)
 
@@ -168,6 +170,14 @@ def test_save_load_roundtrip(arm, plan, tmp_path):
     back.check_arm(arm)
     with pytest.raises(SimulationError, match="does not exist"):
         Simulation.load(tmp_path / "missing.npz")
+
+
+def test_exact_compensation_option(arm, plan):
+    one = simulate(arm, plan, duration=0.3, strategy="full")
+    newton = simulate(arm, plan, duration=0.3, strategy="full", iterations=3)
+    # the Newton-iterated correction differs from the one-step one only at second order
+    diff = np.abs(newton.q_ref - one.q_ref).max()
+    assert 0 < diff < 0.1 * np.abs(one.micro_correction).max()
 
 
 def test_progress(arm, plan, capsys):
