@@ -95,13 +95,17 @@ class _DeflectedKinematics:
         return self.data.oMi
 
 
-def _frame_matrix(origin, x_axis, y_hint) -> np.ndarray:
-    x = x_axis / np.linalg.norm(x_axis)
-    y = y_hint - x * (x @ y_hint)
-    y /= np.linalg.norm(y)
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([x, y, np.cross(x, y)])
-    T[:3, 3] = origin
+def _segment_frames(P: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
+    """4x4 frames of the segments between consecutive points ``P`` (n+1, 3): origin at the
+    midpoint, x along the chord, y towards ``y_hint`` (orthogonalised)."""
+    x = np.diff(P, axis=0)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = y_hint[None, :] - x * (x @ y_hint)[:, None]
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    T = np.zeros((len(x), 4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, y, np.cross(x, y)
+    T[:, :3, 3] = 0.5 * (P[1:] + P[:-1])
+    T[:, 3, 3] = 1.0
     return T
 
 
@@ -290,8 +294,7 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
             oM = oMi[f.joint_id]
             Pw = (oM.rotation @ P.T).T + oM.translation
             n1w = oM.rotation @ f.beam_rotation[:, 1]
-            for j in range(segments):
-                T = _frame_matrix(0.5 * (Pw[j] + Pw[j + 1]), Pw[j + 1] - Pw[j], n1w)
+            for j, T in enumerate(_segment_frames(Pw, n1w)):
                 fr[f"beams/{f.link}/{j:02d}"].set_transform(T)
             points.extend(Pw)
         p_div = _frame_world(arm, kin, arm.division_frame, frames.eps[k], frames.alpha[k])
@@ -333,7 +336,15 @@ class _Both:
         return _Both(self.frame[path], None if self.static is None else self.static[path])
 
     def set_transform(self, T) -> None:
-        self.frame.set_transform(T)
+        # what meshcat's AnimationFrameVisualizer.set_transform records, with Pinocchio's
+        # (fast) quaternion; three.js order x, y, z, w
+        clip = self.frame.get_clip()
+        R = np.asarray(T[:3, :3], dtype=float)
+        U, _, Vt = np.linalg.svd(R) if abs(np.linalg.det(R) - 1) > 1e-9 else (R, None, None)
+        rot = U @ Vt if Vt is not None else R  # scaled meshes: keep the rotation
+        quat = pin.Quaternion(rot).coeffs()
+        clip.set_property(self.frame.current_frame, "position", "vector3", list(T[:3, 3]))
+        clip.set_property(self.frame.current_frame, "quaternion", "quaternion", list(quat))
         if self.static is not None:
             self.static.set_transform(T)
 
