@@ -338,6 +338,33 @@ def test_overlays_and_camera(arm, plan):
     np.testing.assert_allclose(_root_shift(msgs), -scene.center)
 
 
+def test_division_region_is_an_annulus_for_unequal_micro_links(tmp_path):
+    """Micro links 0.16 and 0.10 m: the division point lies 0.06 to 0.26 m from the task point
+    (eq. 20 with its inner radius), drawn as a ring."""
+    xml = PAPER.read_text()
+    xml = xml.replace(
+        '<joint name="tip_mount" type="fixed">\n    <parent link="link4"/>\n    <child link="tip"/>\n'
+        '    <origin xyz="0.16 0 0"/>',
+        '<joint name="tip_mount" type="fixed">\n    <parent link="link4"/>\n    <child link="tip"/>\n'
+        '    <origin xyz="0.10 0 0"/>',
+    )
+    arm = mmm.load(xml)
+    r = arm.reach()
+    assert (r.micro_min, r.micro_max) == pytest.approx((0.06, 0.26))
+    plan = ik_plan(arm, n=5)
+    v = mmm.view(arm, plan, html=tmp_path / "ring.html")
+    msgs = html_messages(v.html.read_text())
+    region = next(m for m in msgs if m["path"] == "/meshcat/overlays/region")
+    geom = region["object"]["geometries"][0]
+    assert geom["type"] == "BufferGeometry"
+    pos = geom["data"]["attributes"]["position"]
+    xyz = np.frombuffer(pos["array"].data, dtype=np.float32).reshape(-1, 3)
+    radii = np.linalg.norm(xyz, axis=1)
+    assert radii.min() == pytest.approx(0.06, rel=1e-6)
+    assert radii.max() == pytest.approx(0.26, rel=1e-6)
+    np.testing.assert_allclose(xyz[:, 1], 0.0)  # flat; rotated onto the plane of motion
+
+
 def test_static_arm_and_user_deflection(arm, tmp_path):
     q = np.array([0.3, -0.6, 0.9, 0.4])
     v0 = mmm.view(arm, q=q, html=tmp_path / "a.html")
@@ -553,3 +580,15 @@ def test_server_dies_with_a_killed_parent():
         proc.stdout.close()
         for pid in _tagged(tag):  # only if the test failed: do not leave our server behind
             os.kill(pid, signal.SIGKILL)
+
+
+def test_open_uses_the_browser_with_the_returned_url(arm, tmp_path, monkeypatch):
+    import webbrowser
+
+    opened = []
+    monkeypatch.setattr(webbrowser, "open", lambda url, new=0: opened.append(url) or True)
+    v = mmm.view(arm, html=tmp_path / "a.html", open=True)
+    assert opened == [str(v)] and opened[0].startswith("file://")
+    with mmm.view(arm, open=True) as live:
+        assert opened[-1] == str(live) and opened[-1].startswith("http://")
+    assert mmm.view(arm, html=tmp_path / "b.html") and len(opened) == 2  # open=False

@@ -184,6 +184,19 @@ def _polyline(node, points_world: np.ndarray, color: int) -> None:
     )
 
 
+def _ring(r_in: float, r_out: float, n: int = 96):
+    """Flat annulus mesh (m) in the x-z plane, normal y (meshcat's cylinder axis)."""
+    import meshcat.geometry as mg
+
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(th), np.zeros(n), np.sin(th)])
+    vertices = np.vstack([r_in * ring, r_out * ring])
+    k = np.arange(n)
+    k1 = (k + 1) % n
+    faces = np.vstack([np.column_stack([k, n + k, n + k1]), np.column_stack([k, n + k1, k1])])
+    return mg.TriangularMeshGeometry(vertices, faces)
+
+
 def _disc_rotation(normal) -> np.ndarray:
     """4x4 rotation taking meshcat's cylinder axis (y) onto ``normal``."""
     y = np.array([0.0, 1.0, 0.0])
@@ -249,7 +262,13 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
     if frames.target is not None:
         # the division region of the current task point: disc (planar) or ball, eq. (20)
         region = vis["overlays/region"]
-        if arm.plane is not None:
+        r_in = float(reach.micro_min)
+        if arm.plane is not None and r_in > 1e-6 * r_out:
+            region.set_object(  # an annulus: |l3 - l4| <= |p - p_M| <= l3 + l4
+                _ring(r_in, r_out),
+                mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.18, transparent=True),
+            )
+        elif arm.plane is not None:
             region.set_object(
                 mg.Cylinder(0.002, r_out),
                 mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.18, transparent=True),
