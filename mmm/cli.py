@@ -217,7 +217,10 @@ def cmd_plan(args) -> int:
     progress = Progress(f"planning {len(path)} samples ({args.strategy})", args.quiet)
     progress("started")
     if args.strategy == "full":
-        options = {"progress": progress} if _accepts(make_plan, "progress") else {}
+        options = {}
+        if _accepts(make_plan, "progress") and not args.quiet:
+            # same convention as mmm.simulate: progress(fraction, ...)
+            options["progress"] = lambda fraction, *_: progress(round(100 * fraction), 100)
         plan = make_plan(
             arm,
             path,
