@@ -1,7 +1,7 @@
 """Planning benchmark: a 200-sample path on the paper arm with the paper's 100 generations.
 
 Prints, all measured in the same run:
-  * wall time of ``mmm.plan`` and candidate evaluations per second (GA defaults: population 96
+  * wall time of ``mmm.plan`` and candidate evaluations per second (GA defaults: population 48
     on 4 branch islands, first sample 384; and a lean variant, population 32, no islands);
   * the per-candidate cost of a straightforward loop (closed-form IK, one Pinocchio FK /
     frame-Jacobian evaluation, ``np.linalg.pinv``, spectral norm) and the GA's speed-up;
@@ -97,7 +97,7 @@ def main() -> None:
 
     rows = {}
     for name, opts in (
-        ("GA default (pop 96, 4 islands)", {}),
+        ("GA default (pop 48, 4 islands)", {}),
         ("GA lean (pop 32, no islands)", {"population": 32, "islands": False}),
         ("GA default, no warm start", {"warm_start": False}),
     ):

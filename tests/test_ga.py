@@ -222,7 +222,10 @@ def test_ga_within_one_percent_of_grid_on_random_points():
         q_prev = rng.uniform(-np.pi, np.pi, 4)
         a1, a2 = [(1.0, 1.0), (1.0, 0.0), (0.0, 1.0)][k % 3]
         fit = ev.fitness_function(reg, ev.previous(q_prev), a1, a2, 2.5)
-        r = run_ga(fit, reg, GAOptions(), np.random.default_rng(k))
+        # the planner's settings: cold start with a2 = 0 only at a path's first sample, which
+        # gets the larger first_population
+        opts = GAOptions(population=384) if a2 == 0 else GAOptions()
+        r = run_ga(fit, reg, opts, np.random.default_rng(k))
         lo, hi = objective_range(fit, reg)
         gaps.append((r.fitness - lo) / (hi - lo))
         assert r.fitness == pytest.approx(fit(np.array([r.genome]))[0])

@@ -68,9 +68,9 @@ def plan(
     ``"grid"`` (exhaustive search of the same grid) or ``"de"`` (scipy differential
     evolution).  Options: ``bits`` per coordinate (default 7 planar, 4 spatial), ``evaluator``
     (``"auto"``, ``"planar"``, ``"general"``), ``warm_start`` (seed each sample from the
-    previous result, default True); GA: ``population`` (96), ``generations`` (100), ``elite``
+    previous result, default True); GA: ``population`` (48), ``generations`` (100), ``elite``
     (1), ``crossover`` (0.9), ``mutation`` (0.125 per bit), ``tournament`` (2),
-    ``warm_fraction`` (0.25), ``first_population`` (4 x population: the cold-started
+    ``warm_fraction`` (0.25), ``first_population`` (384, at least population: the cold-started
     first sample, whose pure-compensability landscape is the most multimodal), ``islands``
     (True: one sub-population per IK branch combination); DE: ``maxiter`` (100),
     ``popsize`` (15).  The same ``seed`` gives the same plan.  Raises
@@ -94,7 +94,7 @@ def plan(
     bits = options.get("bits", 7 if arm.task_dim == 2 else 4)
     warm_start = bool(options.get("warm_start", True))
     ga_opts = GAOptions(**{k: options[k] for k in (*_GA_KEYS, "warm_fraction") if k in options})
-    first_pop = int(options.get("first_population", 4 * ga_opts.population))
+    first_pop = int(options.get("first_population", max(384, ga_opts.population)))
     ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
     rng = np.random.default_rng(seed)
     N = len(path)

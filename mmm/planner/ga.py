@@ -34,7 +34,7 @@ class GAOptions:
     (the previous sample's best and its mutants) when one is given; ``islands``: one
     sub-population per IK branch combination (see :func:`run_ga`)."""
 
-    population: int = 96
+    population: int = 48
     generations: int = 100
     elite: int = 1
     crossover: float = 0.9
