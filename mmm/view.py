@@ -28,7 +28,7 @@ from .viewer.deflection import Deflection, quasi_static_deflection
 from .viewer.scene import Frames, build_scene, compensate_track
 from .viewer.window import ServerWindow
 
-__all__ = ["View", "auto_exaggeration", "view"]
+__all__ = ["View", "auto_exaggeration", "open_browser", "view"]
 
 
 class View(str):
@@ -61,6 +61,24 @@ class View(str):
 
     def __exit__(self, *exc):
         self.close()
+
+
+_CONSOLE_BROWSERS = ("www-browser", "links", "elinks", "lynx", "w3m")
+
+
+def open_browser(url: str) -> bool:
+    """Open ``url`` in a graphical web browser if there is one; return whether it was opened.
+
+    Console browsers (lynx, w3m, ...), which cannot show WebGL, are skipped, as is a machine
+    without any browser (no error).
+    """
+    try:
+        browser = webbrowser.get()
+    except webbrowser.Error:
+        return False
+    if getattr(browser, "name", "") in _CONSOLE_BROWSERS:
+        return False
+    return bool(browser.open(url, new=2))
 
 
 def auto_exaggeration(arm, eps) -> float:
@@ -158,7 +176,8 @@ def view(
     """Show ``arm`` (at ``q``, playing ``plan`` and/or ``sim``) in meshcat; return its URL.
 
     html: write a standalone page there (meshcat static export, plays from disk, no server)
-    instead of starting a live server; open: open a browser on it (when one exists);
+    instead of starting a live server; open: open a browser on it (when a graphical one
+    exists, :func:`open_browser`);
     exaggeration: display factor for deflections (``None``: :func:`auto_exaggeration`, lowered
     in 1-2-5 steps until the micro can compensate every frame when ``compensate``);
     deflection: "auto" (see the module docstring), "quasi-static", "none", or user tip
@@ -282,7 +301,7 @@ def view(
         out.write_text(scene.window.get_scene())
         url = out.resolve().as_uri()
         if open:
-            webbrowser.open(url, new=2)
+            open_browser(url)
         return View(url, html=out, **common)
     server = ServerWindow()
     try:
@@ -291,5 +310,5 @@ def view(
         server.close()
         raise
     if open:
-        webbrowser.open(server.web_url, new=2)
+        open_browser(server.web_url)
     return View(server.web_url, server=server, **common)

@@ -582,13 +582,40 @@ def test_server_dies_with_a_killed_parent():
             os.kill(pid, signal.SIGKILL)
 
 
+class _FakeBrowser:
+    def __init__(self, name):
+        self.name = name
+        self.opened = []
+
+    def open(self, url, new=0):
+        self.opened.append(url)
+        return True
+
+
 def test_open_uses_the_browser_with_the_returned_url(arm, tmp_path, monkeypatch):
     import webbrowser
 
-    opened = []
-    monkeypatch.setattr(webbrowser, "open", lambda url, new=0: opened.append(url) or True)
+    fake = _FakeBrowser("firefox")
+    monkeypatch.setattr(webbrowser, "get", lambda using=None: fake)
     v = mmm.view(arm, html=tmp_path / "a.html", open=True)
-    assert opened == [str(v)] and opened[0].startswith("file://")
+    assert fake.opened == [str(v)] and fake.opened[0].startswith("file://")
     with mmm.view(arm, open=True) as live:
-        assert opened[-1] == str(live) and opened[-1].startswith("http://")
-    assert mmm.view(arm, html=tmp_path / "b.html") and len(opened) == 2  # open=False
+        assert fake.opened[-1] == str(live) and fake.opened[-1].startswith("http://")
+    mmm.view(arm, html=tmp_path / "b.html")  # open=False
+    assert len(fake.opened) == 2
+
+
+def test_open_skips_console_browsers_and_missing_ones(monkeypatch):
+    import webbrowser
+
+    from mmm.view import open_browser
+
+    lynx = _FakeBrowser("lynx")
+    monkeypatch.setattr(webbrowser, "get", lambda using=None: lynx)
+    assert open_browser("file:///x.html") is False and lynx.opened == []
+
+    def none(using=None):
+        raise webbrowser.Error("could not locate runnable browser")
+
+    monkeypatch.setattr(webbrowser, "get", none)
+    assert open_browser("file:///x.html") is False
