@@ -154,7 +154,9 @@ def _user_deflection(arm, deflection, n: int) -> Deflection:
 def _resample(t_src, values, t_dst):
     values = np.asarray(values, dtype=float)
     flat = values.reshape(len(t_src), -1)
-    out = np.column_stack([np.interp(t_dst, t_src, flat[:, k]) for k in range(flat.shape[1])])
+    out = np.zeros((len(t_dst), flat.shape[1]))
+    for k in range(flat.shape[1]):
+        out[:, k] = np.interp(t_dst, t_src, flat[:, k])
     return out.reshape((len(t_dst), *values.shape[1:]))
 
 

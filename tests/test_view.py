@@ -365,6 +365,18 @@ def test_division_region_is_an_annulus_for_unequal_micro_links(tmp_path):
     np.testing.assert_allclose(xyz[:, 1], 0.0)  # flat; rotated onto the plane of motion
 
 
+def test_rigid_arm(tmp_path):
+    """An arm without flexible links: no beams, nothing deflected, the plan still plays."""
+    xml = re.sub(r"<mmm:flexible[^>]*/>", "", PAPER.read_text())
+    arm = mmm.load(xml)
+    assert arm.flexible == ()
+    v = mmm.view(arm, ik_plan(arm, n=10), html=tmp_path / "rigid.html")
+    assert v.exaggeration == 1 and v.deflection == "quasi-static"
+    msgs = html_messages(v.html.read_text())
+    assert not any(m["path"].startswith("/meshcat/beams") for m in msgs)
+    assert "/meshcat/arm/visuals/tip_0" in animation_tracks(msgs)
+
+
 def test_static_arm_and_user_deflection(arm, tmp_path):
     q = np.array([0.3, -0.6, 0.9, 0.4])
     v0 = mmm.view(arm, q=q, html=tmp_path / "a.html")
