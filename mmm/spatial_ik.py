@@ -247,15 +247,16 @@ def _indices(arm, which: str) -> np.ndarray:
     return arm.macro_idx if which == "macro" else arm.micro_idx
 
 
-def default_seeds(arm, which: str) -> np.ndarray:
+def default_seeds(arm, which: str, per_joint: int | None = None) -> np.ndarray:
     """The fixed seed set of a sub-arm, shape (S, n_sub) (rad or m).
 
-    A grid of ``g`` values per joint (``g = 5`` for up to 3 joints, 4 for 4 joints): the centres
-    of ``g`` equal parts of the joint range, ``[-pi, pi]`` for unbounded revolute joints and
-    ``[-0.2, 0.2]`` m for unbounded prismatic ones.  Larger sub-arms use 128 Halton points.
+    A grid of ``g`` values per joint (``g = per_joint``, default 5 for up to 3 joints and 4 for
+    4 joints): the centres of ``g`` equal parts of the joint range, ``[-pi, pi]`` for unbounded
+    revolute joints and ``[-0.2, 0.2]`` m for unbounded prismatic ones.  Larger sub-arms use 128
+    Halton points.
     """
     idx = _indices(arm, which)
-    g = 5 if len(idx) <= 3 else 4
+    g = per_joint if per_joint is not None else (5 if len(idx) <= 3 else 4)
     ranges = []
     for k in idx:
         lo, hi = arm.lower[k], arm.upper[k]
@@ -458,15 +459,24 @@ class BatchIK:
     residual: np.ndarray
 
 
-def batch_split_ik(arm, p, p_M, branch, q_seed, full_search: bool = False) -> BatchIK:
+def batch_split_ik(
+    arm, p, p_M, branch, q_seed, full_search: bool = False, search: str = "fast"
+) -> BatchIK:
     """Split IK for a batch of (task point, division point, branch) rows, numerically.
 
     ``p``, ``p_M``: (B, task_dim) m; ``branch``: (B, 2) aspects; ``q_seed``: (nq,) or (B, nq).
-    Fast mode (default): each sub-arm is solved from ``q_seed`` and from ``q_seed`` with the
-    sub-arm's joints mirrored (2 seeds per row); a row whose solutions miss the requested
-    branch is marked not ok.  ``full_search=True`` adds the :func:`default_seeds` set and
-    returns the closest-to-seed solution of the branch, exactly like :func:`solve_sub_arm`.
+    ``search="fast"`` (default): each sub-arm is solved from ``q_seed`` and from ``q_seed`` with
+    the sub-arm's joints mirrored (2 seeds per row: for warm starts, e.g. the previous sample of
+    a path); a row whose solutions miss the requested branch is marked not ok.
+    ``search="coarse"``: ``q_seed`` plus a 2-per-joint grid (9 seeds for 3 joints: for a first
+    sample without a good seed).  ``search="full"`` (or ``full_search=True``): ``q_seed`` plus
+    :func:`default_seeds`, the closest-to-seed solution of the branch, exactly like
+    :func:`solve_sub_arm`.
     """
+    if full_search:
+        search = "full"
+    if search not in ("fast", "coarse", "full"):
+        raise MmmError(f"search = {search!r}; valid: ['fast', 'coarse', 'full']")
     p = np.atleast_2d(np.asarray(p, dtype=float))
     p_M = np.atleast_2d(np.asarray(p_M, dtype=float))
     B = len(p)
@@ -476,17 +486,17 @@ def batch_split_ik(arm, p, p_M, branch, q_seed, full_search: bool = False) -> Ba
     ok = np.ones(B, dtype=bool)
     for s, which, target in ((0, "macro", p_M), (1, "micro", p)):
         idx = _indices(arm, which)
-        extra = (
-            default_seeds(arm, which)
-            if full_search
-            else np.zeros((1, len(idx)))  # mirrored seed below
-        )
-        S = 1 + len(extra)
-        rows = np.repeat(q[:, None, :], S, axis=1)
-        if full_search:
-            rows[:, 1:, idx] = extra[None]
+        if search == "fast":
+            extra = None
+            S = 2
         else:
-            rows[:, 1, idx] = -ref[:, idx]
+            extra = default_seeds(arm, which, 2 if search == "coarse" else None)
+            S = 1 + len(extra)
+        rows = np.repeat(q[:, None, :], S, axis=1)
+        if extra is None:
+            rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
+        else:
+            rows[:, 1:, idx] = extra[None]
         rows = rows.reshape(B * S, arm.nq)
         tgt = np.repeat(target, S, axis=0)
         sol, err = _solve_batch(arm, rows, idx, which, tgt)

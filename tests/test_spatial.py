@@ -227,3 +227,26 @@ def test_batch_compensability_equals_arm_compensability(urdf):
     # a singular micro (elbow straight) gives 0 in both
     q = np.zeros(arm.nq)
     assert spatial_ik.batch_compensability(arm, q[None])[0] == arm.compensability(q) == 0.0
+
+
+def test_batch_search_modes(arm):
+    """From an uninformed seed (zeros) the coarse grid finds nearly every row the full grid
+    finds; every row reported ok is exact and in its requested aspect."""
+    rng = np.random.default_rng(8)
+    qs = _random_q(arm, rng, 60)
+    p = np.array([arm.tip(q) for q in qs])
+    p_M = np.array([arm.division_point(q) for q in qs])
+    branch = rng.choice([-1, 1], (60, 2))  # some of these do not exist
+    res = {
+        s: spatial_ik.batch_split_ik(arm, p, p_M, branch, np.zeros(6), search=s)
+        for s in ("fast", "coarse", "full")
+    }
+    for r in res.values():
+        ok = r.ok
+        assert np.all(r.residual[ok] < 1e-9)
+        np.testing.assert_array_equal(spatial_ik.aspect(arm, r.q[ok]), branch[ok])
+        assert np.all(np.isinf(r.residual[~ok]))
+    assert res["coarse"].ok.sum() >= 0.9 * res["full"].ok.sum()
+    assert res["full"].ok.sum() > res["fast"].ok.sum()
+    with pytest.raises(mmm.MmmError, match="valid: \\['fast', 'coarse', 'full'\\]"):
+        spatial_ik.batch_split_ik(arm, p, p_M, branch, np.zeros(6), search="all")
