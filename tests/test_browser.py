@@ -158,3 +158,16 @@ def test_deflected_pose_is_drawn_deflected(tmp_path):
         img = _image(screenshot(page.html, tmp_path / "shot.png", 1500, SIZE))
         assert _orange(_window(img, cam.pixel(here), 4)).mean() > 0.3
         assert _orange(_window(img, cam.pixel(there), 4)).mean() == 0.0
+
+
+def test_live_viewer_shows_the_same_scene_as_the_export(tmp_path):
+    """Chromium on the live meshcat server's URL draws what the exported page draws."""
+    arm = mmm.load(PAPER)
+    q = np.array([0.3, -0.6, 0.9, 0.4])
+    page = mmm.view(arm, q=q, html=tmp_path / "page.html")
+    exported = _image(screenshot(page.html, tmp_path / "page.png", 3000, SIZE))
+    with mmm.view(arm, q=q) as live:
+        served = _image(screenshot(str(live), tmp_path / "live.png", 3000, SIZE))
+    assert _dark(served).sum() > 300 and _orange(served).sum() > 100
+    differ = np.any(np.abs(served - exported) > 0.1, axis=-1)
+    assert differ.mean() < 0.002, f"{differ.sum()} pixels differ"

@@ -33,14 +33,19 @@ def find_chromium() -> str | None:
 def screenshot(
     html, png, budget_ms: int = 3000, size=(1024, 768), timeout: float = 120.0, chromium=None
 ) -> Path:
-    """Render ``html`` headless and write a PNG to ``png`` (flags known to work without a GPU).
+    """Render ``html`` (a page file, or the URL of a live viewer) headless and write a PNG to
+    ``png`` (flags known to work without a GPU).
 
     ``budget_ms``: virtual time given to the page before the shot (the animation plays in it).
     """
     exe = chromium or find_chromium()
     if exe is None:
         raise BrowserError(f"no Chromium found (looked for {', '.join(_NAMES)})")
-    html, png = Path(html).resolve(), Path(png).resolve()
+    if isinstance(html, str) and html.startswith(("http://", "https://", "file://")):
+        url = html
+    else:
+        url = Path(html).resolve().as_uri()
+    png = Path(png).resolve()
     png.parent.mkdir(parents=True, exist_ok=True)
     if png.exists():
         png.unlink()
@@ -61,7 +66,7 @@ def screenshot(
             f"--virtual-time-budget={int(budget_ms)}",
             f"--screenshot={png}",
             f"--window-size={int(size[0])},{int(size[1])}",
-            html.as_uri(),
+            url,
         ]
         proc = subprocess.Popen(
             cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
