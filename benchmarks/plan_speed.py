@@ -66,7 +66,7 @@ def loop_cost(arm, path, n: int = 400, seed: int = 0) -> float:
     scale = arm.deflection_scale()
     costs = arm.costs[arm.micro_idx]
     q_prev = arm.ik(p, pts[0]).q
-    t = time.perf_counter()
+    t = time.process_time()
     for k in range(n):
         q = np.zeros(4)
         q[0], q[1], _ = solve_two_link(macro, ch.r0[0], 0.0, pts[k], br[k, 0])
@@ -78,7 +78,7 @@ def loop_cost(arm, path, n: int = 400, seed: int = 0) -> float:
         ic = 1.0 / np.linalg.norm(Jt, 2) ** 2
         d = arm.joint_difference(q, q_prev)
         _ = 2.5 * np.sum(arm.weights * d * d) - ic
-    per = (time.perf_counter() - t) / n
+    per = (time.process_time() - t) / n
     # the loop computes the same Ic as the library
     ref = arm.ik(p, pts[-1], branch=(int(br[-1, 0]), int(br[-1, 1]))).q
     assert np.allclose(np.cos(ref - q), 1.0) and np.isclose(ic, arm.compensability(ref))
@@ -101,35 +101,39 @@ def main() -> None:
         ("GA lean (pop 32, no islands)", {"population": 32, "islands": False}),
         ("GA default, no warm start", {"warm_start": False}),
     ):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         plan = mmm.plan(arm, path, seed=0, **opts)
-        wall = time.perf_counter() - t
-        rows[name] = (plan, wall)
-    t = time.perf_counter()
+        rows[name] = (plan, time.perf_counter() - t, time.process_time() - c)
+    t, c = time.perf_counter(), time.process_time()
     grid = mmm.plan(arm, path, optimizer="grid")
-    grid_wall = time.perf_counter() - t
+    grid_wall, grid_cpu = time.perf_counter() - t, time.process_time() - c
     per_loop = loop_cost(arm, path)
 
-    print(f"\nstraightforward loop: {1e6 * per_loop:.1f} us per candidate")
+    print(f"\nstraightforward loop: {1e6 * per_loop:.1f} us (CPU) per candidate")
     print(
-        f"exhaustive grid: {grid_wall:.2f} s, {grid.settings['evaluations']} candidates "
-        f"({grid.settings['evaluations'] / grid_wall:,.0f} /s)\n"
+        f"exhaustive grid: {grid_wall:.2f} s wall, {grid_cpu:.2f} s CPU, "
+        f"{grid.settings['evaluations']} candidates ({grid.settings['evaluations'] / grid_cpu:,.0f}"
+        " /s CPU)\n"
     )
-    head = f"{'planner':34s} {'wall s':>7s} {'evals':>9s} {'evals/s':>10s} {'x loop':>7s}"
+    head = (
+        f"{'planner':34s} {'wall s':>7s} {'CPU s':>6s} {'evals':>8s} {'evals/s':>9s} {'x loop':>7s}"
+    )
     head += f" {'x grid':>7s} {'gap med':>9s} {'gap p95':>9s} {'gap max':>9s} {'settle':>6s}"
     print(head)
-    for name, (plan, wall) in rows.items():
+    for name, (plan, wall, cpu) in rows.items():
         ev = plan.settings["evaluations"]
-        per = wall / ev
+        per = cpu / ev
         gp = gaps(arm, plan)
         print(
-            f"{name:34s} {wall:7.2f} {ev:9d} {ev / wall:10,.0f} {per_loop / per:7.1f} "
-            f"{grid_wall / wall:7.2f} {np.median(gp):9.2e} {np.percentile(gp, 95):9.2e} "
+            f"{name:34s} {wall:7.2f} {cpu:6.2f} {ev:8d} {ev / cpu:9,.0f} {per_loop / per:7.1f} "
+            f"{grid_cpu / cpu:7.2f} {np.median(gp):9.2e} {np.percentile(gp, 95):9.2e} "
             f"{gp.max():9.2e} {settle_generation(plan):6.0f}"
         )
     print(
-        "\n'x loop': straightforward per-candidate time / GA time per evaluation (all GA costs "
-        "included);\n'x grid': grid wall time / GA wall time; gap: fraction of the objective "
+        "\nCPU: process time (robust to other load on the machine); evals/s, 'x loop' and "
+        "'x grid' use it.\n'x loop': straightforward per-candidate time / GA time per "
+        "evaluation (all GA costs included);\n'x grid': grid CPU time / GA CPU time; gap: "
+        "fraction of the objective "
         "range over the region;\n'settle': median generation at which the final best is "
         f"first reached.  Load average at end {os.getloadavg()[0]:.2f}."
     )

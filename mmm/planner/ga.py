@@ -145,29 +145,30 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
     history = np.empty((G, n))
     repair = region.genome_repair_table
     offsets = np.arange(I) * m
+    pops = np.empty((G, I, m), dtype=np.int64)  # population after each generation
+    fits = history.reshape(G, I, m)
     for g in range(G):
         c = contenders[g]
-        f0 = fit[c[0]]
-        w = c[0]
-        for j in range(1, t):
-            fj = fit[c[j]]
-            better = fj < f0
-            w = np.where(better, c[j], w)
-            if j < t - 1:
-                f0 = np.where(better, fj, f0)
+        fc = fit[c]
+        if t == 2:
+            w = np.where(fc[1] < fc[0], c[1], c[0])
+        else:
+            w, f0 = c[0], fc[0]
+            for j in range(1, t):
+                better = fc[j] < f0
+                w, f0 = np.where(better, c[j], w), np.where(better, fc[j], f0)
         parents = pop[w].reshape(I, 2 * k)
         pa = parents[:, :k]
         child = repair[pa ^ ((pa ^ parents[:, k:]) & cross[g]) ^ flips[g]]
-        f_child = fitness(child.ravel())
-        new_pop = np.empty((I, m), dtype=np.int64)
-        new_fit = history[g].reshape(I, m)
+        new_pop, new_fit = pops[g], fits[g]
+        new_pop[:, e:] = child
+        new_fit[:, e:] = fitness(child.ravel()).reshape(I, k)
         if e == 1:
             best = fit.reshape(I, m).argmin(axis=1) + offsets
             new_pop[:, 0], new_fit[:, 0] = pop[best], fit[best]
         elif e:
             best = (np.argsort(fit.reshape(I, m), axis=1)[:, :e] + offsets[:, None]).ravel()
             new_pop[:, :e], new_fit[:, :e] = pop[best].reshape(I, e), fit[best].reshape(I, e)
-        new_pop[:, e:], new_fit[:, e:] = child, f_child.reshape(I, k)
         pop, fit = new_pop.ravel(), history[g]
     best_h = history.min(axis=1)
     mean_h = history.mean(axis=1)

@@ -70,6 +70,8 @@ class PlanarEvaluator:
 
         if arm.plane is None:
             return "the arm is spatial"
+        if not arm.flexible:
+            return "the arm has no flexible link (Ic is infinite)"
         macro, micro = two_link_models(arm)
         if macro is None or micro is None:
             return "a sub-arm is not a planar 2R arm"
