@@ -175,6 +175,60 @@ def test_quasi_static_gravity_sag_in_a_vertical_plane():
     np.testing.assert_allclose(d.alpha[:, 1], alpha2, rtol=1e-9)
 
 
+def _modal_static(fm, q, qd, qdd):
+    """Deflection of the assumed-modes model held in quasi-static equilibrium along a rigid
+    motion: modal rows of M xdd + h + K x = 0 with delta_dot = delta_ddot = 0, solved for delta
+    (linear regime), then measured in mmm's convention."""
+    from mmm.dynamics.measure import deflection
+
+    nq = len(q)
+    x0 = fm.state(q)
+    xd = np.concatenate([qd, np.zeros(fm.n_modes)])
+    xdd = np.concatenate([qdd, np.zeros(fm.n_modes)])
+    rhs = fm.mass(x0)[nq:] @ xdd + fm.bias(x0, xd)[nq:]
+    delta = np.linalg.solve(fm.K[nq:, nq:], -rhs)
+    return deflection(fm, fm.state(q, delta))
+
+
+@pytest.mark.parametrize(
+    "q0", [[0.0, 0.0, 0.0, 0.0], [0.3, -0.5, 0.8, 0.2], [-1.0, 2.0, -0.7, 1.5]]
+)
+def test_quasi_static_matches_the_assumed_modes_model(q0):
+    """An independent Lagrangian model (mmm.dynamics, segments + assumed modes) in quasi-static
+    equilibrium along the same rigid motion (velocity and acceleration at every joint) gives the
+    same tip deflections, within its discretisation (0.1 %; 4 modes per link, since 2 modes
+    miss the slope under a tip moment by about 1 %)."""
+    from mmm.dynamics.model import FlexibleModel
+
+    arm = mmm.load(PAPER.read_text().replace('modes="2"', 'modes="4"'))
+    fm = FlexibleModel(arm, n_segments=48)
+    q0 = np.array(q0)
+    v0 = np.array([0.04, -0.03, 0.05, 0.02])
+    a0 = np.array([0.1, -0.2, 0.15, -0.1])
+    t = np.linspace(-0.5, 0.5, 11)
+    q = q0 + t[:, None] * v0 + 0.5 * t[:, None] ** 2 * a0  # exact under central differences
+    mine = quasi_static_deflection(arm, t, q)
+    ref = _modal_static(fm, q0, v0, a0)
+    # 0.1 % of the larger of the two links' deflections
+    np.testing.assert_allclose(mine.eps[5], ref.eps, atol=1e-3 * np.max(np.abs(ref.eps)))
+    np.testing.assert_allclose(mine.alpha[5], ref.alpha, atol=1e-3 * np.max(np.abs(ref.alpha)))
+
+
+def test_quasi_static_gravity_matches_the_assumed_modes_model():
+    """Gravity in the plane of motion (vertical-plane arm), bent configuration."""
+    from mmm.dynamics.model import FlexibleModel
+
+    xml = PAPER.read_text().replace('<axis xyz="0 0 1"/>', '<axis xyz="0 1 0"/>')
+    arm = mmm.load(xml.replace('modes="2"', 'modes="4"'))
+    g = 1e-3 * 9.81  # a thousandth of g keeps the reference model in its linear regime
+    fm = FlexibleModel(arm, n_segments=48, gravity=[0.0, 0.0, -g])
+    q0 = np.array([-1.0, 2.0, -0.7, 1.5])
+    mine = quasi_static_deflection(arm, np.linspace(0, 1, 3), np.tile(q0, (3, 1)))
+    ref = _modal_static(fm, q0, np.zeros(4), np.zeros(4))
+    np.testing.assert_allclose(1e-3 * mine.eps[1], ref.eps, rtol=1e-3)
+    np.testing.assert_allclose(1e-3 * mine.alpha[1], ref.alpha, rtol=1e-3)
+
+
 def test_quasi_static_spatial_shapes():
     arm = mmm.load(SPATIAL)
     rng = np.random.default_rng(1)

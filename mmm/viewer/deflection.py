@@ -140,7 +140,7 @@ def quasi_static_deflection(arm, t, q) -> Deflection:
         pin.rnea(model, data, arm.to_pin(q[n]), v, a)
         for i, f in enumerate(arm.flexible):
             B = f.beam_frame
-            tip_in_B = B.inverse() * model.jointPlacements[f.tip_joint_id]
+            tip_in_B = B.inverse() * data.liMi[f.tip_joint_id]  # incl. the joint motion
             load = -tip_in_B.act(data.f[f.tip_joint_id])  # applied to the beam, at its tip
             # own distributed load: -rho_A * classical acceleration (minus gravity)
             L = f.length
