@@ -294,10 +294,10 @@ class GeneralEvaluator:
         from ..spatial_ik import batch_split_ik
 
         seed = prev.q if prev is not None else self.arm.neutral()
-        n = len(points)
-        return batch_split_ik(
-            self.arm, np.repeat(np.asarray(p)[None], n, 0), points, branches, seed
-        )
+        P = np.repeat(np.asarray(p)[None], len(points), 0)
+        # warm (previous sample) seed: the fast 2-seed search; cold first sample: coarse grid
+        search = "fast" if prev is not None else "coarse"
+        return batch_split_ik(self.arm, P, points, branches, seed, search=search)
 
     def solve(self, p, point, branch, prev) -> np.ndarray:
         """The configuration the objective was evaluated at (same IK as :meth:`evaluate_points`)."""
