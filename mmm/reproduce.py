@@ -42,8 +42,9 @@ _VARIANT = "reachable variant of the paper's circle: centre (0.6, 0.3) m, start 
 
 def _paper_arm():
     from .load import load
+    from .resources import bundled
 
-    return load(FsPath(__file__).resolve().parent.parent / "urdf" / "paper_4dof.urdf")
+    return load(bundled("paper_4dof.urdf"))
 
 
 def _figure(w, h):

@@ -67,7 +67,9 @@ def run(out_dir, summary: dict | None = None, arm=None, plan=None, seed: int = 0
     out = _FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if arm is None:
-        arm = mmm.load(_FsPath(__file__).resolve().parent.parent / "urdf" / "paper_4dof.urdf")
+        from .resources import bundled
+
+        arm = mmm.load(bundled("paper_4dof.urdf"))
     if plan is None:
         plan = mmm.plan(arm, _path_from_summary(summary), seed=seed)
     sims = {}
