@@ -293,6 +293,7 @@ def cmd_view(args) -> int:
         open=not args.no_open,
         exaggeration=args.exaggeration,
         deflection=args.deflection,
+        at=args.at,
     )
     progress.done(f": deflections x{v.exaggeration:g} ({v.deflection})")
     if args.html:
@@ -345,7 +346,8 @@ _EXAMPLES = {
   mmm view urdf/paper_4dof.urdf                         # the arm alone, live viewer
   mmm view urdf/paper_4dof.urdf plan.json               # live viewer, opens a browser
   mmm view urdf/paper_4dof.urdf plan.json --html out.html --no-open   # standalone page
-  mmm view urdf/paper_4dof.urdf plan.json --sim sim.npz --exaggeration 20""",
+  mmm view urdf/paper_4dof.urdf plan.json --sim sim.npz --exaggeration 20
+  mmm view urdf/paper_4dof.urdf plan.json --html moment.html --at 1.5 --no-open""",
     "reproduce": """examples:
   mmm reproduce --out results/
   mmm reproduce --out /tmp/quick --quick""",
@@ -504,6 +506,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("auto", "quasi-static", "none"),
         default="auto",
         help="deflections drawn for a plan (default auto: the simulation's, else quasi-static)",
+    )
+    p.add_argument(
+        "--at",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="show this moment of the motion, paused (default: play from the start)",
     )
     p.add_argument(
         "--timeout",

@@ -171,6 +171,7 @@ def view(
     q=None,
     deflection="auto",
     compensate: bool | None = None,
+    at: float | None = None,
     fps: float = 30.0,
     max_frames: int = 900,
     segments: int = 12,
@@ -187,7 +188,9 @@ def view(
     joints for the drawn deflection (exactly, :func:`mmm.viewer.scene.compensate_track`) so
     the tip stays on the path, as the scheme intends (default: True for a plan,
     False for a simulation, whose joint angles already hold its controller's correction);
-    fps: animation frame rate (Hz), lowered so that at most ``max_frames`` frames are recorded;
+    at: show the moment ``at`` seconds (from the start) paused, instead of playing from the
+    start (the animation stays available in the page's controls); fps: animation frame rate
+    (Hz), lowered so that at most ``max_frames`` frames are recorded;
     segments: boxes per flexible link.
 
     The live server (``html=None``) runs until ``View.close()`` or interpreter exit.
@@ -295,8 +298,17 @@ def view(
         division=division,
         tip=None if tip is None else np.asarray(tip, dtype=float),
     )
+    pose = 0
+    if at is not None:
+        if not np.isfinite(at):
+            raise InputError(f"at = {at!r} s; expected a time within the motion")
+        if not -1e-9 <= at <= frames.t[-1] + 1e-9:
+            raise InputError(f"at = {at!r} s; the motion lasts {frames.t[-1]:g} s")
+        pose = int(np.argmin(np.abs(frames.t - at)))
     title = f"mmm: {arm.name} (deflection x{exaggeration:g}, {source.source})"
-    scene = build_scene(arm, frames, fps=fps, segments=segments, title=title)
+    scene = build_scene(
+        arm, frames, fps=fps, segments=segments, title=title, pose_frame=pose, play=at is None
+    )
     common = dict(exaggeration=exaggeration, deflection=source.source)
     if html is not None:
         out = Path(html)

@@ -7,7 +7,7 @@ tip where the deflected kinematics says, not where the rigid arm has it).
 
 Skipped, with the reason shown, only when no Chromium is installed (``apt-get install
 chromium``; ``.ci/run`` installs it).  ``MMM_UPDATE_SCREENSHOT=1`` also refreshes
-``docs/img/viewer.png`` from the page of the first test.
+``docs/img/viewer.png`` (the plan's moment of largest deflection, through ``mmm view --at``).
 """
 
 from __future__ import annotations
@@ -136,10 +136,41 @@ def test_cli_page_renders_the_moving_arm(cli_page, tmp_path):
     # the animation plays: two moments differ, on many pixels
     changed = np.any(np.abs(imgs[0] - imgs[1]) > 0.1, axis=-1)
     assert changed.sum() > 500
+
+
+def _moment_page(plan_file: Path, at: float, out: Path) -> Path:
+    argv = ["view", str(PAPER), str(plan_file), "--html", str(out), "--no-open", "--at", str(at)]
+    assert main([*argv, "-q"]) == 0
+    return out
+
+
+def test_moments_of_the_plan_are_drawn_where_the_kinematics_puts_them(cli_page, tmp_path):
+    """``--at``: a paused moment.  The drawn tip (compensated: on the rigid tip of the planned
+    joint angles) is where the camera model projects it, at two moments, which differ."""
+    from mmm.plan import Plan
+
+    arm = mmm.load(PAPER)
+    plan = Plan.load(cli_page.parent / "plan.json")
+    imgs = []
+    for at in (0.5, 1.5):  # whole frames at 30 fps
+        page = _moment_page(cli_page.parent / "plan.json", at, tmp_path / f"at{at}.html")
+        cam = Camera(page.read_text())
+        img = _image(screenshot(page, tmp_path / f"at{at}.png", 1000, SIZE))
+        q = np.array([np.interp(at, plan.t, plan.q[:, k]) for k in range(arm.nq)])
+        tip = arm.from_task(arm.tip(q))
+        assert _orange(_window(img, cam.pixel(tip), 3)).mean() > 0.3, f"tip not drawn at {at} s"
+        imgs.append(img)
+    assert np.any(np.abs(imgs[0] - imgs[1]) > 0.1, axis=-1).sum() > 500
     if os.environ.get("MMM_UPDATE_SCREENSHOT"):
+        # the README image: the moment of the largest quasi-static deflection
+        from mmm.viewer import quasi_static_deflection
+
+        d = quasi_static_deflection(arm, plan.t, plan.q)
+        at = round(float(plan.t[np.argmax(np.max(np.abs(d.eps), axis=1))]) * 30) / 30
+        page = _moment_page(cli_page.parent / "plan.json", at, tmp_path / "readme.html")
         dst = ROOT / "docs" / "img" / "viewer.png"
         dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(shots[1], dst)
+        shutil.copy(screenshot(page, tmp_path / "readme.png", 1000, SIZE), dst)
 
 
 def test_deflected_pose_is_drawn_deflected(tmp_path):

@@ -211,8 +211,20 @@ def _disc_rotation(normal) -> np.ndarray:
     return T
 
 
-def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, title: str = "mmm"):
-    """Record the animated scene of ``frames`` into a :class:`RecordingWindow`."""
+def build_scene(
+    arm,
+    frames: Frames,
+    fps: float = 30.0,
+    segments: int = 12,
+    title: str = "mmm",
+    pose_frame: int = 0,
+    play: bool = True,
+):
+    """Record the animated scene of ``frames`` into a :class:`RecordingWindow`.
+
+    ``pose_frame``: the frame also set as the static pose (what the page shows before, or
+    without, playing); ``play``: start the animation when the page opens.
+    """
     with warnings.catch_warnings():  # meshcat 0.3 imports zmq.eventloop.ioloop (deprecated)
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat
@@ -293,7 +305,7 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
     points = []
     for k in range(nf):
         # frame 0 is also the static pose (shown before / without the animation)
-        fr = _Both(anim.at_frame(vis, round(frames.t[k] * fps)), vis if k == 0 else None)
+        fr = _Both(anim.at_frame(vis, round(frames.t[k] * fps)), vis if k == pose_frame else None)
         q = frames.q[k]
         oMi = kin.forward(q, frames.eps[k], frames.alpha[k])
         for gi, g in enumerate(geom.geometryObjects):
@@ -329,7 +341,7 @@ def build_scene(arm, frames: Frames, fps: float = 30.0, segments: int = 12, titl
             T[:3, 3] = p
             fr["overlays/target"].set_transform(T)
     if nf > 1:
-        vis.set_animation(anim, play=True, repetitions=1)
+        vis.set_animation(anim, play=play, repetitions=1)
     for extra in (frames.path, frames.division, frames.tip):
         if extra is not None:
             points.extend(_to_world(arm, extra))
