@@ -28,6 +28,7 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from .dynamics.segments import rotor_inertias
+from .dynamics.stepping import PlanarMeasure, Stepper, planar_tip_map
 from .errors import ArmMismatchError, MmmError, SingularityWarning
 
 __all__ = [
@@ -43,7 +44,7 @@ __all__ = [
 
 STRATEGIES = ("full", "none", "fixed", "tip")
 EXTEND = ("hold",)
-INTEGRATORS = ("rk4", "rk4-frozen-mass")
+INTEGRATORS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
 
 
 class SimulationError(MmmError, ValueError):
@@ -255,16 +256,30 @@ def _gravity_vector(arm, gravity) -> np.ndarray:
     return arm.from_task(g) if arm.plane is not None else g
 
 
-def _fast_to_pin(arm, q_pin0, c_idx, c_q, l_idx, l_q):
-    def to_pin(q):
-        qp = q_pin0.copy()
-        qp[c_q] = np.cos(q[c_idx])
-        qp[c_q + 1] = np.sin(q[c_idx])
-        if l_idx.size:
-            qp[l_q] = q[l_idx]
-        return qp
-
-    return to_pin
+def _rigid_configuration(arm, rigid):
+    """``q -> `` Pinocchio configuration of the rigid model in three numpy calls (continuous
+    joints as (cos, sin) pairs): ``q0 + P [cos q; sin q; q]``."""
+    nq = arm.nq
+    if rigid.nq == 2 * nq and all(
+        jt.kind == "continuous" and jt.idx_q == 2 * i for i, jt in enumerate(arm.joints)
+    ):
+        # [cos q0, sin q0, cos q1, ...] = cos(q[idx] - [0, pi/2, 0, pi/2, ...])
+        idx = np.repeat(np.arange(nq), 2)
+        off = np.tile([0.0, 0.5 * np.pi], nq)
+        cos = np.cos
+        return lambda q: cos(q[idx] - off)
+    q0 = pin.neutral(rigid)
+    P = np.zeros((rigid.nq, 3 * nq))
+    for i, jt in enumerate(arm.joints):
+        if jt.kind == "continuous":
+            q0[jt.idx_q : jt.idx_q + 2] = 0.0
+            P[jt.idx_q, i] = 1.0
+            P[jt.idx_q + 1, nq + i] = 1.0
+        else:
+            q0[jt.idx_q] = 0.0
+            P[jt.idx_q, 2 * nq + i] = 1.0
+    Pdot, cos, sin, cat = P.dot, np.cos, np.sin, np.concatenate
+    return lambda q: q0 + Pdot(cat((cos(q), sin(q), q)))
 
 
 def _compensation_maps(arm, q_plan: np.ndarray, threshold: float) -> tuple[np.ndarray, bool]:
@@ -399,7 +414,8 @@ def simulate(
     qdd_plan[after] = 0.0
 
     compensate = strategy in ("full", "tip")
-    if compensate and iterations == 1:
+    fast_comp = compensate and iterations == 1
+    if fast_comp:
         maps, was_damped = _compensation_maps(arm, q_plan, singular_threshold)
         if was_damped:
             warnings.warn(
@@ -409,139 +425,186 @@ def simulate(
                 stacklevel=2,
             )
     C = deflection_map(fm)
-    nq, nm = arm.nq, fm.n_modes
+    nq, nm, nx = arm.nq, fm.n_modes, fm.nx
+    nd = arm.n_deflection
     micro = arm.micro_idx
-    c_idx = np.flatnonzero([j.kind == "continuous" for j in arm.joints])
-    l_idx = np.flatnonzero([j.kind != "continuous" for j in arm.joints])
-    idx_q = np.array([j.idx_q for j in arm.joints])
-    to_pin = _fast_to_pin(arm, pin.neutral(rigid), c_idx, idx_q[c_idx], l_idx, idx_q[l_idx])
     idx_v = np.array([j.idx_v for j in arm.joints])
     identity_v = rigid.nv == nq and np.array_equal(idx_v, np.arange(nq))
-    zeros_modes = np.zeros(nm)
+    to_pin = _rigid_configuration(arm, rigid)
 
     dist = disturbance or Disturbance()
-    seg = fm.segments
-    tip_fid = seg.tip_frame
-    T_red = fm.T
+    plane = arm.plane
+    measure = PlanarMeasure(fm) if fm._planar_measure is not None else None
+    stepper = Stepper(fm, dt / substeps, "rk4" if frozen else integrator)
+
+    # --- the control law in few calls per step (everything constant is precomputed):
+    # a_cmd = [qdd_ref + Kd qd_ref + Kp q_ref]_plan - [Kp Kd] y + G_k [delta; xd_modes; rate]
+    KPD = np.zeros((nq, 2 * nx))
+    KPD[np.arange(nq), np.arange(nq)] = kp
+    KPD[np.arange(nq), nx + np.arange(nq)] = kd
+    KPDdot = KPD.dot
+    base = qdd_plan + kd * qd_plan + kp * q_plan
+    if fast_comp:
+        # G_k: kp-weighted compensation of the deflection, kd-weighted of its rate (C xd_modes
+        # from the modes, plus the disturbance's rate)
+        G = np.zeros((len(t), nq, 2 * nd + nm))
+        G[:, micro, :nd] = kp[micro, None] * maps
+        if rate_correction:
+            G[:, micro, nd : nd + nm] = kd[micro, None] * (maps @ C)
+            G[:, micro, nd + nm :] = kd[micro, None] * maps
+    # planar arms without a deflection disturbance: the measurement folded into the control law,
+    # delta = W sin(P_y y) + S_y y, so a_cmd = base_k - KG_k y + GW_k sin(P_y y) (three matrix
+    # products per step); the deflections are recorded in one batch after the loop
+    fast = (
+        measure is not None
+        and dist.deflection is None
+        and (fast_comp or not compensate)
+        and identity_v
+    )
+    if fast and fast_comp:
+        Py = np.zeros((measure.P.shape[0], 2 * nx))
+        Py[:, nq:nx] = measure.P
+        Sy = np.zeros((nd, 2 * nx))
+        Sy[:, nq:nx] = measure.SP
+        Cy = np.zeros((nm, 2 * nx))
+        Cy[:, nx + nq :] = np.eye(nm)
+        G1, G2 = G[:, :, :nd], G[:, :, nd : nd + nm]
+        KG = KPD - G1 @ Sy - G2 @ Cy
+        GW = G1 @ measure.W
+        Pydot = Py.dot
+        del G
 
     # --- state and records
-    x = np.concatenate([q_plan[0], np.zeros(nm)])
-    xd = np.concatenate([qd_plan[0], np.zeros(nm)])
     T = n_steps + 1
-    rec_x = np.zeros((T, fm.nx))
-    rec_xd = np.zeros((T, fm.nx))
-    rec_tip = np.zeros((T, arm.task_dim))
-    rec_qref = np.zeros((T, nq))
+    y = np.concatenate([q_plan[0], np.zeros(nm), qd_plan[0], np.zeros(nm)])
+    rec_y = np.zeros((T, 2 * nx))
+    rec_qref = q_plan.copy()
     rec_tau = np.zeros((T, nq))
-    rec_defl = np.zeros((T, arm.n_deflection))
-    h = dt / substeps
-    report = progress if callable(progress) else None
+    rec_defl = np.zeros((T, nd))
+    rec_tip_extra = None
+    f = np.zeros(nx)
     next_report = 0.1
     wall0 = time.perf_counter()
-    rigid_nv = rigid.nv
-    plane = arm.plane
     dist_defl, dist_force = dist.deflection, dist.tip_force
-    extra_rate = np.zeros(arm.n_deflection)
+    extra_rate = np.zeros(nd)
     extra_prev = extra_rate
+    if dist_defl is not None:
+        rec_tip_extra = np.zeros((T, arm.task_dim))
+    concat = np.concatenate
+    rnea, step = pin.rnea, stepper.step
+    if frozen:
+
+        def step(y, f):
+            return concat(rk4_step(fm, y[:nx], y[nx:], f, dt / substeps, True))
+
+    sin = np.sin
     for k in range(T):
-        # measurement: tip (for the record) and deflections, one forward kinematics
-        qp_seg = fm._qp(x)
-        pin.forwardKinematics(seg.model, seg.data, qp_seg)
-        tip_w = pin.updateFramePlacement(seg.model, seg.data, tip_fid).translation
-        tip = tip_w @ plane if plane is not None else tip_w
-        delta = deflection_vector(fm, x, forward=False)
+        if fast:
+            # measurement, compensation and computed torque (rigid model + PD) in few calls
+            if fast_comp:
+                a_cmd = base[k] - KG[k].dot(y) + GW[k].dot(sin(Pydot(y)))
+            else:
+                a_cmd = base[k] - KPDdot(y)
+            tau = rnea(rigid, rdata, to_pin(y[:nq]), y[nx : nx + nq], a_cmd)
+            rec_y[k] = y
+            rec_tau[k] = tau
+            if k == T - 1:
+                break
+            f[:nq] = tau
+            f_ext = f
+            if dist_force is not None:
+                f_ext = f + _tip_force(arm, fm, dist_force, t[k], y[:nx])
+            for _ in range(substeps):
+                y = step(y, f_ext)
+            if k % 50 == 49 and not np.isfinite(y).all():
+                raise SimulationError(
+                    f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, "
+                    "or raise substeps"
+                )
+            if progress and (k + 1) / T >= next_report and next_report < 0.95:
+                next_report = _report(progress, strategy, (k + 1) / T, t[k], next_report)
+            continue
+        # general path: measurement: deflections from the modal state
+        if measure is not None:
+            delta = measure(y[nq:nx])
+        else:
+            delta = deflection_vector(fm, y[:nx], forward=True)
         if dist_defl is not None:
             extra = np.asarray(dist_defl(t[k]), dtype=float)
-            if extra.shape != (arm.n_deflection,):
+            if extra.shape != (nd,):
                 raise SimulationError(
                     f"disturbance.deflection(t) has shape {extra.shape}; expected "
-                    f"({arm.n_deflection},) = [eps; alpha]"
+                    f"({nd},) = [eps; alpha]"
                 )
             delta = delta + extra
-            tip = tip + arm.deflection_jacobian(x[:nq]) @ extra
+            rec_tip_extra[k] = arm.deflection_jacobian(y[:nq]) @ extra
             # its rate, as a controller would get it: backward difference of the measurement
             extra_rate = (extra - extra_prev) / dt if k else np.zeros_like(extra)
             extra_prev = extra
-        # reference and compensation
-        q_ref = q_plan[k]
-        qd_ref = qd_plan[k]
-        if compensate:
-            q_ref = q_ref.copy()
-            qd_ref = qd_ref.copy()
-            if iterations == 1:
-                q_ref[micro] += maps[k] @ delta
-                if rate_correction:
-                    qd_ref[micro] += maps[k] @ (C @ xd[nq:] + extra_rate)
-            else:
-                nf, kk = len(arm.flexible), arm.planes_per_link
-                e = delta[: nf * kk].reshape((nf, kk) if kk > 1 else (nf,))
-                a = delta[nf * kk :].reshape((nf, kk) if kk > 1 else (nf,))
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", SingularityWarning)
-                    comp = arm.compensate(q_plan[k], e, a, iterations=iterations)
-                q_ref = comp.q
-                if rate_correction:
-                    rate = C @ xd[nq:] + extra_rate
-                    qd_ref[micro] += arm.micro_deflection_map(q_plan[k]) @ rate
-        # computed torque on the rigid model + PD
-        q, qd = x[:nq], xd[:nq]
-        a_cmd = qdd_plan[k] + kd * (qd_ref - qd) + kp * (q_ref - q)
+        # reference, compensation and computed torque on the rigid model + PD
+        a_cmd = base[k] - KPDdot(y)
+        if fast_comp:
+            a_cmd += G[k].dot(concat((delta, y[nx + nq :], extra_rate)))
+        elif compensate:
+            nf, kk = len(arm.flexible), arm.planes_per_link
+            e = delta[: nf * kk].reshape((nf, kk) if kk > 1 else (nf,))
+            a = delta[nf * kk :].reshape((nf, kk) if kk > 1 else (nf,))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", SingularityWarning)
+                comp = arm.compensate(q_plan[k], e, a, iterations=iterations)
+            rec_qref[k] = comp.q
+            a_cmd += kp * (comp.q - q_plan[k])
+            if rate_correction:
+                rate = C @ y[nx + nq :] + extra_rate
+                a_cmd[micro] += kd[micro] * (arm.micro_deflection_map(q_plan[k]) @ rate)
         if identity_v:
-            tau = pin.rnea(rigid, rdata, to_pin(q), qd, a_cmd)
+            tau = pin.rnea(rigid, rdata, to_pin(y[:nq]), y[nx : nx + nq], a_cmd)
         else:
-            vr = np.zeros(rigid_nv)
-            vr[idx_v] = qd
-            ar = np.zeros(rigid_nv)
+            vr = np.zeros(rigid.nv)
+            vr[idx_v] = y[nx : nx + nq]
+            ar = np.zeros(rigid.nv)
             ar[idx_v] = a_cmd
-            tau = pin.rnea(rigid, rdata, to_pin(q), vr, ar)[idx_v]
-        rec_x[k], rec_xd[k], rec_tip[k] = x, xd, tip
-        rec_qref[k], rec_tau[k], rec_defl[k] = q_ref, tau, delta
+            tau = pin.rnea(rigid, rdata, to_pin(y[:nq]), vr, ar)[idx_v]
+        rec_y[k] = y
+        rec_tau[k] = tau
+        rec_defl[k] = delta
         if k == T - 1:
             break
-        f_ext = np.concatenate((tau, zeros_modes))
+        f[:nq] = tau
+        f_ext = f
         if dist_force is not None:
-            F = np.asarray(dist_force(t[k]), dtype=float)
-            if F.shape != (arm.task_dim,):
-                raise SimulationError(
-                    f"disturbance.tip_force(t) has shape {F.shape}; expected ({arm.task_dim},) N"
-                )
-            Fw = plane @ F if plane is not None else F
-            J = pin.computeFrameJacobian(
-                seg.model, seg.data, qp_seg, tip_fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )[:3]
-            f_ext += T_red.T @ (J.T @ Fw)
-        # RK4 with the torque held over the period
+            f_ext = f + _tip_force(arm, fm, dist_force, t[k], y[:nx])
+        # integrate over the period with the torque held
         for _ in range(substeps):
-            x, xd = rk4_step(fm, x, xd, f_ext, h, frozen)
-        if k % 50 == 49 and not np.isfinite(xd).all():
+            y = step(y, f_ext)
+        if k % 50 == 49 and not np.isfinite(y).all():
             raise SimulationError(
                 f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or raise "
                 "substeps"
             )
         if progress and (k + 1) / T >= next_report and next_report < 0.95:
-            frac = (k + 1) / T
-            if report is not None:
-                report(frac, t[k])
-            else:
-                print(
-                    f"mmm.simulate [{strategy}]: {100 * frac:3.0f} % (t = {t[k]:.2f} s)",
-                    file=sys.stderr,
-                )
-            next_report += 0.1
+            next_report = _report(progress, strategy, (k + 1) / T, t[k], next_report)
     if progress:
-        if report is not None:
-            report(1.0, t[-1])
-        else:
-            print(f"mmm.simulate [{strategy}]: 100 % (t = {t[-1]:.2f} s)", file=sys.stderr)
-    wall = time.perf_counter() - wall0
-    if not (np.isfinite(rec_x).all() and np.isfinite(rec_xd).all()):
+        _report(progress, strategy, 1.0, t[-1], next_report)
+    if not np.isfinite(rec_y).all():
         raise SimulationError("the simulation diverged; reduce dt or the gains, or raise substeps")
+    rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
+    if fast:
+        rec_defl = measure.batch(rec_x[:, nq:])
+    # records computed in batch: the compensated reference and the segment model's tip
+    if fast_comp:
+        rec_qref[:, micro] += np.einsum("tij,tj->ti", maps, rec_defl)
+    rec_tip = _tips(fm, plane, rec_x)
+    if rec_tip_extra is not None:
+        rec_tip += rec_tip_extra
+    wall = time.perf_counter() - wall0
     nf, kk = len(arm.flexible), arm.planes_per_link
     shape = (T, nf) if kk == 1 else (T, nf, kk)
     settings = {
         "dt": dt,
         "substeps": int(substeps),
         "n_segments": fm.segments.n_segments,
+        "integrator": integrator,
         "kp": kp.tolist(),
         "kd": kd.tolist(),
         "gravity": g_world.tolist(),
@@ -567,6 +630,44 @@ def simulate(
         settings=settings,
         wall_time=wall,
     )
+
+
+def _report(progress, strategy, frac, t, next_report) -> float:
+    if callable(progress):
+        progress(frac, t)
+    else:
+        print(f"mmm.simulate [{strategy}]: {100 * frac:3.0f} % (t = {t:.2f} s)", file=sys.stderr)
+    return next_report + 0.1
+
+
+def _tip_force(arm, fm, force, t, x) -> np.ndarray:
+    """Generalized forces (nx,) of the task-space tip force ``force(t)`` (N) at state ``x``."""
+    F = np.asarray(force(t), dtype=float)
+    if F.shape != (arm.task_dim,):
+        raise SimulationError(
+            f"disturbance.tip_force(t) has shape {F.shape}; expected ({arm.task_dim},) N"
+        )
+    Fw = arm.plane @ F if arm.plane is not None else F
+    seg = fm.segments
+    J = pin.computeFrameJacobian(
+        seg.model, seg.data, fm._qp(x), seg.tip_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )[:3]
+    return fm.T.T @ (J.T @ Fw)
+
+
+def _tips(fm, plane, X) -> np.ndarray:
+    """Tip positions (T, task_dim) m of the segment model for the states ``X`` (T, nx):
+    batched closed form for planar arms, Pinocchio's forward kinematics otherwise."""
+    tips = planar_tip_map(fm, plane)
+    if tips is not None:
+        return tips(X)
+    seg = fm.segments
+    out = []
+    for x in X:
+        pin.forwardKinematics(seg.model, seg.data, fm._qp(x))
+        p = pin.updateFramePlacement(seg.model, seg.data, seg.tip_frame).translation
+        out.append(p @ plane if plane is not None else p.copy())
+    return np.array(out)
 
 
 def rk4_step(fm, x, xd, f, h, frozen_mass: bool = False):
