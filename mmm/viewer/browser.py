@@ -31,13 +31,31 @@ def find_chromium() -> str | None:
 
 
 def screenshot(
-    html, png, budget_ms: int = 3000, size=(1024, 768), timeout: float = 120.0, chromium=None
+    html,
+    png,
+    budget_ms: int = 3000,
+    size=(1024, 768),
+    timeout: float = 60.0,
+    chromium=None,
+    attempts: int = 2,
 ) -> Path:
     """Render ``html`` (a page file, or the URL of a live viewer) headless and write a PNG to
     ``png`` (flags known to work without a GPU).
 
     ``budget_ms``: virtual time given to the page before the shot (the animation plays in it).
+    A Chromium that hangs (seen on a loaded machine) is killed after ``timeout`` s and tried
+    again, ``attempts`` times in all.
     """
+    for attempt in range(attempts):
+        try:
+            return _screenshot(html, png, budget_ms, size, timeout, chromium)
+        except BrowserError:
+            if attempt == attempts - 1:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _screenshot(html, png, budget_ms, size, timeout, chromium) -> Path:
     exe = chromium or find_chromium()
     if exe is None:
         raise BrowserError(f"no Chromium found (looked for {', '.join(_NAMES)})")
