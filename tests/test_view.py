@@ -685,3 +685,19 @@ def test_open_skips_console_browsers_and_missing_ones(monkeypatch):
 
     monkeypatch.setattr(webbrowser, "get", none)
     assert open_browser("file:///x.html") is False
+
+
+def test_at_shows_a_paused_moment(arm, plan, tmp_path):
+    v = mmm.view(arm, plan, html=tmp_path / "at.html", at=1.0)
+    msgs = html_messages(v.html.read_text())
+    (anim,) = [m for m in msgs if m["type"] == "set_animation"]
+    assert anim["options"]["play"] is False
+    track = animation_tracks(msgs)["/meshcat/arm/visuals/tip_0"]["position"]
+    (static,) = [
+        m for m in msgs if m["type"] == "set_transform" and m["path"].endswith("visuals/tip_0")
+    ]
+    p = np.array(static["matrix"]).reshape(4, 4).T[:3, 3]
+    np.testing.assert_allclose(p, track[30], atol=1e-12)  # frame 30 at 30 fps = 1.0 s
+    for bad in (-0.5, 10.0, float("nan")):
+        with pytest.raises(mmm.InputError, match="at ="):
+            mmm.view(arm, plan, html=tmp_path / "x.html", at=bad)
