@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
@@ -186,3 +187,76 @@ def test_progress(arm, plan, capsys):
     assert len(seen) >= 9 and seen[-1] == pytest.approx(1.0, abs=0.01)
     simulate(arm, plan, duration=0.05, strategy="none", progress=True)
     assert "mmm.simulate" in capsys.readouterr().err
+
+
+def test_stepper_rk4_is_rk4_step(fm):
+    from mmm.dynamics.stepping import Stepper
+
+    rng = np.random.default_rng(3)
+    x = fm.state(rng.uniform(-1, 1, fm.nq), rng.uniform(-0.01, 0.01, fm.n_modes))
+    xd = rng.normal(size=fm.nx)
+    f = rng.normal(size=fm.nx)
+    x1, xd1 = rk4_step(fm, x, xd, f, 1e-3)
+    y1 = Stepper(fm, 1e-3, "rk4").step(np.concatenate([x, xd]), f)
+    assert np.allclose(y1, np.concatenate([x1, xd1]), rtol=0, atol=1e-13)
+
+
+def test_extrapolated_rk4_is_second_order_against_a_tight_reference(fm):
+    from mmm.dynamics.stepping import Stepper
+
+    x0 = fm.state([0.3, -0.6, 0.9, 0.2], [0.01, 0.001, -0.008, 0.0005])
+    xd0 = np.concatenate([[0.5, -0.8, 1.0, 2.0], np.zeros(fm.n_modes)])
+    f = np.concatenate([[0.2, -0.1, 0.01, 0.002], np.zeros(fm.n_modes)])
+    span = 0.1
+    ref = _reference(fm, x0, xd0, f, span)
+    errs = {}
+    for h in (1e-3, 5e-4, 2.5e-4):
+        stepper = Stepper(fm, h, "rk4-extrapolated")
+        y = np.concatenate([x0, xd0])
+        for _ in range(round(span / h)):
+            y = stepper.step(y, f)
+        errs[h] = np.abs(y[: fm.nx] - ref).max()
+    # mass matrix and bias extrapolated to each step's midpoint: error / 4 per halving
+    assert 3 < errs[1e-3] / errs[5e-4] < 5.5
+    assert 3 < errs[5e-4] / errs[2.5e-4] < 5.5
+    assert errs[1e-3] < 5e-5  # this state moves fast (2 rad/s); the closed loop is below 1e-6
+
+
+def test_extrapolated_closed_loop_matches_exact_rk4(arm, plan):
+    exact = simulate(arm, plan, duration=1.0, strategy="full")
+    fast = simulate(arm, plan, duration=1.0, strategy="full", integrator="rk4-extrapolated")
+    assert fast.settings["integrator"] == "rk4-extrapolated"
+    assert np.abs(fast.q - exact.q).max() < 1e-5
+    assert np.abs(fast.tip - exact.tip).max() < 1e-6
+    assert fast.tip_error_rms == pytest.approx(exact.tip_error_rms, rel=1e-2)
+
+
+@pytest.mark.parametrize("strategy", ["full", "none"])
+def test_folded_control_law_equals_the_step_by_step_one(arm, plan, strategy):
+    """The planar fast path (measurement folded into the control law, records computed in
+    batch) against the general path, forced by a zero deflection disturbance, and the recorded
+    tip and deflections against Pinocchio's forward kinematics and the measurement."""
+    from mmm.dynamics.measure import deflection_vector
+
+    fast = simulate(arm, plan, duration=0.3, strategy=strategy)
+    zero = Disturbance(deflection=lambda t: np.zeros(arm.n_deflection))
+    general = simulate(arm, plan, duration=0.3, strategy=strategy, disturbance=zero)
+    for name in ("q", "qd", "eps", "alpha", "tip", "q_ref", "tau", "modal"):
+        assert np.allclose(getattr(fast, name), getattr(general, name), rtol=0, atol=1e-11), name
+    fm = FlexibleModel(arm, n_segments=8, rotor_inertia=default_rotor_inertia(arm))
+    seg = fm.segments
+    for k in (0, 150, 300):
+        x = np.concatenate([fast.q[k], fast.modal[k]])
+        pin.forwardKinematics(seg.model, seg.data, fm._qp(x))
+        tip = pin.updateFramePlacement(seg.model, seg.data, seg.tip_frame).translation
+        assert np.allclose(fast.tip[k], tip @ arm.plane, rtol=0, atol=1e-12)
+        d = deflection_vector(fm, x)
+        assert np.allclose(np.concatenate([fast.eps[k], fast.alpha[k]]), d, rtol=0, atol=1e-14)
+
+
+def test_rigid_configuration_matches_the_arm(arm):
+    from mmm.simulate import _rigid_configuration
+
+    to_pin = _rigid_configuration(arm, arm.model)
+    for q in np.random.default_rng(5).uniform(-4, 4, (5, arm.nq)):
+        assert np.allclose(to_pin(q), arm.to_pin(q), rtol=0, atol=1e-15)
