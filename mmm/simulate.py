@@ -9,7 +9,12 @@ torques come from computed torque on the *rigid* model plus PD::
     tau = M_rigid(q) (qdd_ref + Kd (qd_ref - qd) + Kp (q_ref - q)) + h_rigid(q, qd)
 
 (one Pinocchio RNEA).  The torques are held over the period while the flexible model is integrated
-by fixed-step RK4 (``substeps`` per period).  The plan's joint trajectory is a C2 cubic spline in
+by fixed-step RK4 (``substeps`` per period; :mod:`mmm.dynamics.stepping`: ``"rk4"`` exact, or
+``"rk4-extrapolated"``, mass matrix and bias once per step, about twice as fast, second order).
+Speed: inputs are validated once here; in the loop the planar measurement is folded into the
+control law (``a_cmd = base_k - KG_k y + GW_k sin(P y)``, with every per-sample matrix
+precomputed along the plan) and the tip, deflection and reference records are computed in one
+batch after it.  The plan's joint trajectory is a C2 cubic spline in
 time through its samples.  Strategies: ``"none"`` (plan, no compensation), ``"full"`` (plan +
 compensation, the paper's scheme), ``"fixed"`` (the ``fixed`` baseline plan, micro held, no
 compensation), ``"tip"`` (the ``tip`` baseline plan: division point on the task point, micro
@@ -335,6 +340,10 @@ def simulate(
     ``n_segments`` segments per link unless given).  gravity: False, True or a task vector
     (m/s^2).  iterations: 1 = the paper's one-step compensation with maps precomputed along
     the plan; > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
+    integrator: ``"rk4"`` (exact RK4, four CRBA + RNEA per step), ``"rk4-extrapolated"``
+    (``M`` and ``h`` once per step, extrapolated to its midpoint; about 2x faster, second
+    order) or ``"rk4-frozen-mass"`` (first order; kept for comparison), see
+    :mod:`mmm.dynamics.stepping` and docs/dynamics.md.
     progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
     """
     from .dynamics.measure import deflection_map, deflection_vector
@@ -348,7 +357,6 @@ def simulate(
         raise SimulationError(f"substeps = {substeps!r}; expected an integer >= 1")
     if integrator not in INTEGRATORS:
         raise SimulationError(f"integrator = {integrator!r}; valid: {list(INTEGRATORS)}")
-    frozen = integrator == "rk4-frozen-mass"
     if int(iterations) != iterations or iterations < 1:
         raise SimulationError(f"iterations = {iterations!r}; expected an integer >= 1")
     if extend is not None and extend not in EXTEND:
@@ -435,7 +443,7 @@ def simulate(
     dist = disturbance or Disturbance()
     plane = arm.plane
     measure = PlanarMeasure(fm) if fm._planar_measure is not None else None
-    stepper = Stepper(fm, dt / substeps, "rk4" if frozen else integrator)
+    stepper = Stepper(fm, dt / substeps, integrator)
 
     # --- the control law in few calls per step (everything constant is precomputed):
     # a_cmd = [qdd_ref + Kd qd_ref + Kp q_ref]_plan - [Kp Kd] y + G_k [delta; xd_modes; rate]
@@ -492,11 +500,6 @@ def simulate(
         rec_tip_extra = np.zeros((T, arm.task_dim))
     concat = np.concatenate
     rnea, step = pin.rnea, stepper.step
-    if frozen:
-
-        def step(y, f):
-            return concat(rk4_step(fm, y[:nx], y[nx:], f, dt / substeps, True))
-
     sin = np.sin
     for k in range(T):
         if fast:

@@ -196,9 +196,10 @@ def test_stepper_rk4_is_rk4_step(fm):
     x = fm.state(rng.uniform(-1, 1, fm.nq), rng.uniform(-0.01, 0.01, fm.n_modes))
     xd = rng.normal(size=fm.nx)
     f = rng.normal(size=fm.nx)
-    x1, xd1 = rk4_step(fm, x, xd, f, 1e-3)
-    y1 = Stepper(fm, 1e-3, "rk4").step(np.concatenate([x, xd]), f)
-    assert np.allclose(y1, np.concatenate([x1, xd1]), rtol=0, atol=1e-13)
+    for method, frozen in (("rk4", False), ("rk4-frozen-mass", True)):
+        x1, xd1 = rk4_step(fm, x, xd, f, 1e-3, frozen)
+        y1 = Stepper(fm, 1e-3, method).step(np.concatenate([x, xd]), f)
+        assert np.allclose(y1, np.concatenate([x1, xd1]), rtol=0, atol=1e-13)
 
 
 def test_extrapolated_rk4_is_second_order_against_a_tight_reference(fm):

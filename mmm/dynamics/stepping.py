@@ -8,6 +8,9 @@ development machine), so each method is written to make few of them:
 ``"rk4"``: classical RK4, every stage one RNEA (``nonLinearEffects``) and one CRBA on the
 segment model, one projection ``T^T M_s T`` and one Cholesky solve (exact; fourth order).
 
+``"rk4-frozen-mass"``: RK4 with ``M`` factored once per step (one CRBA, four RNEA; first order
+in ``h``, kept for comparison: ``"rk4-extrapolated"`` is both faster and more accurate).
+
 ``"rk4-extrapolated"``: the configuration-dependent terms, the reduced mass matrix ``M`` and
 bias ``h`` (Coriolis, centrifugal, gravity), are evaluated once per step at its start and
 linearly extrapolated to the step's midpoint from the previous step's values
@@ -25,12 +28,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv as _dposv
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from .model import ModelError
 
 __all__ = ["METHODS", "PlanarMeasure", "Stepper", "planar_tip_map"]
 
-METHODS = ("rk4", "rk4-extrapolated")
+METHODS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
 
 
 class Stepper:
@@ -65,7 +70,11 @@ class Stepper:
         self._h1, self._h2, self._h3, self._h4 = (np.float64(h / i) for i in (1, 2, 3, 4))
         self._X = np.zeros((N, N + 1))
         self._prev = None
-        self.step = self._rk4 if method == "rk4" else self._extrapolated
+        self.step = {
+            "rk4": self._rk4,
+            "rk4-extrapolated": self._extrapolated,
+            "rk4-frozen-mass": self._frozen_mass,
+        }[method]
 
     def reset(self) -> None:
         """Forget the previous step (``rk4-extrapolated`` restarts with start values)."""
@@ -107,6 +116,35 @@ class Stepper:
         y4 = y + self.h * k[2]
         k[3, :n] = y4[n:]
         k[3, n:] = acc(y4, f)
+        return y + self._w.dot(k)
+
+    def _frozen_mass(self, y, f):
+        """RK4 with ``M`` factored once at the start of the step (one CRBA, four RNEA), as
+        :func:`mmm.simulate.rk4_step` with ``frozen_mass=True``."""
+        n, k, hh = self.n, self._k, 0.5 * self.h
+        qp, _ = self._qv(y)
+        Ms = pin.crba(self._model, self._data, qp)
+        chol, info = _dpotrf(self._TT.dot(Ms).dot(self._T))
+        if info:
+            self._fail(y)
+        model, data, KDT = self._model, self._data, self._KDT
+
+        def acc(yi):
+            qi, vi = self._qv(yi)
+            hs = pin.nonLinearEffects(model, data, qi, vi)
+            return _dpotrs(chol, f - KDT.dot(np.concatenate((yi, hs))))[0]
+
+        k[0, :n] = y[n:]
+        k[0, n:] = acc(y)
+        y2 = y + hh * k[0]
+        k[1, :n] = y2[n:]
+        k[1, n:] = acc(y2)
+        y3 = y + hh * k[1]
+        k[2, :n] = y3[n:]
+        k[2, n:] = acc(y3)
+        y4 = y + self.h * k[2]
+        k[3, :n] = y4[n:]
+        k[3, n:] = acc(y4)
         return y + self._w.dot(k)
 
     def _extrapolated(self, y, f):
