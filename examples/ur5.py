@@ -7,9 +7,10 @@ division (GA over a ball of division points, numeric split IK), simulates it on 
 model with the paper's compensation and without, and writes a static meshcat page, figures and
 ``summary.json`` into ``--out`` (default ``ur5_out/``).
 
-    python examples/ur5.py --out ur5_out
+    python examples/ur5.py --out ur5_out [--screenshot]
 
-Runs in well under two minutes on a 2-core machine (``--quick`` for a shorter smoke run).
+Runs in well under two minutes on a 2-core machine (``--quick`` for a shorter smoke run;
+``--screenshot`` also renders the page to ``ur5_page.png`` with headless Chromium).
 """
 
 from __future__ import annotations
@@ -76,6 +77,9 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="ur5_out", help="output folder")
     ap.add_argument("--quick", action="store_true", help="fewer samples and generations")
+    ap.add_argument(
+        "--screenshot", action="store_true", help="also render the page to PNG (headless Chromium)"
+    )
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -97,14 +101,14 @@ def main(argv=None) -> dict:
     normal /= np.linalg.norm(normal)
     radial = np.cross(normal, [0.0, 0.0, 1.0])
     radial /= np.linalg.norm(radial)
-    samples = 20 if args.quick else 60
+    samples = 30 if args.quick else 60
     path = mmm.paths.circle(
         center=centre, start=centre + 0.1 * radial, samples=samples, duration=2.0, normal=normal
     )
 
     t = time.perf_counter()
     ga = (
-        {"population": 12, "generations": 6}
+        {"population": 12, "generations": 8, "bits": 3}
         if args.quick
         else {"population": 16, "generations": 12}
     )
@@ -134,14 +138,14 @@ def main(argv=None) -> dict:
 
     t = time.perf_counter()
     mmm.view(arm, plan=plan, sim=sims["full"], html=out / "ur5.html")
-    try:  # a PNG of the page when a headless Chromium is available
+    timings["view"] = time.perf_counter() - t
+    if args.screenshot:  # a PNG of the page, when a headless Chromium is available
         from mmm.viewer.browser import find_chromium, screenshot
 
-        if find_chromium() is not None:
+        if find_chromium() is None:
+            print("(no page screenshot: Chromium not found)")
+        else:
             screenshot(out / "ur5.html", out / "ur5_page.png", budget_ms=1500)
-    except mmm.MmmError as exc:
-        print(f"(no page screenshot: {exc})")
-    timings["view"] = time.perf_counter() - t
 
     # ------------------------------------------------------------------ figures
     t = time.perf_counter()

@@ -45,6 +45,7 @@ __all__ = [
 
 _TOL = 1e-12  # m: a converged sub-arm solution
 _DISTINCT = 1e-6  # rad: two solutions closer than this are the same
+_MAX_STEP = 0.5  # rad (or m): largest joint change of one Levenberg-Marquardt step
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -315,7 +316,7 @@ def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters:
         A = JT @ Ja + (mu[act] * np.maximum(scale, 1e-12))[:, None, None] * eye
         dq = np.linalg.solve(A, JT @ ea[..., None])[..., 0]
         big = np.max(np.abs(dq), axis=-1, keepdims=True)
-        dq = dq * np.minimum(1.0, 0.5 / np.maximum(big, 1e-300))
+        dq = dq * np.minimum(1.0, _MAX_STEP / np.maximum(big, 1e-300))
         q_new = qa.copy()
         q_new[:, idx] += dq
         q_new = _project(arm, q_new, idx)
