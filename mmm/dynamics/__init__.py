@@ -9,6 +9,7 @@ from .measure import Deflection, deflection, deflection_map
 from .model import Energy, FlexibleModel, ModelError
 from .modes import LinkModes, ModeBasis, ModesError, clamped_modes
 from .segments import SegmentModel, SegmentModelError, build_segment_model
+from .stepping import Stepper
 
 __all__ = [
     "Deflection",
@@ -20,6 +21,7 @@ __all__ = [
     "ModesError",
     "SegmentModel",
     "SegmentModelError",
+    "Stepper",
     "build_segment_model",
     "clamped_modes",
     "deflection",
