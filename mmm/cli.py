@@ -255,7 +255,9 @@ def cmd_simulate(args) -> int:
     if args.duration is not None:
         options["duration"] = args.duration
         options["extend"] = "hold"
-    sim = simulate(arm, plan, strategy=args.strategy, dt=args.dt, **options)
+    sim = simulate(
+        arm, plan, strategy=args.strategy, dt=args.dt, integrator=args.integrator, **options
+    )
     out = Path(args.out)
     sim.save(out)
     progress.done(
@@ -481,6 +483,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="micro compensation strategy (default full)",
     )
     p.add_argument("--dt", type=float, default=1e-3, help="time step, s (default 1e-3)")
+    p.add_argument(
+        "--integrator",
+        choices=("rk4-extrapolated", "rk4", "rk4-frozen-mass"),
+        default="rk4-extrapolated",
+        help="fixed-step integrator (default rk4-extrapolated; rk4 is the tightest)",
+    )
     p.add_argument("--duration", type=float, default=None, help="simulated time, s")
     p.add_argument("--out", required=True, metavar="FILE", help="output simulation (.npz)")
     p.set_defaults(func=cmd_simulate)

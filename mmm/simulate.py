@@ -325,7 +325,7 @@ def simulate(
     gravity=False,
     disturbance: Disturbance | None = None,
     extend: str | None = None,
-    integrator: str = "rk4",
+    integrator: str = "rk4-extrapolated",
     iterations: int = 1,
     rate_correction: bool = True,
     singular_threshold: float = 1e-3,
@@ -340,9 +340,10 @@ def simulate(
     ``n_segments`` segments per link unless given).  gravity: False, True or a task vector
     (m/s^2).  iterations: 1 = the paper's one-step compensation with maps precomputed along
     the plan; > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
-    integrator: ``"rk4"`` (exact RK4, four CRBA + RNEA per step), ``"rk4-extrapolated"``
-    (``M`` and ``h`` once per step, extrapolated to its midpoint; about 2x faster, second
-    order) or ``"rk4-frozen-mass"`` (first order; kept for comparison), see
+    integrator: ``"rk4-extrapolated"`` (default: ``M`` and ``h`` once per step, extrapolated
+    to its midpoint; second order, about 2x faster than exact RK4 and within 1e-6 rad of it in
+    closed loop), ``"rk4"`` (exact RK4, four CRBA + RNEA per step: the tightest setting) or
+    ``"rk4-frozen-mass"`` (first order; kept for comparison), see
     :mod:`mmm.dynamics.stepping` and docs/dynamics.md.
     progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
     """
