@@ -90,7 +90,8 @@ def test_frame_jacobians_against_finite_differences(paper_arm, configs):
         assert np.allclose(full, hand_jacobian(q), atol=1e-12)
         fd_div = np.column_stack(
             [
-                (paper_arm.division_point(q + h * e) - paper_arm.division_point(q - h * e)) / (2 * h)
+                (paper_arm.division_point(q + h * e) - paper_arm.division_point(q - h * e))
+                / (2 * h)
                 for e in np.eye(4)[:2]
             ]
         )
