@@ -218,9 +218,8 @@ def cmd_plan(args) -> int:
     progress("started")
     if args.strategy == "full":
         options = {}
-        if _accepts(make_plan, "progress") and not args.quiet:
-            # same convention as mmm.simulate: progress(fraction, ...)
-            options["progress"] = lambda fraction, *_: progress(round(100 * fraction), 100)
+        if not args.quiet:
+            options["progress"] = progress  # mmm.plan calls progress(done, total) per sample
         plan = make_plan(
             arm,
             path,

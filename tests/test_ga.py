@@ -254,3 +254,37 @@ def test_ga_same_seed_same_result_and_history_shapes():
 def test_bad_ga_options(bad):
     with pytest.raises(mmm.InputError):
         GAOptions(**bad)
+
+
+@pytest.mark.parametrize("bits", [4, 7])
+def test_fast_fitness_equals_closed_form_terms_on_every_genome(bits):
+    """fitness_function (lookup tables, hot path) == evaluate_points (the plain closed form) on
+    every legal genome, for the first-sample, energy and weighted objectives."""
+    rng = np.random.default_rng(11)
+    ev = PlanarEvaluator(ARM)
+    for _ in range(4):
+        p = _task_point(rng)
+        reg = division_region(ARM, p, bits)
+        g = reg.all_genomes()
+        prev = ev.previous(rng.uniform(-np.pi, np.pi, 4))
+        for a1, a2, pr in ((1.0, 0.0, None), (1.0, 1.0, prev), (0.7, 1.3, prev), (0.0, 1.0, prev)):
+            fast = ev.fitness_function(reg, pr, a1, a2, 2.5)
+            ref = ev.evaluate_points(p, reg.division_points(g), reg.branches_of(g), pr, a1, a2, 2.5)
+            f = fast(g)
+            assert np.isfinite(f).all()
+            assert np.allclose(f, ref.fitness, rtol=1e-10, atol=1e-12)
+            # repeated calls of one size reuse a buffer: results must not alias it
+            k = g[: len(g) // 2]
+            f1 = fast(k)
+            kept = f1.copy()
+            fast(k[::-1])
+            assert np.array_equal(f1, kept)
+
+
+def test_batched_compensability_helper_matches_arm():
+    from mmm.planner.objective import compensability
+
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-np.pi, np.pi, (25, ARM.nq))
+    ref = np.array([ARM.compensability(x) for x in q])
+    assert np.allclose(compensability(ARM, q), ref, rtol=1e-9, atol=1e-15)

@@ -180,3 +180,15 @@ def test_spatial_arm_plan(tmp_path):
         assert np.linalg.norm(arm.tip(qi) - path.points[i]) < 1e-6
         assert np.linalg.norm(arm.division_point(qi) - plan.division_points[i]) < 1e-9
         assert plan.compensability[i] == pytest.approx(arm.compensability(qi))
+
+
+def test_progress_called_once_per_sample_with_increasing_counts(paper_arm):
+    path = mmm.paths.line([0.6, 0.1], [0.7, 0.25], samples=7)
+    calls = []
+    plan = mmm.plan(paper_arm, path, seed=1, progress=lambda d, t: calls.append((d, t)), **FAST)
+    assert calls == [(i, len(path)) for i in range(1, len(path) + 1)]
+    # the callback does not change the plan
+    again = mmm.plan(paper_arm, path, seed=1, **FAST)
+    assert np.array_equal(plan.q, again.q)
+    with pytest.raises(mmm.InputError, match="progress"):
+        mmm.plan(paper_arm, path, progress=3)

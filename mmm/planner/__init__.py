@@ -19,7 +19,7 @@ from ..paths import Path, check_reachable
 from ..plan import Plan
 from .baseline import fixed_micro, tip_division
 from .ga import GAOptions
-from .objective import make_evaluator
+from .objective import compensability, make_evaluator
 from .optimizers import OPTIMIZERS, de_step, ga_step, grid_step
 from .region import division_region
 
@@ -58,6 +58,7 @@ def plan(
     lam: float = 2.5,
     seed: int | np.random.Generator = 0,
     optimizer: str = "ga",
+    progress=None,
     **options,
 ) -> Plan:
     """Plan joint trajectories along ``path`` by task space division.
@@ -73,9 +74,13 @@ def plan(
     ``warm_fraction`` (0.25), ``first_population`` (384, at least population: the cold-started
     first sample, whose pure-compensability landscape is the most multimodal), ``islands``
     (True: one sub-population per IK branch combination); DE: ``maxiter`` (100),
-    ``popsize`` (15).  The same ``seed`` gives the same plan.  Raises
+    ``popsize`` (15).  The same ``seed`` gives the same plan.  ``progress``: optional callable
+    ``progress(done, total)``, called after each planned sample with the number of samples
+    done so far (1, 2, ..., N) and N (e.g. a progress bar; it must not raise).  Raises
     :class:`~mmm.errors.UnreachableError` for a path sample out of reach.
     """
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress = {progress!r}; expected None or a callable(done, total)")
     if optimizer not in OPTIMIZERS:
         raise InputError(f"optimizer = {optimizer!r}; valid: {list(OPTIMIZERS)}")
     unknown = sorted(set(options) - set(_VALID[optimizer]))
@@ -138,6 +143,8 @@ def plan(
             q[i] = ev.solve(p, step.point, step.branch, prev)
             prev = ev.previous(q[i])
         last = (step.point, step.branch)
+        if progress is not None:
+            progress(i + 1, N)
     if batch_ik:
         q = ev.solve_batch(path.points, pM, branches)
     settings = {
@@ -177,7 +184,7 @@ def _finish(arm, path, q, pM, branches, best_h, mean_h, strategy, settings) -> P
     else:
         tips = np.array([arm.tip(x) for x in q])
         divs = np.array([arm.division_point(x) for x in q])
-        ic = np.array([arm.compensability(x) for x in q])
+        ic = compensability(arm, q)
     err = np.linalg.norm(tips - path.points, axis=1)
     if err.max() > 1e-6:
         i = int(np.argmax(err))

@@ -136,7 +136,8 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
     # crossover masks, mutation masks
     t = options.tournament
     contenders = rng.integers(0, m, size=(G, t, I, 2 * k)) + ri * m
-    contenders = contenders.reshape(G, t, I * 2 * k)
+    # first parents of every island, then second parents: (G, t, 2 * I * k)
+    contenders = contenders.reshape(G, t, I, 2, k).transpose(0, 1, 3, 2, 4).reshape(G, t, -1)
     cross = _bit_masks(rng, (G, I, k), L, 0.5) & cell_bits
     cross[rng.random((G, I, k)) >= options.crossover] = 0
     flips = _bit_masks(rng, (G, I, k), L, pm) & cell_bits
@@ -147,6 +148,11 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
     offsets = np.arange(I) * m
     pops = np.empty((G, I, m), dtype=np.int64)  # population after each generation
     fits = history.reshape(G, I, m)
+    children = pops[:, :, e:]
+    child_fits = fits[:, :, e:]
+    elite_pops = pops[:, :, 0]
+    elite_fits = fits[:, :, 0]
+    shape2 = (2, I, k)
     for g in range(G):
         c = contenders[g]
         fc = fit[c]
@@ -157,19 +163,23 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
             for j in range(1, t):
                 better = fc[j] < f0
                 w, f0 = np.where(better, c[j], w), np.where(better, fc[j], f0)
-        parents = pop[w].reshape(I, 2 * k)
-        pa = parents[:, :k]
-        child = repair[pa ^ ((pa ^ parents[:, k:]) & cross[g]) ^ flips[g]]
-        new_pop, new_fit = pops[g], fits[g]
-        new_pop[:, e:] = child
-        new_fit[:, e:] = fitness(child.ravel()).reshape(I, k)
+        pa, pb = pop[w].reshape(shape2)
+        pb ^= pa
+        pb &= cross[g]
+        pb ^= flips[g]
+        pb ^= pa
+        child = repair[pb]
+        children[g] = child
+        child_fits[g] = fitness(child.ravel()).reshape(I, k)
         if e == 1:
-            best = fit.reshape(I, m).argmin(axis=1) + offsets
-            new_pop[:, 0], new_fit[:, 0] = pop[best], fit[best]
+            best = fit.reshape(I, m).argmin(axis=1)
+            best += offsets
+            elite_pops[g] = pop[best]
+            elite_fits[g] = fit[best]
         elif e:
             best = (np.argsort(fit.reshape(I, m), axis=1)[:, :e] + offsets[:, None]).ravel()
-            new_pop[:, :e], new_fit[:, :e] = pop[best].reshape(I, e), fit[best].reshape(I, e)
-        pop, fit = new_pop.ravel(), history[g]
+            pops[g, :, :e], fits[g, :, :e] = pop[best].reshape(I, e), fit[best].reshape(I, e)
+        pop, fit = pops[g].ravel(), history[g]
     best_h = history.min(axis=1)
     mean_h = history.mean(axis=1)
     i = int(np.argmin(fit))

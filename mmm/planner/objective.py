@@ -12,7 +12,8 @@ Two evaluators compute ``G`` for a batch of candidates (division point + IK bran
   all of IK, the Jacobians, ``Ic`` and ``Ie`` in closed form on complex numbers (a 2-D vector is
   one complex number, a rotation one product), about 80 numpy calls per batch whatever its size.
 * :class:`GeneralEvaluator`, for every other arm (spatial arms, numeric sub-arms): batched
-  numeric split IK, then one Pinocchio-backed :meth:`Arm.compensability` per candidate.
+  numeric split IK, then one batched compensability call
+  (:func:`mmm.spatial_ik.batch_compensability`).
 
 Both agree (tests compare them, and both with :meth:`Arm.compensability` /
 :meth:`Arm.energy`); infeasible candidates (IK failure, joint limits) get ``G = +inf``.
@@ -31,6 +32,7 @@ __all__ = [
     "GeneralEvaluator",
     "PlanarEvaluator",
     "Previous",
+    "compensability",
     "make_evaluator",
 ]
 
@@ -122,7 +124,13 @@ class PlanarEvaluator:
         c0[1, 6], c0[1, 4] = 1 / c3**2, 1 / c4**2
         self.c2, self.c0 = c2, c0
         self.kweights = arm.weights.astype(float)
-        self._sides_cache: dict = {}
+        self._tables: dict = {}
+        # fitness_function treats rows 1, 2, 5, 7 (v1, v2, d, x) as the p-dependent ones and
+        # needs P free of them, and S's |c|^2 sum free of all but x
+        if abs(c2[1, [1, 2, 5, 7]]).any() or c0[1, [1, 2, 5, 7]].any() or c0[0, [1, 2, 5]].any():
+            raise MmmError("internal: P or S's |c|^2 sum depends on a macro row")
+        if abs(c2[0, 5]):
+            raise MmmError("internal: S depends on the base -> division point row")
 
     @staticmethod
     def sides(branches) -> np.ndarray:
@@ -191,36 +199,126 @@ class PlanarEvaluator:
         d_p = det[1]
         return d_p / (tau + np.sqrt(np.maximum(tau * tau - det[0] * d_p, 0.0)) + 1e-300)
 
-    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
-        """A callable genomes (n,) -> G (n,) for the GA (the hot path)."""
-        pts = region.centres
-        p = complex(region.point[0], region.point[1])
+    def _genome_tables(self, region) -> dict:
+        """Per-genome constants of ``region``'s encoding (cached per cell layout): everything
+        that depends only on the cell's offset ``p_M - p`` and the branch bits, not on ``p``.
+
+        The micro's IK (``p_M -> p``) and with it ``P`` (det, the ``|c|^2`` and ``c^2`` sums),
+        the micro-only parts of ``S`` and the micro joint's ``z4`` are the same for every task
+        point; only the macro's IK depends on ``p``.  Tables are indexed by genome (all
+        ``2^genome_bits`` codes, legal or not).
+        """
+        g = region.geometry
+        key = (region.bits, region.dim, region.branch_bits, g.micro_min, g.micro_max)
+        hit = self._tables.get(key)
+        if hit is not None:
+            return hit
         nbr = region.n_branches
-        pm_table = np.repeat(pts[:, 0] + 1j * pts[:, 1], nbr)
-        key = (len(pts), nbr)
-        sides_table = self._sides_cache.get(key)
-        if sides_table is None:
-            sides = self.sides(region.branches_of(np.arange(nbr)))  # (nbr, 2)
-            sides_table = np.tile(sides, (len(pts), 1))
-            self._sides_cache[key] = sides_table
+        off = np.repeat((region.centres - region.point) @ np.array([1.0, 1j]), nbr)
+        sides = self.sides(region.branches_of(np.arange(len(off))).T)  # (2, n_genomes)
+        dm = -off  # pM -> p
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r2 = (dm * dm.conj()).real
+            u = 0.5 + self.cm / r2
+            h = np.sqrt(np.maximum(self.am**2 / r2 - u * u, 0.0))
+        v3 = dm * (u + sides[1] * h)
+        v4 = dm - v3
+        rows = {0: np.ones_like(off), 3: v3, 4: v4, 6: dm}  # the p-independent rows of B
+        sq = [sum(self.c2[s, r] * x * x for r, x in rows.items()) for s in (0, 1)]
+        ab = [sum(self.c0[s, r] * (x * x.conj()).real for r, x in rows.items()) for s in (0, 1)]
+        t = {
+            "off": off,
+            "neg_branch": (-region.branches_of(np.arange(len(off)))[:, 0]).astype(float),
+            "v3": v3,
+            "v4": v4,
+            "sq_s": sq[0],
+            "ab_s": ab[0],
+            "sq_p_conj": sq[1].conj(),
+            "ab_p": ab[1],
+            "det_p": ab[1] * ab[1] - (sq[1] * sq[1].conj()).real,  # 4 det P
+        }
+        self._tables[key] = t
+        return t
+
+    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
+        """A callable genomes (n,) -> G (n,) for the GA (the hot path).
+
+        The same closed form as :meth:`terms`, arranged for small batches (whose cost is
+        numpy's per-call overhead): per-genome lookup tables (:meth:`_genome_tables`) replace
+        the micro IK and the micro-only terms, the macro IK and the joint-angle chain are
+        computed on 1-D arrays and one reused (6, n) buffer; about 40 numpy calls per batch.
+        """
+        t = self._genome_tables(region)
+        off, nbranch, v3t, v4t = t["off"], t["neg_branch"], t["v3"], t["v4"]
+        sq_s, ab_s, sq_pc, ab_p, det_p = (
+            t[k] for k in ("sq_s", "ab_s", "sq_p_conj", "ab_p", "det_p")
+        )
+        # scalars as 0-d arrays: numpy's scalar-operand path costs ~0.5 us more per call
+        pb = np.array(complex(region.point[0], region.point[1]) - self.base)  # base -> p
+        cM, aM2 = np.array(self.cM), np.array(self.a**2)
+        has_cM = self.cM != 0
+        half, quarter, zero, tiny = np.array(0.5), np.array(0.25), np.array(0.0), np.array(1e-300)
+        k_sq = np.array([self.c2[0, 1], self.c2[0, 2], 0.0, 0.0, self.c2[0, 7]])
+        k_ab = np.array(self.c0[0, 7])
+        scale_ab = float(k_ab) != 1.0
         use_e = prev is not None and a2 != 0
-        terms = self.terms
+        cache = prev.cache if use_e else None
         ka = a2 * lam * self.kweights  # fold a2 * lam into the joint weights
+        neg_a1 = np.array(-float(a1))
+        a1_is_1 = float(a1) == 1.0
+        buffers: dict = {}
 
-        if use_e:
-            cache = prev.cache
-
-            def fitness(genomes):
-                B = self._geometry(p, pm_table[genomes], sides_table[genomes].T)
-                Z = B[1:5] * B[0:4].conj()
-                Z *= cache
-                dq = np.arctan2(Z.imag, Z.real)
-                return ka @ (dq * dq) - a1 * self._ic(B)
-
-        else:
-
-            def fitness(genomes):
-                return -a1 * terms(p, pm_table[genomes], sides_table[genomes].T, None)[0]
+        def fitness(genomes):
+            n = genomes.shape[0]
+            buf = buffers.get(n)
+            if buf is None:
+                # rows: 1, v1 (base->e), v2 (e->pM), v3 (pM->w), v4 (w->p), x (e->p), w (elbow
+                # factor), then the four relative link orientations Z
+                buf = buffers[n] = np.empty((11, n), dtype=complex)
+                buf[0] = 1.0
+                buf[6] = 0.5
+            B, w, Z = buf[:6], buf[6], buf[7:]
+            D = off[genomes] + pb  # base -> pM
+            r2 = (D * D.conj()).real
+            hh = aM2 / r2
+            if has_cM:
+                u = np.add(cM / r2, half, out=w.real)
+                hh -= u * u
+            else:
+                hh -= quarter
+            # elbow at base + D (u + s h), s = -i branch: w = u - i branch h
+            np.multiply(nbranch[genomes], np.sqrt(np.maximum(hh, zero)), out=w.imag)
+            v1 = np.multiply(D, w, out=B[1])
+            np.subtract(D, v1, out=B[2])
+            B[3] = v3t[genomes]
+            B[4] = v4t[genomes]
+            x = np.subtract(pb, v1, out=B[5])
+            W = B[1:6]
+            sq = np.dot(k_sq, W * W)
+            sq += sq_s[genomes]
+            ab = (x * x.conj()).real
+            if scale_ab:
+                ab *= k_ab
+            ab += ab_s[genomes]
+            dp = det_p[genomes]
+            tau = ab * ab_p[genomes]
+            tau -= (sq * sq_pc[genomes]).real
+            disc = ab * ab
+            disc -= (sq * sq.conj()).real
+            disc *= dp
+            np.subtract(tau * tau, disc, out=disc)
+            den = np.sqrt(np.maximum(disc, zero, out=disc), out=disc)
+            den += tau
+            den += tiny
+            if not use_e:
+                return np.divide(dp, den, out=den) * neg_a1
+            np.multiply(B[1:5], B[0:4].conj(), out=Z)
+            Z *= cache
+            dq = np.arctan2(Z.imag, Z.real)
+            e = np.dot(ka, dq * dq)
+            if a1_is_1:
+                return e - np.divide(dp, den, out=den)
+            return e + np.divide(dp, den, out=den) * neg_a1
 
         return fitness
 
@@ -278,10 +376,23 @@ class PlanarEvaluator:
         return Evaluation(a2 * ie - a1 * ic, ic, ie)
 
 
+def compensability(arm, q) -> np.ndarray:
+    """``Ic`` (eq. 32) of configurations ``q`` (n, nq): one batched
+    :func:`mmm.spatial_ik.batch_compensability` call when the micro is square (``n_micro ==
+    task_dim``, the case it handles), else :meth:`Arm.compensability` row by row."""
+    q = np.asarray(q, dtype=float).reshape(-1, arm.nq)
+    if len(q) and arm.n_micro == arm.task_dim:
+        from ..spatial_ik import batch_compensability
+
+        return np.asarray(batch_compensability(arm, q), dtype=float)
+    return np.array([arm.compensability(x) for x in q], dtype=float)
+
+
 class GeneralEvaluator:
     """Objective through the Pinocchio-backed :class:`Arm` (any arm): batched numeric split IK
-    (:func:`mmm.spatial_ik.batch_split_ik`, seeded with the previous configuration), then
-    :meth:`Arm.compensability` per candidate and the eq. (33) energy with wrapped differences.
+    (:func:`mmm.spatial_ik.batch_split_ik`, seeded with the previous configuration; for the
+    first sample, which has none, with the ``"coarse"`` seed grid), then one batched
+    :func:`compensability` call and the eq. (33) energy with wrapped differences.
     """
 
     def __init__(self, arm):
@@ -316,8 +427,7 @@ class GeneralEvaluator:
         ok = r.ok & (r.residual < 1e-9)
         ic = np.full(n, np.nan)
         ie = np.zeros(n)
-        for i in np.flatnonzero(ok):
-            ic[i] = arm.compensability(r.q[i])
+        ic[ok] = compensability(arm, r.q[ok])
         if prev is not None:
             d = arm.joint_difference(r.q, prev.q)
             ie = lam * (d * d) @ arm.weights
@@ -341,7 +451,7 @@ class GeneralEvaluator:
 
 
 def make_evaluator(arm, kind: str = "auto"):
-    """``"planar"`` (closed form, batched), ``"general"`` (Pinocchio per candidate) or
+    """``"planar"`` (closed form, batched), ``"general"`` (numeric IK, any arm) or
     ``"auto"`` (planar whenever the arm allows it)."""
     if kind == "auto":
         kind = "planar" if PlanarEvaluator.unsupported(arm) is None else "general"
