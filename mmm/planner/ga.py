@@ -153,17 +153,21 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
     elite_pops = pops[:, :, 0]
     elite_fits = fits[:, :, 0]
     shape2 = (2, I, k)
+    if t == 2:  # winners start as the first contenders (a copy: overwritten in place)
+        first, second = contenders[:, 0].copy(), contenders[:, 1].copy()
     for g in range(G):
-        c = contenders[g]
-        fc = fit[c]
         if t == 2:
-            w = np.where(fc[1] < fc[0], c[1], c[0])
+            w, c1 = first[g], second[g]
+            np.copyto(w, c1, where=fit[c1] < fit[w])
         else:
+            c = contenders[g]
+            fc = fit[c]
             w, f0 = c[0], fc[0]
             for j in range(1, t):
                 better = fc[j] < f0
                 w, f0 = np.where(better, c[j], w), np.where(better, fc[j], f0)
-        pa, pb = pop[w].reshape(shape2)
+        par = pop[w].reshape(shape2)
+        pa, pb = par[0], par[1]
         pb ^= pa
         pb &= cross[g]
         pb ^= flips[g]

@@ -206,6 +206,7 @@ class Region:
 
 _DISC_CACHE: dict = {}
 _GRAY_CACHE: dict = {}
+_GENOME_TABLE_CACHE: dict = {}
 
 
 def _gray_tables(bits: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -272,6 +273,7 @@ def division_region(arm, p, bits: int = 7) -> Region:
     centres = p + off
     dp = float(np.linalg.norm(p - g.base))
     macro_inactive = dp + g.micro_max <= g.macro_max and dp - g.micro_max >= max(g.macro_min, 1e-9)
+    genome_table = None
     if macro_inactive:
         mask = disc_mask
         key = (g.micro_min, g.micro_max, bits, dim)
@@ -279,6 +281,14 @@ def division_region(arm, p, bits: int = 7) -> Region:
         if table is None:
             table = _repair_table(mask, bits, dim)
             _DISC_CACHE[key] = (off_, m_, table)
+        # the genome-level repair table is shared too (per branch-bit count)
+        gkey = (*key, sum(g.branch_bits))
+        genome_table = _GENOME_TABLE_CACHE.get(gkey)
+        if genome_table is None:
+            nb = sum(g.branch_bits)
+            low = np.arange(1 << nb, dtype=np.int64)
+            genome_table = ((table << nb)[:, None] | low).ravel()
+            _GENOME_TABLE_CACHE[gkey] = genome_table
     else:
         rM = np.linalg.norm(centres - g.base, axis=-1)
         mask = disc_mask & (rM <= g.macro_max + _TOL) & (rM >= max(g.macro_min - _TOL, 1e-9))
@@ -292,7 +302,7 @@ def division_region(arm, p, bits: int = 7) -> Region:
                 missing=max(0.0, dp - g.macro_max - g.micro_max),
             )
         table = _repair_table(mask, bits, dim)
-    return Region(
+    region = Region(
         point=p,
         bits=bits,
         centres=centres,
@@ -302,3 +312,6 @@ def division_region(arm, p, bits: int = 7) -> Region:
         branch_bits=g.branch_bits,
         geometry=g,
     )
+    if genome_table is not None:
+        object.__setattr__(region, "_genome_table", genome_table)
+    return region
