@@ -124,7 +124,12 @@ class PlanarEvaluator:
         c0[1, 6], c0[1, 4] = 1 / c3**2, 1 / c4**2
         self.c2, self.c0 = c2, c0
         self.kweights = arm.weights.astype(float)
-        self._tables: dict = {}
+        # per-genome tables (see _genome_tables), shared by every evaluator of this arm
+        tables = getattr(arm, "_planar_genome_tables", None)
+        if tables is None:
+            tables = {}
+            arm._planar_genome_tables = tables
+        self._tables = tables
         # fitness_function treats rows 1, 2, 5, 7 (v1, v2, d, x) as the p-dependent ones and
         # needs P free of them, and S's |c|^2 sum free of all but x
         if abs(c2[1, [1, 2, 5, 7]]).any() or c0[1, [1, 2, 5, 7]].any() or c0[0, [1, 2, 5]].any():
@@ -214,7 +219,8 @@ class PlanarEvaluator:
         if hit is not None:
             return hit
         nbr = region.n_branches
-        off = np.repeat((region.centres - region.point) @ np.array([1.0, 1j]), nbr)
+        rel = region.centres - region.point
+        off = np.repeat(rel[:, 0] + 1j * rel[:, 1], nbr)  # (no BLAS call: it wakes threads)
         sides = self.sides(region.branches_of(np.arange(len(off))).T)  # (2, n_genomes)
         dm = -off  # pM -> p
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -259,6 +265,9 @@ class PlanarEvaluator:
         has_cM = self.cM != 0
         half, quarter, zero, tiny = np.array(0.5), np.array(0.25), np.array(0.0), np.array(1e-300)
         k_sq = np.array([self.c2[0, 1], self.c2[0, 2], 0.0, 0.0, self.c2[0, 7]])
+        # (a complex vector-matrix product wakes OpenBLAS threads; a real one does not)
+        real_k = not k_sq.imag.any()
+        k_sq_real = np.ascontiguousarray(k_sq.real)
         k_ab = np.array(self.c0[0, 7])
         scale_ab = float(k_ab) != 1.0
         use_e = prev is not None and a2 != 0
@@ -294,7 +303,10 @@ class PlanarEvaluator:
             B[4] = v4t[genomes]
             x = np.subtract(pb, v1, out=B[5])
             W = B[1:6]
-            sq = np.dot(k_sq, W * W)
+            if real_k:  # real coefficients: a real matrix-vector product on the (re, im) view
+                sq = np.dot(k_sq_real, (W * W).view(float)).view(complex)
+            else:
+                sq = np.dot(k_sq, W * W)
             sq += sq_s[genomes]
             ab = (x * x.conj()).real
             if scale_ab:
