@@ -265,9 +265,6 @@ class PlanarEvaluator:
         has_cM = self.cM != 0
         half, quarter, zero, tiny = np.array(0.5), np.array(0.25), np.array(0.0), np.array(1e-300)
         k_sq = np.array([self.c2[0, 1], self.c2[0, 2], 0.0, 0.0, self.c2[0, 7]])
-        # (a complex vector-matrix product wakes OpenBLAS threads; a real one does not)
-        real_k = not k_sq.imag.any()
-        k_sq_real = np.ascontiguousarray(k_sq.real)
         k_ab = np.array(self.c0[0, 7])
         scale_ab = float(k_ab) != 1.0
         use_e = prev is not None and a2 != 0
@@ -303,10 +300,7 @@ class PlanarEvaluator:
             B[4] = v4t[genomes]
             x = np.subtract(pb, v1, out=B[5])
             W = B[1:6]
-            if real_k:  # real coefficients: a real matrix-vector product on the (re, im) view
-                sq = np.dot(k_sq_real, (W * W).view(float)).view(complex)
-            else:
-                sq = np.dot(k_sq, W * W)
+            sq = np.dot(k_sq, W * W)
             sq += sq_s[genomes]
             ab = (x * x.conj()).real
             if scale_ab:
