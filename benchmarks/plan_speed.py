@@ -129,6 +129,13 @@ def main() -> None:
             f"{grid_cpu / cpu:7.2f} {np.median(gp):9.2e} {np.percentile(gp, 95):9.2e} "
             f"{gp.max():9.2e} {settle_generation(plan):6.0f}"
         )
+    plan, wall, cpu = rows["GA default (pop 48, 4 islands)"]
+    gens = plan.fitness_history.size
+    print(
+        f"\npaper settings ({plan.fitness_history.shape[1]} generations per sample): "
+        f"{wall:.2f} s wall, {cpu:.2f} s CPU for {len(plan)} samples, "
+        f"{1e6 * cpu / gens:.0f} us CPU per generation, all planning costs included (target: under 3 s)"
+    )
     print(
         "\nCPU: process time (robust to other load on the machine); evals/s, 'x loop' and "
         "'x grid' use it.\n'x loop': straightforward per-candidate time / GA time per "
