@@ -281,6 +281,21 @@ def test_fast_fitness_equals_closed_form_terms_on_every_genome(bits):
             assert np.array_equal(f1, kept)
 
 
+def test_fitness_without_tables_for_fine_grids_matches(monkeypatch):
+    """Above TABLE_LIMIT genomes the evaluator skips its lookup tables: same values."""
+    rng = np.random.default_rng(8)
+    ev = PlanarEvaluator(ARM)
+    reg = division_region(ARM, _task_point(rng), 6)
+    g = reg.random_genomes(300, rng)
+    prev = ev.previous(rng.uniform(-np.pi, np.pi, 4))
+    cases = [(1.0, 0.0, None), (0.8, 1.2, prev)]
+    fast = [ev.fitness_function(reg, pr, a1, a2, 2.5)(g) for a1, a2, pr in cases]
+    monkeypatch.setattr(PlanarEvaluator, "TABLE_LIMIT", 1)
+    plain = [ev.fitness_function(reg, pr, a1, a2, 2.5)(g) for a1, a2, pr in cases]
+    for a, b in zip(fast, plain, strict=True):
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
+
+
 def test_batched_compensability_helper_matches_arm():
     from mmm.planner.objective import compensability
 

@@ -246,6 +246,22 @@ class PlanarEvaluator:
         self._tables[key] = t
         return t
 
+    #: largest number of genomes (2^genome_bits) given per-genome lookup tables (~150 B each)
+    TABLE_LIMIT = 1 << 18
+
+    def _plain_fitness(self, region, prev, a1, a2, lam):
+        """:meth:`fitness_function` without lookup tables (for very fine grids)."""
+        p = complex(region.point[0], region.point[1])
+        use_e = prev is not None and a2 != 0
+
+        def fitness(genomes):
+            pts = region.division_points(genomes)
+            sides = self.sides(region.branches_of(genomes).T)
+            ic, ie = self.terms(p, pts[:, 0] + 1j * pts[:, 1], sides, prev if use_e else None)
+            return a2 * lam * ie - a1 * ic if use_e else -a1 * ic
+
+        return fitness
+
     def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
         """A callable genomes (n,) -> G (n,) for the GA (the hot path).
 
@@ -253,7 +269,11 @@ class PlanarEvaluator:
         numpy's per-call overhead): per-genome lookup tables (:meth:`_genome_tables`) replace
         the micro IK and the micro-only terms, the macro IK and the joint-angle chain are
         computed on 1-D arrays and one reused (6, n) buffer; about 40 numpy calls per batch.
+        Regions with more than ``TABLE_LIMIT`` genomes (over 8 bits per coordinate) skip the
+        tables (their memory) and use :meth:`terms` directly.
         """
+        if (1 << region.genome_bits) > self.TABLE_LIMIT:
+            return self._plain_fitness(region, prev, a1, a2, lam)
         t = self._genome_tables(region)
         off, nbranch, v3t, v4t = t["off"], t["neg_branch"], t["v3"], t["v4"]
         sq_s, ab_s, sq_pc, ab_p, det_p = (
