@@ -501,6 +501,25 @@ def simulate(
         rec_tip_extra = np.zeros((T, arm.task_dim))
     concat = np.concatenate
     rnea, step = pin.rnea, stepper.step
+
+    def advance(k, y, tau):
+        """Integrate over control period k with the torque held; divergence check, progress."""
+        nonlocal next_report
+        f[:nq] = tau
+        f_ext = f
+        if dist_force is not None:
+            f_ext = f + _tip_force(arm, fm, dist_force, t[k], y[:nx])
+        for _ in range(substeps):
+            y = step(y, f_ext)
+        if k % 50 == 49 and not np.isfinite(y).all():
+            raise SimulationError(
+                f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or raise "
+                "substeps"
+            )
+        if progress and (k + 1) / T >= next_report and next_report < 0.95:
+            next_report = _report(progress, strategy, (k + 1) / T, t[k], next_report)
+        return y
+
     sin = np.sin
     for k in range(T):
         if fast:
@@ -514,19 +533,7 @@ def simulate(
             rec_tau[k] = tau
             if k == T - 1:
                 break
-            f[:nq] = tau
-            f_ext = f
-            if dist_force is not None:
-                f_ext = f + _tip_force(arm, fm, dist_force, t[k], y[:nx])
-            for _ in range(substeps):
-                y = step(y, f_ext)
-            if k % 50 == 49 and not np.isfinite(y).all():
-                raise SimulationError(
-                    f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, "
-                    "or raise substeps"
-                )
-            if progress and (k + 1) / T >= next_report and next_report < 0.95:
-                next_report = _report(progress, strategy, (k + 1) / T, t[k], next_report)
+            y = advance(k, y, tau)
             continue
         # general path: measurement: deflections from the modal state
         if measure is not None:
@@ -574,20 +581,7 @@ def simulate(
         rec_defl[k] = delta
         if k == T - 1:
             break
-        f[:nq] = tau
-        f_ext = f
-        if dist_force is not None:
-            f_ext = f + _tip_force(arm, fm, dist_force, t[k], y[:nx])
-        # integrate over the period with the torque held
-        for _ in range(substeps):
-            y = step(y, f_ext)
-        if k % 50 == 49 and not np.isfinite(y).all():
-            raise SimulationError(
-                f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or raise "
-                "substeps"
-            )
-        if progress and (k + 1) / T >= next_report and next_report < 0.95:
-            next_report = _report(progress, strategy, (k + 1) / T, t[k], next_report)
+        y = advance(k, y, tau)
     if progress:
         _report(progress, strategy, 1.0, t[-1], next_report)
     if not np.isfinite(rec_y).all():
