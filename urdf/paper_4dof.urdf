@@ -7,7 +7,8 @@
   macro links: aluminium strips 500 x 30 x 3 mm standing on edge (thin side in the plane of motion),
     E = 70 GPa, I = 30 mm * (3 mm)^3 / 12 = 6.75e-11 m^4 -> EI = 4.725 N m^2,
     rho = 2700 kg/m^3 -> rho_A = 0.243 kg/m (0.1215 kg per link);
-    clamped-free first frequency of a bare link 9.9 Hz, of the loaded arm about 2 Hz.
+    clamped-free first frequency of a bare link 9.9 Hz; the whole arm with its hubs and micro,
+    joints locked and stretched out (q = 0): 0.90, 5.4, 17.9, 60 Hz (mmm info urdf/paper_4dof.urdf).
   hubs: elbow motor 0.25 kg, micro base motor 0.12 kg, wrist motor 0.06 kg, payload 0.02 kg.
   micro links: rigid aluminium tubes, 0.04 kg and 0.03 kg.
   Normalisation weights eps_max, alpha_max and joint costs/weights are left at their defaults (1).
