@@ -253,6 +253,7 @@ def cmd_simulate(args) -> int:
         options["progress"] = lambda fraction, t=None: progress(round(100 * fraction), 100)
     if args.duration is not None:
         options["duration"] = args.duration
+    if args.hold:
         options["extend"] = "hold"
     sim = simulate(
         arm, plan, strategy=args.strategy, dt=args.dt, integrator=args.integrator, **options
@@ -488,7 +489,17 @@ def build_parser() -> argparse.ArgumentParser:
         default="rk4-extrapolated",
         help="fixed-step integrator (default rk4-extrapolated; rk4 is the tightest)",
     )
-    p.add_argument("--duration", type=float, default=None, help="simulated time, s")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time, s (default: the plan's span; longer needs --hold)",
+    )
+    p.add_argument(
+        "--hold",
+        action="store_true",
+        help="past the plan's last sample, hold its configuration (needed for a longer --duration)",
+    )
     p.add_argument("--out", required=True, metavar="FILE", help="output simulation (.npz)")
     p.set_defaults(func=cmd_simulate)
 

@@ -230,6 +230,19 @@ def test_simulate_writes_a_simulation(plan_file, tmp_path):
     assert sim.strategy == "none" and np.all(np.isfinite(sim.q))
 
 
+def test_simulate_longer_than_the_plan_needs_hold(plan_file, tmp_path, capsys):
+    out = tmp_path / "long.npz"
+    argv = ["simulate", PAPER, str(plan_file), "--strategy", "none", "--duration", "2.5"]
+    assert main([*argv, "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mmm: error:") and "extend" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+    assert main([*argv, "--hold", "--out", str(out), "-q"]) == 0
+    from mmm.simulate import Simulation
+
+    assert Simulation.load(out).t[-1] == pytest.approx(2.5)
+
+
 # --------------------------------------------------------------------------------- view
 def test_view_html(plan_file, tmp_path, capsys):
     out = tmp_path / "out.html"
