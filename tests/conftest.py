@@ -5,8 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 import mmm
+
+# Property tests explore deterministically: the same examples on every run and machine.
+settings.register_profile("mmm", derandomize=True, deadline=None)
+settings.load_profile("mmm")
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_URDF = ROOT / "urdf" / "paper_4dof.urdf"
