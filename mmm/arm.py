@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import AnnotationError, MmmError, SingularityWarning
-from .linalg import damped_pinv, wrap_angle
+from .linalg import checked_array, damped_pinv, wrap_angle
 
 __all__ = ["Arm", "Compensation", "FlexibleLink", "Jacobians", "JointInfo"]
 
@@ -257,15 +257,8 @@ class Arm:
 
     def check_q(self, q, name: str = "q") -> np.ndarray:
         """``q`` as a float array of shape (nq,), or a clear :class:`MmmError`."""
-        arr = np.asarray(q, dtype=float)
-        if arr.shape != (self.nq,):
-            raise InputError(
-                f"{name} has shape {arr.shape}; expected ({self.nq},): one coordinate per joint "
-                f"{list(self.joint_names)}"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{name} = {arr.tolist()} contains NaN or inf")
-        return arr
+        what = f": one coordinate per joint {list(self.joint_names)}"
+        return checked_array(q, (self.nq,), name, what, InputError)
 
     def to_pin(self, q) -> np.ndarray:
         """Pinocchio configuration for mmm's ``q`` (other joints at neutral)."""
@@ -309,15 +302,8 @@ class Arm:
         return self.plane @ p_task + offset * self.normal
 
     def check_point(self, p, name: str = "p") -> np.ndarray:
-        arr = np.asarray(p, dtype=float)
-        if arr.shape != (self.task_dim,):
-            raise InputError(
-                f"{name} has shape {arr.shape}; expected ({self.task_dim},) (task space of "
-                f"{'a planar' if self.task_dim == 2 else 'a spatial'} arm)"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{name} = {arr.tolist()} contains NaN or inf")
-        return arr
+        what = f" (task space of {'a planar' if self.task_dim == 2 else 'a spatial'} arm)"
+        return checked_array(p, (self.task_dim,), name, what, InputError)
 
     # ------------------------------------------------------------------ deflection vectors
     def deflection_vector(self, eps=None, alpha=None) -> np.ndarray:

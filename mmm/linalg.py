@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DampedInverse", "damped_pinv", "wrap_angle"]
+__all__ = ["DampedInverse", "checked_array", "damped_pinv", "wrap_angle"]
 
 
 @dataclass(frozen=True)
@@ -46,3 +46,17 @@ def wrap_angle(a):
     a = np.asarray(a, dtype=float)
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
+
+
+def checked_array(value, shape: tuple, name: str, expected: str, error: type) -> np.ndarray:
+    """``value`` as a float array of ``shape``; otherwise raise ``error`` naming ``name``.
+
+    ``expected`` follows the expected shape in the message (what the entries are).  NaN and inf
+    are refused, never passed on.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise error(f"{name} has shape {arr.shape}; expected {shape}{expected}")
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{name} = {arr.tolist()} contains NaN or inf")
+    return arr

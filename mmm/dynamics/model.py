@@ -33,6 +33,7 @@ from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from ..errors import MmmError
+from ..linalg import checked_array
 from .modes import ModeBasis, clamped_modes
 from .segments import SegmentModel, build_segment_model
 
@@ -169,15 +170,8 @@ class FlexibleModel:
 
     # ------------------------------------------------------------------ state conversion
     def check_state(self, x, name: str = "x") -> np.ndarray:
-        arr = np.asarray(x, dtype=float)
-        if arr.shape != (self.nx,):
-            raise ModelError(
-                f"{name} has shape {arr.shape}; expected ({self.nx},) = {self.nq} joint angles + "
-                f"{self.n_modes} modal coordinates"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise ModelError(f"{name} = {arr.tolist()} contains NaN or inf")
-        return arr
+        what = f" = {self.nq} joint angles + {self.n_modes} modal coordinates"
+        return checked_array(x, (self.nx,), name, what, ModelError)
 
     def state(self, q, delta=None) -> np.ndarray:
         """``x = [q; delta]`` from joint angles (rad) and modal coordinates (m, default 0)."""
