@@ -18,7 +18,7 @@ import numpy as np
 
 import mmm
 from mmm.dynamics.stepping import Stepper
-from mmm.simulate import default_rotor_inertia, simulate
+from mmm.simulation import default_rotor_inertia, simulate
 
 INTEGRATORS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
 

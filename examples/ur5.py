@@ -29,7 +29,7 @@ import pinocchio as pin
 
 import mmm
 from mmm import spatial_ik
-from mmm.simulate import Disturbance, default_gains, sinusoid
+from mmm.simulation import Disturbance, default_gains, sinusoid
 
 HERE = Path(__file__).resolve().parent
 URDF_DIR = HERE.parent / "urdf"

@@ -23,7 +23,7 @@ from .load import UrdfError, example_robot_data_dir, load
 from .paths import Path
 from .plan import Plan
 from .planner import plan, plan_baseline
-from .simulate import Simulation, simulate
+from .simulation import Simulation, simulate
 from .view import View, view
 
 __version__ = "0.1.0"

@@ -243,7 +243,7 @@ def cmd_plan(args) -> int:
 
 # ---------------------------------------------------------------------------------- simulate
 def cmd_simulate(args) -> int:
-    from .simulate import simulate
+    from .simulation import simulate
 
     arm = _load_arm(args)
     plan = _load_plan(args.plan, arm)
@@ -275,7 +275,7 @@ def cmd_view(args) -> int:
     plan = _load_plan(args.plan, arm) if args.plan else None
     sim = None
     if args.sim:
-        from .simulate import Simulation
+        from .simulation import Simulation
 
         sim = Simulation.load(_existing(args.sim, "simulation file"))
         h = getattr(sim, "arm_hash", None)

@@ -61,7 +61,7 @@ def run(out_dir, summary: dict | None = None, arm=None, plan=None, seed: int = 0
     """
     import mmm
 
-    from .simulate import simulate
+    from .simulation import simulate
 
     summary = summary or {}
     out = _FsPath(out_dir)

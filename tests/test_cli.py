@@ -218,7 +218,7 @@ def test_quiet_and_progress(tmp_path, capsys):
 
 # --------------------------------------------------------------------------------- simulate
 def test_simulate_writes_a_simulation(plan_file, tmp_path):
-    from mmm.simulate import Simulation
+    from mmm.simulation import Simulation
 
     out = tmp_path / "sim.npz"
     assert (
@@ -238,7 +238,7 @@ def test_simulate_longer_than_the_plan_needs_hold(plan_file, tmp_path, capsys):
     assert err.startswith("mmm: error:") and "extend" in err and len(err.splitlines()) == 1
     assert not out.exists()
     assert main([*argv, "--hold", "--out", str(out), "-q"]) == 0
-    from mmm.simulate import Simulation
+    from mmm.simulation import Simulation
 
     assert Simulation.load(out).t[-1] == pytest.approx(2.5)
 

@@ -9,7 +9,7 @@ import scipy.optimize
 
 import mmm
 from mmm.dynamics import FlexibleModel, deflection, deflection_map
-from mmm.simulate import rk4_step
+from mmm.simulation import rk4_step
 
 RHO_A, L, EI = 0.2, 0.5, 1.0
 

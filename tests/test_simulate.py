@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 import mmm
 from mmm.dynamics import FlexibleModel
-from mmm.simulate import (
+from mmm.simulation import (
     Disturbance,
     Simulation,
     SimulationError,
@@ -256,7 +256,7 @@ def test_folded_control_law_equals_the_step_by_step_one(arm, plan, strategy):
 
 
 def test_rigid_configuration_matches_the_arm(arm):
-    from mmm.simulate import _rigid_configuration
+    from mmm.simulation import _rigid_configuration
 
     to_pin = _rigid_configuration(arm, arm.model)
     for q in np.random.default_rng(5).uniform(-4, 4, (5, arm.nq)):

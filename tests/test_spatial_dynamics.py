@@ -8,7 +8,7 @@ import numpy as np
 
 import mmm
 from mmm.dynamics import FlexibleModel
-from mmm.simulate import rk4_step
+from mmm.simulation import rk4_step
 
 ROOT = Path(__file__).resolve().parents[1]
 

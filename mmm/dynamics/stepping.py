@@ -120,7 +120,7 @@ class Stepper:
 
     def _frozen_mass(self, y, f):
         """RK4 with ``M`` factored once at the start of the step (one CRBA, four RNEA), as
-        :func:`mmm.simulate.rk4_step` with ``frozen_mass=True``."""
+        :func:`mmm.simulation.rk4_step` with ``frozen_mass=True``."""
         n, k, hh = self.n, self._k, 0.5 * self.h
         qp, _ = self._qv(y)
         Ms = pin.crba(self._model, self._data, qp)

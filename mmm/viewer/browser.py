@@ -35,9 +35,9 @@ def screenshot(
     png,
     budget_ms: int = 3000,
     size=(1024, 768),
-    timeout: float = 60.0,
+    timeout: float = 90.0,
     chromium=None,
-    attempts: int = 2,
+    attempts: int = 3,
 ) -> Path:
     """Render ``html`` (a page file, or the URL of a live viewer) headless and write a PNG to
     ``png`` (flags known to work without a GPU).
