@@ -73,12 +73,18 @@ def _reference(fm, x0, xd0, f, span):
     return sol.y[: fm.nx, -1]
 
 
-def test_rk4_is_fourth_order_against_a_tight_reference(fm):
+@pytest.fixture(scope="module")
+def fast_run(fm):
+    """A fast state (joint rates up to 2 rad/s), a constant force, 0.1 s, and the DOP853 end."""
     x0 = fm.state([0.3, -0.6, 0.9, 0.2], [0.01, 0.001, -0.008, 0.0005])
     xd0 = np.concatenate([[0.5, -0.8, 1.0, 2.0], np.zeros(fm.n_modes)])
     f = np.concatenate([[0.2, -0.1, 0.01, 0.002], np.zeros(fm.n_modes)])
     span = 0.1
-    ref = _reference(fm, x0, xd0, f, span)
+    return x0, xd0, f, span, _reference(fm, x0, xd0, f, span)
+
+
+def test_rk4_is_fourth_order_against_a_tight_reference(fm, fast_run):
+    x0, xd0, f, span, ref = fast_run
     errs = {}
     for frozen in (False, True):
         for h in (1e-3, 5e-4, 2.5e-4):
@@ -202,14 +208,10 @@ def test_stepper_rk4_is_rk4_step(fm):
         assert np.allclose(y1, np.concatenate([x1, xd1]), rtol=0, atol=1e-13)
 
 
-def test_extrapolated_rk4_is_second_order_against_a_tight_reference(fm):
+def test_extrapolated_rk4_is_second_order_against_a_tight_reference(fm, fast_run):
     from mmm.dynamics.stepping import Stepper
 
-    x0 = fm.state([0.3, -0.6, 0.9, 0.2], [0.01, 0.001, -0.008, 0.0005])
-    xd0 = np.concatenate([[0.5, -0.8, 1.0, 2.0], np.zeros(fm.n_modes)])
-    f = np.concatenate([[0.2, -0.1, 0.01, 0.002], np.zeros(fm.n_modes)])
-    span = 0.1
-    ref = _reference(fm, x0, xd0, f, span)
+    x0, xd0, f, span, ref = fast_run
     errs = {}
     for h in (1e-3, 5e-4, 2.5e-4):
         stepper = Stepper(fm, h, "rk4-extrapolated")
@@ -224,8 +226,9 @@ def test_extrapolated_rk4_is_second_order_against_a_tight_reference(fm):
 
 
 def test_extrapolated_closed_loop_matches_exact_rk4(arm, plan):
-    exact = simulate(arm, plan, duration=1.0, strategy="full")
+    exact = simulate(arm, plan, duration=1.0, strategy="full", integrator="rk4")
     fast = simulate(arm, plan, duration=1.0, strategy="full", integrator="rk4-extrapolated")
+    assert exact.settings["integrator"] == "rk4"
     assert fast.settings["integrator"] == "rk4-extrapolated"
     assert np.abs(fast.q - exact.q).max() < 1e-5
     assert np.abs(fast.tip - exact.tip).max() < 1e-6
