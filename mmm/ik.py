@@ -164,24 +164,6 @@ def _fit_limits(arm, q: np.ndarray, idx) -> bool:
     return True
 
 
-def _dls(arm, q, idx, fid, target, iters=200, tol=1e-12):
-    """Damped least squares on the Pinocchio model: move joints ``idx`` to put frame ``fid`` on
-    ``target`` (task space)."""
-    q = q.copy()
-    mu = 1e-4
-    for _ in range(iters):
-        qp = arm.to_pin(q)
-        pin.framesForwardKinematics(arm.model, arm.data, qp)
-        err = target - arm.to_task(arm.data.oMf[fid].translation)
-        if np.linalg.norm(err) < tol:
-            break
-        J = arm._task_jacobian(arm.model, arm.data, fid, qp)[:, idx]
-        dq = J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), err)
-        q[idx] += dq
-        q[idx] = np.clip(q[idx], arm.lower[idx], arm.upper[idx])
-    return q
-
-
 def split_ik(arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
     """Joint angles putting the division point on ``p_M`` and the tip on ``p`` (eqs. 14-18).
 
