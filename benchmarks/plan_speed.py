@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 import mmm
-from mmm.planner.objective import PlanarEvaluator
-from mmm.planner.region import division_region
+from mmm.kinematics import solve_two_link
+from mmm.planner import PlanarEvaluator, division_region
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,18 +51,16 @@ def settle_generation(plan) -> float:
 
 def loop_cost(arm, path, n: int = 400, seed: int = 0) -> float:
     """Seconds per candidate of a straightforward per-candidate loop: closed-form 2R IK
-    (:func:`mmm.ik.solve_two_link`, scalar), one Pinocchio FK + frame Jacobians
+    (:func:`mmm.kinematics.solve_two_link`, scalar), one Pinocchio FK + frame Jacobians
     (:meth:`Arm.jacobians`, :meth:`Arm.deflection_jacobian`), ``np.linalg.pinv`` and the
     spectral norm for Ic, wrapped differences for Ie."""
-    from mmm.ik import solve_two_link, two_link_models
-
     rng = np.random.default_rng(seed)
     p = path.points[0]
     reg = division_region(arm, p, 7)
     g = reg.random_genomes(n, rng)
     pts, br = reg.division_points(g), reg.branches_of(g)
-    macro, micro = two_link_models(arm)
-    ch = arm._planar_chain
+    macro, micro = arm.two_link
+    ch = arm.planar_chain
     scale = arm.deflection_scale()
     costs = arm.costs[arm.micro_idx]
     q_prev = arm.ik(p, pts[0]).q
@@ -73,7 +71,7 @@ def loop_cost(arm, path, n: int = 400, seed: int = 0) -> float:
         phi = q[0] + q[1]
         base = pts[k]
         q[2], q[3], _ = solve_two_link(micro, base, phi, p, br[k, 1])
-        Jm = arm.jacobians(q).micro
+        Jm = arm.jacobians(q).tip_micro
         Jt = (-np.linalg.pinv(Jm) @ arm.deflection_jacobian(q)) / costs[:, None] * scale
         ic = 1.0 / np.linalg.norm(Jt, 2) ** 2
         d = arm.joint_difference(q, q_prev)

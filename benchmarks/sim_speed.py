@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 import mmm
-from mmm.dynamics.stepping import Stepper
+from mmm.dynamics import Stepper
 from mmm.simulation import default_rotor_inertia, simulate
 
 INTEGRATORS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
@@ -33,7 +33,7 @@ def _per_call(fn, n=5000) -> float:
 
 
 def main(repeats: int = 3) -> None:
-    arm = mmm.load("urdf/paper_4dof.urdf")
+    arm = mmm.load(mmm.bundled("paper_4dof.urdf"))
     path = mmm.paths.circle(center=(0.7, 0.3), start=(0.9, 0.3), samples=300, duration=10.0)
     plan = mmm.plan(arm, path, seed=0)
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 import mmm
-from mmm import spatial_ik
+from mmm.kinematics import numeric_ik
 from mmm.simulation import Disturbance, default_gains, sinusoid
 
 HERE = Path(__file__).resolve().parent
@@ -206,7 +206,7 @@ def main(argv=None) -> dict:
         "mean_compensability": float(np.mean(plan.compensability)),
         "branches": sorted({tuple(int(v) for v in b) for b in plan.branches}),
         "aspects_match_branches": bool(
-            np.array_equal(spatial_ik.aspect(arm, plan.q), plan.branches)
+            np.array_equal(numeric_ik.aspect(arm, plan.q), plan.branches)
         ),
         "natural_frequencies_hz": [float(f) for f in freqs],
         "tip_error": {

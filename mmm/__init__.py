@@ -1,40 +1,73 @@
 """mmm: flexible macro-micro manipulators on Pinocchio.
 
 Load an annotated URDF (:func:`load`), compensate measured deflections with the micro arm
-(:meth:`Arm.compensate`), measure compensability (:meth:`Arm.compensability`, eq. 32) and solve
-the split inverse kinematics of task space division (:func:`split_ik`, eqs. 14-20).
+(:meth:`Arm.compensate`), measure compensability (:meth:`Arm.compensability`, eq. 32), plan a
+path by task space division (:func:`plan`, eqs. 14-34), run it through the flexible dynamics
+(:func:`simulate`) and look at it in the browser (:func:`view`).  The layers, bottom up:
+description -> kinematics -> {planner, dynamics} -> simulation -> viewer -> {reproduce, cli};
+see README's "Architecture" section.
 """
 
 from . import paths
-from .annotations import NAMESPACE, Annotations, ArmSpec, FlexibleSpec, JointSpec
-from .arm import Arm, Compensation, FlexibleLink, InputError, Jacobians, JointInfo
-from .compose import ComposeError, compose
+from ._version import __version__
+from .description import (
+    NAMESPACE,
+    Annotations,
+    ArmDescription,
+    ArmSpec,
+    FlexibleLink,
+    FlexibleSpec,
+    JointInfo,
+    JointSpec,
+    bundled,
+    describe,
+    example_robot_data_dir,
+)
 from .dynamics import FlexibleModel, natural_frequencies
 from .errors import (
     AnnotationError,
     ArmMismatchError,
+    BrowserError,
+    ComposeError,
+    InputError,
+    InternalError,
     MissingFileError,
     MmmError,
+    ModelError,
+    ModesError,
+    PathError,
+    PlanFileError,
+    SegmentModelError,
+    SimulationError,
     SingularityWarning,
     UnreachableError,
+    UrdfError,
 )
-from .ik import IKSolution, Reach, reach, split_ik
-from .load import UrdfError, example_robot_data_dir, load
+from .kinematics import (
+    Arm,
+    Compensation,
+    IKSolution,
+    Jacobians,
+    Reach,
+    Workspace,
+    compose,
+    load,
+    split_ik,
+)
 from .paths import Path
-from .plan import Plan
-from .planner import plan, plan_baseline
-from .simulation import Simulation, simulate
-from .view import View, view
-
-__version__ = "0.1.0"
+from .planner import Plan, plan, plan_baseline
+from .simulation import Simulation, SimulationOptions, Simulator, simulate
+from .viewer import View, view
 
 __all__ = [
     "NAMESPACE",
     "AnnotationError",
     "Annotations",
     "Arm",
+    "ArmDescription",
     "ArmMismatchError",
     "ArmSpec",
+    "BrowserError",
     "Compensation",
     "ComposeError",
     "FlexibleLink",
@@ -42,28 +75,39 @@ __all__ = [
     "FlexibleSpec",
     "IKSolution",
     "InputError",
+    "InternalError",
     "Jacobians",
     "JointInfo",
     "JointSpec",
     "MissingFileError",
     "MmmError",
+    "ModelError",
+    "ModesError",
     "Path",
+    "PathError",
     "Plan",
+    "PlanFileError",
     "Reach",
+    "SegmentModelError",
     "Simulation",
+    "SimulationError",
+    "SimulationOptions",
+    "Simulator",
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
     "View",
+    "Workspace",
     "__version__",
+    "bundled",
     "compose",
+    "describe",
     "example_robot_data_dir",
     "load",
     "natural_frequencies",
     "paths",
     "plan",
     "plan_baseline",
-    "reach",
     "simulate",
     "split_ik",
     "view",

@@ -2,22 +2,35 @@
 
 User errors (a missing file, an unreachable path, malformed annotations, a plan made for another
 arm: every :class:`mmm.MmmError`) print one line ``mmm: error: ...`` on stderr and exit with
-status 2; ``--debug`` shows the traceback instead.  ``--quiet`` silences everything but errors.
+status 2; a bug of mmm (:class:`mmm.InternalError`, or any other unexpected exception) prints
+one line asking for a report and exits with status 1.  ``--debug`` shows the traceback instead.
+``--quiet`` silences everything but errors.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
+import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from . import paths, reproduce
+from ._version import __version__
+from .dynamics import natural_frequencies
+from .errors import InputError, InternalError, MissingFileError, MmmError
+from .kinematics import load
+from .planner import Plan, plan_baseline
+from .planner import plan as make_plan
+from .simulation import Simulation, simulate
+from .viewer import view
+
 __all__ = ["Progress", "build_parser", "main"]
 
 EXIT_USER_ERROR = 2
+EXIT_BUG = 1
 
 
 class Progress:
@@ -64,8 +77,6 @@ def _say(args, *parts) -> None:
 
 
 def _existing(path: str, what: str) -> Path:
-    from .errors import MissingFileError
-
     p = Path(path)
     if not p.is_file():
         raise MissingFileError(f"{what} {str(p)!r} does not exist")
@@ -73,8 +84,6 @@ def _existing(path: str, what: str) -> Path:
 
 
 def _load_arm(args):
-    from .load import load
-
     _existing(args.urdf, "URDF file")
     annotations = getattr(args, "annotations", None)
     if annotations is not None:
@@ -83,44 +92,23 @@ def _load_arm(args):
 
 
 def _load_plan(path: str, arm):
-    from .plan import Plan
-
     plan = Plan.load(_existing(path, "plan file"))
     plan.check_arm(arm)
     return plan
 
 
-def _accepts(func, name: str) -> bool:
-    try:
-        params = inspect.signature(func).parameters
-    except (TypeError, ValueError):
-        return False
-    return name in params
-
-
 # ---------------------------------------------------------------------------------- info
-def _frequencies(arm) -> tuple[np.ndarray | None, str]:
-    """First natural frequencies (Hz) at q = 0, or the bare clamped-free link estimates."""
-    q0 = arm.neutral()
-    for getter in (
-        lambda: arm.natural_frequencies(q0),
-        lambda: __import__("mmm").natural_frequencies(arm, q0),
-    ):
-        try:
-            omega = np.asarray(getter(), dtype=float)
-        except (AttributeError, ImportError, NotImplementedError):
-            continue
-        return omega / (2 * np.pi), "assembled arm at q = 0, joints locked"
-    bl = 1.8751041
-    omega = [bl**2 * np.sqrt(f.EI / (f.rho_A * f.length**4)) for f in arm.flexible]
-    return np.asarray(omega) / (2 * np.pi), "each bare link clamped-free (no payload)"
+def _frequencies(arm) -> tuple[np.ndarray, str]:
+    """First natural frequencies (Hz) of the assembled arm at q = 0, joints locked."""
+    omega = np.asarray(natural_frequencies(arm, arm.neutral()), dtype=float)
+    return omega / (2 * np.pi), "assembled arm at q = 0, joints locked"
 
 
 def cmd_info(args) -> int:
     arm = _load_arm(args)
     print(f"arm {arm.name!r} from {args.urdf}  (hash {arm.hash[:16]})")
     kind = "planar (task space 2-D)" if arm.plane is not None else "spatial (task space 3-D)"
-    print(f"  {kind}; {arm.nq} joints: {arm.n_macro} macro + {arm.n_micro} micro")
+    print(f"  {kind}; {arm.n_joints} joints: {arm.n_macro} macro + {arm.n_micro} micro")
     print(f"  division frame {arm.division_frame!r}, tip frame {arm.tip_frame!r}")
     print("joints:")
     print(f"  {'name':<14}{'part':<7}{'kind':<12}{'lower':>9}{'upper':>9}{'cost':>7}{'weight':>8}")
@@ -156,10 +144,6 @@ def cmd_info(args) -> int:
 
 # ---------------------------------------------------------------------------------- plan
 def _read_waypoints(path: str) -> np.ndarray:
-    import json
-
-    from .errors import MmmError
-
     p = _existing(path, "waypoints file")
     try:
         if p.suffix.lower() == ".json":
@@ -168,7 +152,7 @@ def _read_waypoints(path: str) -> np.ndarray:
             text = p.read_text().replace(",", " ")
             pts = np.loadtxt(text.splitlines(), ndmin=2)
     except (ValueError, TypeError) as exc:
-        raise MmmError(
+        raise InputError(
             f"waypoints file {path!r} is not a list of points (one 'x y [z]' per line, or JSON "
             f"[[x, y], ...]): {exc}"
         ) from None
@@ -176,18 +160,15 @@ def _read_waypoints(path: str) -> np.ndarray:
 
 
 def _make_path(args):
-    from . import paths
-    from .errors import MmmError
-
     given = [a for a in ("circle", "line", "waypoints") if getattr(args, a) is not None]
     if len(given) != 1:
-        raise MmmError(
+        raise InputError(
             "give exactly one path: --circle CX CY [CZ] --start SX SY [SZ], "
             "--line X0 Y0 X1 Y1 (or 3-D), or --waypoints FILE"
         )
     if args.circle is not None:
         if args.start is None:
-            raise MmmError("--circle needs --start SX SY [SZ] (the circle's first point)")
+            raise InputError("--circle needs --start SX SY [SZ] (the circle's first point)")
         return paths.circle(
             args.circle,
             args.start,
@@ -197,7 +178,9 @@ def _make_path(args):
         )
     if args.line is not None:
         if len(args.line) not in (4, 6):
-            raise MmmError(f"--line takes 4 (planar) or 6 (spatial) numbers, got {len(args.line)}")
+            raise InputError(
+                f"--line takes 4 (planar) or 6 (spatial) numbers, got {len(args.line)}"
+            )
         h = len(args.line) // 2
         return paths.line(
             args.line[:h], args.line[h:], samples=args.samples, duration=args.duration
@@ -207,10 +190,6 @@ def _make_path(args):
 
 
 def cmd_plan(args) -> int:
-    from . import paths
-    from .planner import plan as make_plan
-    from .planner import plan_baseline
-
     arm = _load_arm(args)
     path = _make_path(args)
     paths.check_reachable(arm, path)
@@ -243,13 +222,11 @@ def cmd_plan(args) -> int:
 
 # ---------------------------------------------------------------------------------- simulate
 def cmd_simulate(args) -> int:
-    from .simulation import simulate
-
     arm = _load_arm(args)
     plan = _load_plan(args.plan, arm)
     progress = Progress(f"simulating ({args.strategy})", args.quiet)
     options = {}
-    if _accepts(simulate, "progress") and not args.quiet:
+    if not args.quiet:
         options["progress"] = lambda fraction, t=None: progress(round(100 * fraction), 100)
     if args.duration is not None:
         options["duration"] = args.duration
@@ -269,30 +246,19 @@ def cmd_simulate(args) -> int:
 
 # ---------------------------------------------------------------------------------- view
 def cmd_view(args) -> int:
-    from .view import view
-
     arm = _load_arm(args)
     plan = _load_plan(args.plan, arm) if args.plan else None
     sim = None
     if args.sim:
-        from .simulation import Simulation
-
         sim = Simulation.load(_existing(args.sim, "simulation file"))
-        h = getattr(sim, "arm_hash", None)
-        if h and h != arm.hash:
-            from .errors import ArmMismatchError
-
-            raise ArmMismatchError(
-                f"simulation {args.sim!r} was made for arm {h[:12]}..., not for {args.urdf!r} "
-                f"({arm.hash[:12]}...)"
-            )
+        sim.check_arm(arm)
     progress = Progress("building the scene", args.quiet)
     v = view(
         arm,
         plan,
         sim,
         html=args.html,
-        open=not args.no_open,
+        open_browser=not args.no_open,
         exaggeration=args.exaggeration,
         deflection=args.deflection,
         at=args.at,
@@ -318,8 +284,6 @@ def cmd_view(args) -> int:
 
 # ---------------------------------------------------------------------------------- reproduce
 def cmd_reproduce(args) -> int:
-    from . import reproduce
-
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     options = {}
@@ -395,8 +359,6 @@ def _arm_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-
     parser = argparse.ArgumentParser(
         prog="mmm",
         parents=[_common(False)],
@@ -547,6 +509,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _bug(exc: BaseException) -> int:
+    print(
+        f"mmm: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug of mmm, not of "
+        "your input: please report it with the command line and the output of --debug)",
+        file=sys.stderr,
+    )
+    return EXIT_BUG
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return text or type(exc).__name__
@@ -561,10 +532,12 @@ def main(argv=None) -> int:
         return EXIT_USER_ERROR
     if args.command == "plan" and args.samples is None and args.waypoints is None:
         args.samples = 120
-    from .errors import MmmError
-
     try:
         return int(args.func(args) or 0)
+    except InternalError as exc:
+        if args.debug:
+            raise
+        return _bug(exc)
     except (MmmError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         if args.debug:
             raise

@@ -1,18 +1,35 @@
-"""Exceptions and warnings of mmm: everything raised on bad input derives from :class:`MmmError`.
+"""Every exception and warning of mmm, in one place.
 
-Each error also subclasses the matching built-in (``ValueError``, ``FileNotFoundError`` ...), so
-``except ValueError`` keeps working for callers that do not know mmm.
+Everything raised because of the caller's input (files, arguments, values) derives from
+:class:`MmmError` and from the matching built-in (``ValueError``, ``FileNotFoundError`` ...), so
+``except ValueError`` keeps working for callers that do not know mmm.  A broken internal
+invariant (a bug of mmm, not of the input) raises :class:`InternalError`; the command line
+reports it as a bug (exit status 1), never as a user error (exit status 2).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "AnnotationError",
     "ArmMismatchError",
+    "BrowserError",
+    "ComposeError",
+    "InputError",
+    "InternalError",
     "MissingFileError",
     "MmmError",
+    "ModelError",
+    "ModesError",
+    "PathError",
+    "PlanFileError",
+    "SegmentModelError",
+    "SimulationError",
     "SingularityWarning",
     "UnreachableError",
+    "UrdfError",
+    "not_positive_definite",
 ]
 
 
@@ -20,17 +37,36 @@ class MmmError(Exception):
     """Root of every exception mmm raises on purpose."""
 
 
+class InternalError(MmmError, RuntimeError):
+    """A broken invariant inside mmm: a bug to report, not a problem with the input."""
+
+
+class InputError(MmmError, ValueError):
+    """Bad argument value: shape, finiteness, range or type of an array or option."""
+
+
 class AnnotationError(MmmError, ValueError):
     """A malformed or inconsistent mmm annotation (URDF ``<mmm:*>`` element or sidecar file).
 
-    Attributes name the offending ``element`` and ``attribute`` and the ``valid`` choices, when known.
+    Attributes name the offending ``element`` and ``attribute`` and the ``valid`` choices, when
+    known.
     """
 
-    def __init__(self, message: str, *, element: str = "", attribute: str = "", valid=None):
+    def __init__(
+        self, message: str, *, element: str = "", attribute: str = "", valid: Any = None
+    ) -> None:
         super().__init__(message)
         self.element = element
         self.attribute = attribute
         self.valid = valid
+
+
+class UrdfError(MmmError, ValueError):
+    """A URDF that cannot be used as a serial macro-micro arm."""
+
+
+class ComposeError(MmmError, ValueError):
+    """Two descriptions that cannot be composed (name clashes, unknown mount frame, ...)."""
 
 
 class UnreachableError(MmmError, ValueError):
@@ -40,20 +76,62 @@ class UnreachableError(MmmError, ValueError):
     ``missing`` the distance in metres by which it misses the reachable set.
     """
 
-    def __init__(self, message: str, *, point=None, index: int | None = None, missing: float = 0.0):
+    def __init__(
+        self,
+        message: str,
+        *,
+        point: Any = None,
+        index: int | None = None,
+        missing: float = 0.0,
+    ) -> None:
         super().__init__(message)
         self.point = point
         self.index = index
         self.missing = missing
 
 
+class PathError(MmmError, ValueError):
+    """A malformed path request (shapes, sample counts, durations, degenerate geometry)."""
+
+
+class PlanFileError(MmmError, ValueError):
+    """A plan file that cannot be written or read (unknown extension, malformed content)."""
+
+
 class ArmMismatchError(MmmError, ValueError):
-    """A plan, simulation or file made for another arm than the one given."""
+    """A plan, simulation, model or file made for another arm than the one given."""
 
 
 class MissingFileError(MmmError, FileNotFoundError):
     """A file mmm was asked to read does not exist."""
 
 
+class ModelError(MmmError, ValueError):
+    """Bad input to the flexible model (state shapes, gravity, options), or a state at which
+    its mass matrix is not positive definite."""
+
+
+class SegmentModelError(MmmError, ValueError):
+    """The arm cannot be turned into a segment model (bad segment count, odd geometry)."""
+
+
+class ModesError(MmmError, ValueError):
+    """Bad mode request (more modes than segments, zero-mass link)."""
+
+
+class SimulationError(MmmError, ValueError):
+    """Bad simulation request (strategy, duration, gains, disturbance) or a diverged run."""
+
+
+class BrowserError(MmmError, RuntimeError):
+    """Chromium is missing or failed to render a page."""
+
+
 class SingularityWarning(UserWarning):
     """A damped inverse was used because a Jacobian was (nearly) singular."""
+
+
+def not_positive_definite(x: Any) -> ModelError:
+    """The error for a reduced mass matrix that is not positive definite at the state ``x``."""
+    values = x.tolist() if hasattr(x, "tolist") else list(x)
+    return ModelError(f"the reduced mass matrix is not positive definite at x = {values}")

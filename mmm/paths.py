@@ -3,31 +3,20 @@
 A :class:`Path` holds ``points`` (N, task_dim) in metres and ``t`` (N,) in seconds, uniform over
 ``duration``.  Build one with :func:`circle` (centre + start point, the paper's way, section 3),
 :func:`line` or :func:`waypoints`; :func:`check_reachable` refuses a path with a sample outside
-the arm's workspace (:class:`~mmm.errors.UnreachableError` naming the first such sample).
+the arm's workspace (:class:`~mmm.errors.UnreachableError` naming the first such sample).  This
+module is at the bottom of the layers: it knows an arm only through ``arm.workspace()``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .errors import MmmError, UnreachableError
+from .errors import PathError, UnreachableError
 
-__all__ = [
-    "Path",
-    "PathError",
-    "Workspace",
-    "check_reachable",
-    "circle",
-    "line",
-    "waypoints",
-    "workspace",
-]
-
-
-class PathError(MmmError, ValueError):
-    """A malformed path request (shapes, sample counts, durations, degenerate geometry)."""
+__all__ = ["Path", "check_reachable", "circle", "line", "waypoints"]
 
 
 @dataclass(frozen=True)
@@ -176,33 +165,17 @@ def waypoints(points, samples: int | None = None, duration: float = 2.0) -> Path
     return Path(out, t, "waypoints", params)
 
 
-@dataclass(frozen=True)
-class Workspace:
-    """Reachable set of the tip in task space: an annulus (shell) about the macro ``base`` (m),
-    the Minkowski sum of the macro (eq. 19) and micro (eq. 20) reach annuli."""
+def check_reachable(arm: Any, path: Path) -> None:
+    """Raise :class:`UnreachableError` for the first sample of ``path`` out of ``arm``'s reach.
 
-    base: np.ndarray
-    r_min: float
-    r_max: float
+    Args:
+        arm: an :class:`mmm.Arm` (its :meth:`~mmm.Arm.workspace` and ``task_dim`` are used).
+        path: the path to check.
 
-    def missing(self, points) -> np.ndarray:
-        """Distance (m) by which each point misses the workspace (0 inside)."""
-        r = np.linalg.norm(np.asarray(points, dtype=float) - self.base, axis=-1)
-        return np.maximum(np.maximum(r - self.r_max, self.r_min - r), 0.0)
-
-
-def workspace(arm) -> Workspace:
-    """The tip workspace of ``arm`` from its sub-arm reach (eqs. 19-20)."""
-    from .planner.region import reach_geometry
-
-    g = reach_geometry(arm)
-    r_max = g.macro_max + g.micro_max
-    r_min = max(0.0, g.macro_min - g.micro_max, g.micro_min - g.macro_max)
-    return Workspace(base=g.base, r_min=r_min, r_max=r_max)
-
-
-def check_reachable(arm, path: Path) -> None:
-    """Raise :class:`UnreachableError` for the first sample of ``path`` out of ``arm``'s reach."""
+    Raises:
+        PathError: ``path`` is not a :class:`Path` or has the wrong dimension.
+        UnreachableError: naming the first sample out of reach and by how much.
+    """
     if not isinstance(path, Path):
         raise PathError(f"expected an mmm.paths.Path, got {type(path).__name__}")
     if path.dim != arm.task_dim:
@@ -210,7 +183,7 @@ def check_reachable(arm, path: Path) -> None:
             f"path points are {path.dim}-D but the arm's task space is {arm.task_dim}-D "
             f"({'planar' if arm.task_dim == 2 else 'spatial'} arm {arm.name!r})"
         )
-    ws = workspace(arm)
+    ws = arm.workspace()
     miss = ws.missing(path.points)
     bad = np.flatnonzero(miss > 1e-12)
     if bad.size:

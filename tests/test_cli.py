@@ -97,7 +97,7 @@ def test_info_reports_joints_flexible_links_and_reach(capsys):
     assert arm.hash[:16] in out
     line = next(x for x in out.splitlines() if "natural frequencies (Hz)" in x)
     shown = [float(x) for x in line.split(":")[1].split("[")[0].split(",")]
-    expect = arm.natural_frequencies(arm.neutral())[: len(shown)] / (2 * np.pi)
+    expect = mmm.natural_frequencies(arm, arm.neutral())[: len(shown)] / (2 * np.pi)
     np.testing.assert_allclose(shown, expect, rtol=5e-3)
 
 
@@ -115,7 +115,7 @@ def test_info_with_sidecar(tmp_path, capsys):
 # --------------------------------------------------------------------------------- plan
 @pytest.mark.parametrize("ext", [".json", ".npz", ".csv"])
 def test_plan_writes_hash_settings_and_version(tmp_path, ext):
-    from mmm.plan import Plan
+    from mmm.planner import Plan
 
     out = tmp_path / f"plan{ext}"
     argv = [
@@ -152,7 +152,7 @@ def test_plan_writes_hash_settings_and_version(tmp_path, ext):
 
 
 def test_plan_line_and_waypoints(tmp_path):
-    from mmm.plan import Plan
+    from mmm.planner import Plan
 
     out = tmp_path / "line.json"
     assert (
@@ -183,7 +183,7 @@ def test_plan_line_and_waypoints(tmp_path):
 
 
 def test_plan_baseline_strategy(tmp_path):
-    from mmm.plan import Plan
+    from mmm.planner import Plan
 
     out = tmp_path / "fixed.json"
     assert (

@@ -8,7 +8,7 @@ import tomllib
 from conftest import ROOT
 
 import mmm
-from mmm.resources import bundled, bundled_names
+from mmm.description import bundled, bundled_names
 
 
 def test_every_subpackage_is_listed():
@@ -46,4 +46,4 @@ def test_readme_example_runs(monkeypatch):
     exec(compile(block, "README.md", "exec"), namespace)
     assert "arm" in namespace and "plan" in namespace
     plan = namespace["plan"]
-    assert plan.q.shape == (len(namespace["path"].t), namespace["arm"].nq)
+    assert plan.q.shape == (len(namespace["path"].t), namespace["arm"].n_joints)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import mmm
-from mmm.paths import PathError
+from mmm.errors import PathError
 
 
 def test_circle_geometry():
@@ -92,7 +92,7 @@ def test_reachable_variant_and_dimension_check(paper_arm):
 
 def test_workspace_is_minkowski_sum(paper_arm):
     """Every point inside the workspace has a division point both sub-arms reach."""
-    ws = mmm.paths.workspace(paper_arm)
+    ws = paper_arm.workspace()
     assert ws.r_max == pytest.approx(1.32) and ws.r_min == 0.0
     rng = np.random.default_rng(3)
     for _ in range(50):

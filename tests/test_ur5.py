@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 import mmm
-from mmm import spatial_ik
+from mmm.kinematics import numeric_ik
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -87,10 +87,10 @@ def test_ur5_fk_of_ik_every_branch_within_limits(arm):
         q_true = rng.uniform(-2.5, 2.5, 6)
         q_true[2] = rng.uniform(0.3, 2.5)
         p_M, p = arm.division_point(q_true), arm.tip(q_true)
-        macro = spatial_ik.sub_arm_solutions(arm, "macro", p_M, np.zeros(6))
+        macro = numeric_ik.sub_arm_solutions(arm, "macro", p_M, np.zeros(6))
         assert len(macro) >= 2  # elbow up / down at least
         for qm in macro.q:
-            micro = spatial_ik.sub_arm_solutions(arm, "micro", p, qm)
+            micro = numeric_ik.sub_arm_solutions(arm, "micro", p, qm)
             assert len(micro) >= 1
             for q in micro.q:
                 assert np.linalg.norm(arm.tip(q) - p) < 1e-9

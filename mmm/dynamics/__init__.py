@@ -1,30 +1,47 @@
-"""Flexible-link dynamics on Pinocchio: segment model, assumed modes, reduced equations of motion.
+"""Flexible-link dynamics on Pinocchio: segment model, assumed modes, reduced equations of
+motion, integrators, deflection measurement, natural frequencies, quasi-static deflection.
 
 :class:`FlexibleModel` is the entry point; :func:`natural_frequencies` the locked-joint modes;
-:func:`deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
+:func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
 """
 
 from .frequencies import natural_frequencies
-from .measure import Deflection, deflection, deflection_map
-from .model import Energy, FlexibleModel, ModelError
-from .modes import LinkModes, ModeBasis, ModesError, clamped_modes
-from .segments import SegmentModel, SegmentModelError, build_segment_model
-from .stepping import Stepper
+from .measure import (
+    DeflectionTrack,
+    PlanarMeasure,
+    TipDeflection,
+    deflection_map,
+    measure_deflection,
+    measured_deflection,
+    planar_tip_map,
+    segment_tips,
+)
+from .model import Energy, FlexibleModel
+from .modes import LinkModes, ModeBasis, clamped_modes
+from .quasi_static import quasi_static_deflection
+from .segments import SegmentLink, SegmentModel, build_segment_model, rotor_inertias
+from .stepping import METHODS, Stepper
 
 __all__ = [
-    "Deflection",
+    "METHODS",
+    "DeflectionTrack",
     "Energy",
     "FlexibleModel",
     "LinkModes",
     "ModeBasis",
-    "ModelError",
-    "ModesError",
+    "PlanarMeasure",
+    "SegmentLink",
     "SegmentModel",
-    "SegmentModelError",
     "Stepper",
+    "TipDeflection",
     "build_segment_model",
     "clamped_modes",
-    "deflection",
     "deflection_map",
+    "measure_deflection",
+    "measured_deflection",
     "natural_frequencies",
+    "planar_tip_map",
+    "quasi_static_deflection",
+    "rotor_inertias",
+    "segment_tips",
 ]

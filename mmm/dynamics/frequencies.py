@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import weakref
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .model import FlexibleModel
 
+if TYPE_CHECKING:
+    from ..kinematics import Arm
+
 __all__ = ["natural_frequencies"]
 
+# flexible models per arm and segment count (a weak key: the cache lives as long as the arm)
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def natural_frequencies(arm, q, n_segments: int = 20) -> np.ndarray:
+def natural_frequencies(arm: Arm, q, n_segments: int = 20) -> np.ndarray:
     """Natural frequencies (rad/s, ascending) of ``arm`` at joint angles ``q`` (rad), all joints
     locked: one per assumed mode, from the :class:`~mmm.dynamics.FlexibleModel` with
     ``n_segments`` segments per link (cached per arm).  Divide by ``2 pi`` for Hz."""

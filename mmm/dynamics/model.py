@@ -14,7 +14,7 @@ mechanics of the constrained segment chain (no term is dropped): the energy of t
 torque-free motion is conserved, and an arm without flexible links reduces to the rigid
 Pinocchio model exactly (``T`` is then the identity).
 
-Why this design (brief, section 3): Pinocchio does all the rigid-body algebra (centrifugal,
+Why this design (docs/design.md, "Flexible dynamics"): Pinocchio does all the rigid-body algebra (centrifugal,
 Coriolis and gravity coupling of modes and joints included, for any URDF tree), the flexible
 physics is only springs and rods, and the reduced system is small (joints + a few modes), so a
 fixed-step RK4 at the control rate is stable and cheap.  The cost per evaluation is one CRBA and
@@ -24,30 +24,22 @@ one RNEA on a chain of ``nq + (n_s + 1) * planes * n_flexible`` joints.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
-from scipy.linalg.lapack import dposv as _dposv
-from scipy.linalg.lapack import dpotrf as _dpotrf
-from scipy.linalg.lapack import dpotrs as _dpotrs
+from scipy.linalg.lapack import dposv
 
-from ..errors import MmmError
+from ..errors import ModelError, not_positive_definite
 from ..linalg import checked_array
 from .modes import ModeBasis, clamped_modes
 from .segments import SegmentModel, build_segment_model
 
-__all__ = ["Energy", "FlexibleModel", "ModelError"]
+if TYPE_CHECKING:
+    from ..kinematics import Arm
 
-
-def _solve_spd(A, b):
-    """LAPACK ``dposv`` (Cholesky solve), 5x cheaper than ``np.linalg.solve`` on 8x8."""
-    _, sol, info = _dposv(A, b)
-    return info, sol
-
-
-class ModelError(MmmError, ValueError):
-    """Bad input to the flexible model (state shapes, gravity, options)."""
+__all__ = ["Energy", "FlexibleModel"]
 
 
 @dataclass(frozen=True)
@@ -73,14 +65,18 @@ class FlexibleModel:
     ``gravity``: world gravity vector (m/s^2), default none; ``rotor_inertia``: motor rotor
     inertia (kg m^2) about each joint axis, on its output side (scalar or (nq,), default none).
 
-    Attributes: ``nq``, ``n_modes``, ``nx = nq + n_modes``, ``K``, ``D`` (nx, nx), ``S``
-    (nx, nq), ``basis`` (:class:`~mmm.dynamics.modes.ModeBasis`), ``segments``
-    (:class:`~mmm.dynamics.segments.SegmentModel`).
+    Attributes: ``n_joints``, ``n_modes``, ``nx = n_joints + n_modes``, ``K``, ``D`` (nx, nx),
+    ``S`` (nx, n_joints), ``basis`` (:class:`~mmm.dynamics.modes.ModeBasis`), ``segments``
+    (:class:`~mmm.dynamics.segments.SegmentModel`).  Hot-path helpers for the integrators of
+    :mod:`mmm.dynamics.stepping` (unchecked): ``TT`` (contiguous ``T^T``), ``KD`` (``[K D]``),
+    ``KDT`` (``[K D T^T]``), ``linear_configuration`` (the segment configuration is ``T x``),
+    ``planar_layout`` (``(n_flexible, n_s + 1, dx)`` for planar arms, else ``None``) and
+    :meth:`segment_q`.
     """
 
     def __init__(
         self,
-        arm,
+        arm: Arm,
         n_segments: int = 10,
         q_basis=None,
         tip_load: str = "body",
@@ -97,9 +93,9 @@ class FlexibleModel:
             raise ModelError(f"gravity = {gravity!r}; expected a finite world vector (3,) m/s^2")
         seg.model.gravity = pin.Motion(g, np.zeros(3))
         self.gravity = g
-        self.nq = arm.nq
+        self.n_joints = arm.n_joints
         self.n_modes = self.basis.n_modes
-        self.nx = self.nq + self.n_modes
+        self.nx = self.n_joints + self.n_modes
         T = self.basis.T
         self.T = T
         k_seg = np.zeros(seg.nv)
@@ -110,10 +106,10 @@ class FlexibleModel:
         self.K[np.abs(self.K) < 1e-12 * max(np.abs(self.K).max(), 1e-300)] = 0.0
         self.D = np.zeros((self.nx, self.nx))
         for f, lm in zip(self._link_of_blocks(), self.basis.links, strict=True):
-            c = self.nq + lm.columns
+            c = self.n_joints + lm.columns
             self.D[c, c] = 2.0 * f.damping * lm.omega * lm.modal_mass
-        self.S = np.zeros((self.nx, self.nq))
-        self.S[: self.nq] = np.eye(self.nq)
+        self.S = np.zeros((self.nx, self.n_joints))
+        self.S[: self.n_joints] = np.eye(self.n_joints)
         # hot-path helpers
         self._bend_q = seg.bend_q
         self._bend = self.basis.bend
@@ -126,7 +122,7 @@ class FlexibleModel:
         self._jq_lin = seg.joint_q[~c]
         self._jv = seg.joint_v
         self._bend_v = seg.bend_v
-        self._TT = np.ascontiguousarray(T.T)
+        self.TT = np.ascontiguousarray(T.T)
         # qp = _qp0 + _P @ [cos q_c; sin q_c; q_lin; delta]: one product per evaluation
         nc, nl = len(self._cont), len(self._lin)
         self._P = np.zeros((seg.model.nq, 2 * nc + nl + self.n_modes))
@@ -139,27 +135,27 @@ class FlexibleModel:
         self._P[self._jq_sin, nc + np.arange(nc)] = 1.0
         self._P[self._jq_lin, 2 * nc + np.arange(nl)] = 1.0
         self._P[self._bend_q, 2 * nc + nl :] = self._bend
-        self._KD = np.hstack([self.K, self.D])
-        self._KDT = np.hstack([self.K, self.D, self._TT])
+        self.KD = np.hstack([self.K, self.D])
+        self.KDT = np.hstack([self.K, self.D, self.TT])
         # [K D T^T] @ [x; xd; h_seg]
         # qp = _qp0 + _Pall @ [cos x; sin x; x]
         self._Pall = np.zeros((seg.model.nq, 3 * self.nx))
         self._Pall[:, self._cont] = self._P[:, :nc]
         self._Pall[:, self.nx + self._cont] = self._P[:, nc : 2 * nc]
         self._Pall[:, 2 * self.nx + self._lin] = self._P[:, 2 * nc : 2 * nc + nl]
-        self._Pall[:, 2 * self.nx + self.nq :] = self._P[:, 2 * nc + nl :]
+        self._Pall[:, 2 * self.nx + self.n_joints :] = self._P[:, 2 * nc + nl :]
         # every segment joint one angle (nq == nv, same order): q_seg = T x exactly
-        self._linear_q = False
+        self.linear_configuration = False
         x_probe = np.linspace(0.1, 0.7, self.nx)
-        self._linear_q = seg.model.nq == seg.model.nv and np.allclose(
-            self._qp(x_probe), T @ x_probe, atol=1e-14
+        self.linear_configuration = seg.model.nq == seg.model.nv and np.allclose(
+            self.segment_q(x_probe), T @ x_probe, atol=1e-14
         )
         # planar arms: the bending rows of T are link by link, station by station
-        self._planar_measure = None
+        self.planar_layout: tuple[int, int, np.ndarray] | None = None
         if arm.planes_per_link == 1 and arm.flexible:
             dx = np.array([lk.dx for lk in seg.links])
-            self._planar_measure = (len(arm.flexible), seg.n_segments + 1, dx)
-        self._measure = [
+            self.planar_layout = (len(arm.flexible), seg.n_segments + 1, dx)
+        self.measure_frames = [
             (seg.model_joint(f.joint_id), f.beam_rotation, f.tip_point, lk.tip_joint)
             for f, lk in zip(arm.flexible, seg.links, strict=True)
         ]
@@ -170,7 +166,7 @@ class FlexibleModel:
 
     # ------------------------------------------------------------------ state conversion
     def check_state(self, x, name: str = "x") -> np.ndarray:
-        what = f" = {self.nq} joint angles + {self.n_modes} modal coordinates"
+        what = f" = {self.n_joints} joint angles + {self.n_modes} modal coordinates"
         return checked_array(x, (self.nx,), name, what, ModelError)
 
     def state(self, q, delta=None) -> np.ndarray:
@@ -184,13 +180,13 @@ class FlexibleModel:
     def segment_configuration(self, x) -> np.ndarray:
         """Pinocchio configuration of the segment model for the state ``x``."""
         qp = self._q0.copy()
-        q = x[: self.nq]
+        q = x[: self.n_joints]
         if self._lin.size:
             qp[self._jq_lin] = q[self._lin]
         qc = q[self._cont]
         qp[self._jq_cos] = np.cos(qc)
         qp[self._jq_sin] = np.sin(qc)
-        qp[self._bend_q] = self._bend @ x[self.nq :]
+        qp[self._bend_q] = self._bend @ x[self.n_joints :]
         return qp
 
     def segment_velocity(self, xd) -> np.ndarray:
@@ -205,7 +201,7 @@ class FlexibleModel:
 
     def _mass(self, qp) -> np.ndarray:
         Ms = pin.crba(self.segments.model, self.segments.data, qp)
-        return self._TT @ Ms @ self.T
+        return self.TT @ Ms @ self.T
 
     def bias(self, x, xd) -> np.ndarray:
         """``h(x, xd)``: centrifugal, Coriolis and gravity generalized forces (N m, N)."""
@@ -215,7 +211,7 @@ class FlexibleModel:
         hs = pin.nonLinearEffects(
             self.segments.model, self.segments.data, qp, self.segment_velocity(xd)
         )
-        return self._TT @ hs
+        return self.TT @ hs
 
     def forward_dynamics(self, x, xd, tau, f_ext=None) -> np.ndarray:
         """``xdd`` for joint torques ``tau`` (nq,) N m and extra generalized forces ``f_ext``
@@ -223,63 +219,33 @@ class FlexibleModel:
         x = self.check_state(x)
         xd = self.check_state(xd, "xd")
         tau = np.asarray(tau, dtype=float)
-        if tau.shape != (self.nq,):
-            raise ModelError(f"tau has shape {tau.shape}; expected ({self.nq},)")
-        rhs = -self.K @ x - self.D @ xd
-        rhs[: self.nq] += tau
+        if tau.shape != (self.n_joints,):
+            raise ModelError(f"tau has shape {tau.shape}; expected ({self.n_joints},)")
+        f = np.zeros(self.nx)
+        f[: self.n_joints] = tau
         if f_ext is not None:
-            rhs = rhs + f_ext
-        return self._accel(x, xd, rhs)
+            f = f + np.asarray(f_ext, dtype=float)
+        return self.rhs(x, xd, f)
 
-    def _accel(self, x, xd, rhs) -> np.ndarray:
-        """Unchecked: ``M^-1 (rhs - h)`` (``rhs`` includes the spring and damping forces)."""
-        model, data = self.segments.model, self.segments.data
-        qp = self.segment_configuration(x)
-        T, TT = self.T, self._TT
-        hs = pin.nonLinearEffects(model, data, qp, T @ xd)
-        Ms = pin.crba(model, data, qp)
-        info, sol = _solve_spd(TT @ Ms @ T, rhs - TT @ hs)
-        if info != 0:
-            raise ModelError(
-                f"the reduced mass matrix is not positive definite at x = {x.tolist()}"
-            )
-        return sol
-
-    def _qp(self, x) -> np.ndarray:
-        if self._linear_q:
+    def segment_q(self, x) -> np.ndarray:
+        """Unchecked hot path of :meth:`segment_configuration` (one product)."""
+        if self.linear_configuration:
             return self.T @ x
         return self._qp0 + self._Pall @ np.concatenate((np.cos(x), np.sin(x), x))
 
-    def _rhs(self, x, xd, f) -> np.ndarray:
-        """Unchecked hot path: ``xdd`` for generalized forces ``f`` (torques + external):
-        one CRBA and one RNEA on the segment model, one 'dposv'."""
+    def rhs(self, x, xd, f) -> np.ndarray:
+        """Unchecked hot path: ``xdd`` for generalized forces ``f`` (nx,) (torques + external):
+        one CRBA and one RNEA on the segment model, one Cholesky solve (LAPACK ``dposv``)."""
         model, data = self.segments.model, self.segments.data
-        qp = self._qp(x)
-        T, TT = self.T, self._TT
+        qp = self.segment_q(x)
+        T, TT = self.T, self.TT
         hs = pin.nonLinearEffects(model, data, qp, T @ xd)
         Ms = pin.crba(model, data, qp)
-        b = f - self._KDT @ np.concatenate((x, xd, hs))
-        _, sol, info = _dposv(TT @ Ms @ T, b)
+        b = f - self.KDT @ np.concatenate((x, xd, hs))
+        _, sol, info = dposv(TT @ Ms @ T, b)
         if info != 0:
-            raise ModelError(
-                f"the reduced mass matrix is not positive definite at x = {x.tolist()}"
-            )
+            raise not_positive_definite(x)
         return sol
-
-    def _mass_factor(self, x):
-        """Cholesky factor of ``M(x)`` (for :meth:`_rhs_frozen`)."""
-        Ms = pin.crba(self.segments.model, self.segments.data, self._qp(x))
-        c, info = _dpotrf(self._TT @ Ms @ self.T)
-        if info != 0:
-            raise ModelError(
-                f"the reduced mass matrix is not positive definite at x = {x.tolist()}"
-            )
-        return c
-
-    def _rhs_frozen(self, x, xd, f, chol) -> np.ndarray:
-        """``xdd`` with a given Cholesky factor of the mass matrix (one RNEA only)."""
-        hs = pin.nonLinearEffects(self.segments.model, self.segments.data, self._qp(x), self.T @ xd)
-        return _dpotrs(chol, f - self._KDT @ np.concatenate((x, xd, hs)))[0]
 
     def energy(self, x, xd) -> Energy:
         """Kinetic, elastic and gravity energy (J) of the state."""
@@ -300,7 +266,7 @@ class FlexibleModel:
         x = self.state(q)
         if self.n_modes == 0:
             return np.zeros(0)
-        M = self.mass(x)[self.nq :, self.nq :]
-        Kd = self.K[self.nq :, self.nq :]
+        M = self.mass(x)[self.n_joints :, self.n_joints :]
+        Kd = self.K[self.n_joints :, self.n_joints :]
         w2 = scipy.linalg.eigh(Kd, M, eigvals_only=True)
         return np.sqrt(np.maximum(w2, 0.0))

@@ -9,7 +9,7 @@ coordinate locked.  The inboard arm is then a clamp and everything outboard (hub
 links held straight, the micro arm, the payload) rides on the link tip as one rigid body with
 its true mass, first moment and inertia: the clamped-mass modes of De Luca & Siciliano (1991),
 computed rather than assumed.  With a tip payload as heavy as the link, clamped-*free* shapes
-miss the second frequency by 1.8 % (brief, section 3); these shapes are exact for the
+miss the second frequency by 1.8 % (docs/design.md); these shapes are exact for the
 segment chain at ``q_basis`` and stay a good Ritz basis elsewhere, because the reduction
 ``M_r = T^T M T`` re-evaluates the full inertia coupling at every configuration.
 
@@ -25,14 +25,10 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from ..errors import MmmError
+from ..errors import ModesError
 from .segments import SegmentModel
 
-__all__ = ["LinkModes", "ModeBasis", "ModesError", "clamped_modes", "shape_from_angles"]
-
-
-class ModesError(MmmError, ValueError):
-    """Bad mode request (more modes than segments, zero-mass link)."""
+__all__ = ["LinkModes", "ModeBasis", "clamped_modes", "shape_from_angles"]
 
 
 @dataclass(frozen=True)
@@ -119,7 +115,7 @@ def clamped_modes(arm, seg: SegmentModel, q_basis=None, tip_load: str = "body") 
     q_basis = arm.neutral() if q_basis is None else arm.check_q(q_basis, "q_basis")
     qp = seg.configuration(q_basis)
     M0 = pin.crba(seg.model, seg.data, qp).copy()
-    nq = arm.nq
+    nq = arm.n_joints
     blocks = []
     col = 0
     for f, lk in zip(arm.flexible, seg.links, strict=True):

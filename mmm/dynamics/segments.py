@@ -4,11 +4,12 @@ Flexible link ``i`` (length ``L``, ``n_s`` segments of length ``dx = L / n_s``) 
 ``n_s`` rigid segments.  Bending joints sit at the stations ``x_k = k dx`` (k = 0 .. n_s)
 along the beam axis ``u``: one revolute joint about ``n2`` per station for a planar arm (bending
 plane 1, positive angle moves the tip along ``+n1``), and a second one about ``-n1`` for a
-spatial arm (plane 2, positive towards ``+n2``), the conventions of :mod:`mmm.arm`.  Spring
+spatial arm (plane 2, positive towards ``+n2``), the conventions of :mod:`mmm.kinematics.arm`.  Spring
 stiffnesses are ``2 EI / dx`` at the root and tip stations and ``EI / dx`` in between: the spring
 at station k stands for the curvature of the beam over the ``dx`` around it, and at either end
-only half of that is on the beam (brief, section 3: with the root spring doubled the clamped-free
-frequencies are -0.11 % / -0.40 % off at n_s = 20 instead of -4.8 % / -4.6 %).  The tip spring
+only half of that is on the beam (docs/design.md, "Flexible dynamics": with the root spring
+doubled the clamped-free frequencies are -0.11 % / -0.40 % off at n_s = 20 instead of -4.8 % /
+-4.6 %).  The tip spring
 is our addition: without it the bodies at the tip turn with the chord of the last segment, whose
 slope lags the beam's tip slope by about ``w'' dx / 2``, and a tip inertia converges only as
 ``1 / n_s`` (De Luca's link-1 second mode: +1.1 % at n_s = 80; with it, see docs/dynamics.md).
@@ -30,19 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..errors import MmmError
+from ..errors import SegmentModelError
 
-__all__ = [
-    "SegmentLink",
-    "SegmentModel",
-    "SegmentModelError",
-    "build_segment_model",
-    "rotor_inertias",
-]
-
-
-class SegmentModelError(MmmError, ValueError):
-    """The arm cannot be turned into a segment model (bad segment count, odd geometry)."""
+__all__ = ["SegmentLink", "SegmentModel", "build_segment_model", "rotor_inertias"]
 
 
 @dataclass(frozen=True)
@@ -148,8 +139,8 @@ def rotor_inertias(arm, rotor_inertia) -> np.ndarray:
     Pinocchio's ``armature``, a kinetic energy ``J q_dot^2 / 2`` on the *relative* joint rate
     (the rotor spins N times faster than the joint).  ``None`` = none."""
     if rotor_inertia is None:
-        return np.zeros(arm.nq)
-    J = np.broadcast_to(np.asarray(rotor_inertia, dtype=float), (arm.nq,)).copy()
+        return np.zeros(arm.n_joints)
+    J = np.broadcast_to(np.asarray(rotor_inertia, dtype=float), (arm.n_joints,)).copy()
     if not np.all(np.isfinite(J)) or np.any(J < 0):
         raise SegmentModelError(
             f"rotor_inertia = {np.asarray(rotor_inertia).tolist()}; expected finite values >= 0 "

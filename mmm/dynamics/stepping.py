@@ -1,5 +1,5 @@
 """Fixed-step integrators of a :class:`~mmm.dynamics.model.FlexibleModel` on the stacked state
-``y = [x; xd]`` (the hot path of :func:`mmm.simulate`), and batched planar measurements.
+``y = [x; xd]`` (the hot path of :func:`mmm.simulate`).
 
 Every call here is unchecked: :func:`mmm.simulate` validates once at its entry point.  The
 cost of a step is mostly the number of numpy and Pinocchio calls (about 1 us each on the
@@ -25,15 +25,18 @@ DOP853 reference at ``rtol = 1e-12``).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv as _dposv
-from scipy.linalg.lapack import dpotrf as _dpotrf
-from scipy.linalg.lapack import dpotrs as _dpotrs
+from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
-from .model import ModelError
+from ..errors import ModelError, not_positive_definite
 
-__all__ = ["METHODS", "PlanarMeasure", "Stepper", "planar_tip_map"]
+if TYPE_CHECKING:
+    from .model import FlexibleModel
+
+__all__ = ["METHODS", "Stepper"]
 
 METHODS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
 
@@ -42,7 +45,7 @@ class Stepper:
     """One integration step ``y -> y(t + h)`` under a generalized force ``f`` (nx,) held over
     the step (N m / N): ``step(y, f)`` returns a new array.  ``method`` in :data:`METHODS`."""
 
-    def __init__(self, fm, h: float, method: str = "rk4"):
+    def __init__(self, fm: FlexibleModel, h: float, method: str = "rk4"):
         if method not in METHODS:
             raise ModelError(f"method = {method!r}; valid: {list(METHODS)}")
         self.fm, self.h, self.method = fm, float(h), method
@@ -50,9 +53,9 @@ class Stepper:
         self.n = n
         seg = fm.segments
         self._model, self._data = seg.model, seg.data
-        self._T, self._TT = fm.T, fm._TT
-        self._KDT = fm._KDT
-        self._linear = fm._linear_q
+        self._T, self._TT = fm.T, fm.TT
+        self._KDT = fm.KDT
+        self._linear = fm.linear_configuration
         N = seg.model.nv
         self._N = N
         T2 = np.zeros((2 * N, 2 * n))
@@ -66,7 +69,7 @@ class Stepper:
         self._A[:n, n:] = np.eye(n)
         self._b = np.zeros(2 * n)
         self._R = np.zeros((n, 1 + 2 * n))
-        self._R[:, 1:] = -fm._KD
+        self._R[:, 1:] = -fm.KD
         self._h1, self._h2, self._h3, self._h4 = (np.float64(h / i) for i in (1, 2, 3, 4))
         self._X = np.zeros((N, N + 1))
         self._prev = None
@@ -84,12 +87,10 @@ class Stepper:
         if self._linear:
             Y = self._T2.dot(y)
             return Y[: self._N], Y[self._N :]
-        return self.fm._qp(y[: self.n]), self._T @ y[self.n :]
+        return self.fm.segment_q(y[: self.n]), self._T @ y[self.n :]
 
     def _fail(self, y):
-        raise ModelError(
-            f"the reduced mass matrix is not positive definite at x = {y[: self.n].tolist()}"
-        )
+        raise not_positive_definite(y[: self.n])
 
     def acceleration(self, y, f) -> np.ndarray:
         """``xdd`` at ``y`` (one RNEA, one CRBA, one Cholesky solve)."""
@@ -97,7 +98,7 @@ class Stepper:
         hs = pin.nonLinearEffects(self._model, self._data, qp, v)
         Ms = pin.crba(self._model, self._data, qp)
         M = self._TT.dot(Ms).dot(self._T)
-        _, sol, info = _dposv(M, f - self._KDT.dot(np.concatenate((y, hs))))
+        _, sol, info = dposv(M, f - self._KDT.dot(np.concatenate((y, hs))))
         if info:
             self._fail(y)
         return sol
@@ -120,11 +121,11 @@ class Stepper:
 
     def _frozen_mass(self, y, f):
         """RK4 with ``M`` factored once at the start of the step (one CRBA, four RNEA), as
-        :func:`mmm.simulation.rk4_step` with ``frozen_mass=True``."""
+        the reference of tests/reference_integrators.py with ``frozen_mass=True``."""
         n, k, hh = self.n, self._k, 0.5 * self.h
         qp, _ = self._qv(y)
         Ms = pin.crba(self._model, self._data, qp)
-        chol, info = _dpotrf(self._TT.dot(Ms).dot(self._T))
+        chol, info = dpotrf(self._TT.dot(Ms).dot(self._T))
         if info:
             self._fail(y)
         model, data, KDT = self._model, self._data, self._KDT
@@ -132,7 +133,7 @@ class Stepper:
         def acc(yi):
             qi, vi = self._qv(yi)
             hs = pin.nonLinearEffects(model, data, qi, vi)
-            return _dpotrs(chol, f - KDT.dot(np.concatenate((yi, hs))))[0]
+            return dpotrs(chol, f - KDT.dot(np.concatenate((yi, hs))))[0]
 
         k[0, :n] = y[n:]
         k[0, n:] = acc(y)
@@ -164,7 +165,7 @@ class Stepper:
             Z = Z + 0.5 * (Z - prev)  # to the step's midpoint
         R = self._R
         R[:, 0] = f - Z[:, N]
-        _, sol, info = _dposv(Z[:, :N].dot(self._T), R)
+        _, sol, info = dposv(Z[:, :N].dot(self._T), R)
         if info:
             self._fail(y)
         A, b = self._A, self._b
@@ -177,71 +178,3 @@ class Stepper:
         w = z + self._h3 * Ad(w)
         w = z + self._h2 * Ad(w)
         return y + self._h1 * w
-
-
-class PlanarMeasure:
-    """``[eps; alpha]`` of a planar arm from its modal coordinates ``delta`` (m) in five numpy
-    calls, the closed form of :func:`mmm.dynamics.measure.deflection_vector`: with ``phi`` the
-    running sum of the bending angles, ``eps = sum_k dx sin(phi_k)`` (stations before the tip)
-    and ``alpha = phi`` at the tip."""
-
-    def __init__(self, fm):
-        nf, n1, dx = fm._planar_measure
-        P = fm._bend.reshape(nf, n1, -1).cumsum(axis=1).reshape(nf * n1, -1)
-        W = np.zeros((2 * nf, nf * n1))
-        S = np.zeros((2 * nf, nf * n1))
-        for i in range(nf):
-            W[i, i * n1 : (i + 1) * n1 - 1] = dx[i]
-            S[nf + i, (i + 1) * n1 - 1] = 1.0
-        self.P, self.W, self.SP = P, W, S @ P
-
-    def __call__(self, delta) -> np.ndarray:
-        return self.W.dot(np.sin(self.P.dot(delta))) + self.SP.dot(delta)
-
-    def batch(self, deltas) -> np.ndarray:
-        """The same for modal coordinates ``deltas`` (T, n_modes) -> (T, n_deflection)."""
-        return np.sin(deltas @ self.P.T) @ self.W.T + deltas @ self.SP.T
-
-
-def planar_tip_map(fm, plane, atol: float = 1e-10):
-    """Batched tip position of the segment model for planar arms, or ``None`` when the closed
-    form does not apply: a function ``X (T, nx) -> tip (T, 2)`` (task coordinates, m).
-
-    Every joint from the root to the tip frame turns about the plane normal, so the tip is
-    ``p_0 + sum_k R(theta_k) r_k`` with ``theta_k`` the running sum of the joint angles and
-    ``r_k`` the joint-to-joint offsets at zero angles.  Checked against Pinocchio's forward
-    kinematics at three random states (``atol`` m) before it is returned."""
-    seg = fm.segments
-    model = seg.model
-    if plane is None or not fm._linear_q:
-        return None
-    data = model.createData()
-    fid = seg.tip_frame
-    chain = [int(j) for j in model.supports[model.frames[fid].parentJoint]][1:]
-    if any(model.nqs[j] != 1 for j in chain):
-        return None
-    cols = np.array([model.idx_qs[j] for j in chain])
-    pin.forwardKinematics(model, data, np.zeros(model.nq))
-    pin.updateFramePlacements(model, data)
-    P = np.array([data.oMi[j].translation for j in chain] + [data.oMf[fid].translation])
-    r = np.diff(P, axis=0) @ plane
-    z = r[:, 0] + 1j * r[:, 1]
-    p0 = P[0] @ plane
-    base = p0[0] + 1j * p0[1]
-    Tq = np.ascontiguousarray(fm.T[cols].T)
-    rng = np.random.default_rng(0)
-    X = rng.uniform(-1, 1, (3, fm.nx)) * np.r_[np.full(fm.nq, 2.0), np.full(fm.n_modes, 0.05)]
-    ref = []
-    for x in X:
-        pin.forwardKinematics(model, data, fm._qp(x))
-        ref.append(pin.updateFramePlacement(model, data, fid).translation @ plane)
-    ref = np.array(ref)
-    for sign in (1.0, -1.0):
-
-        def tips(Xs, sign=sign):
-            w = base + np.exp(1j * sign * np.cumsum(Xs @ Tq, axis=1)) @ z
-            return np.stack((w.real, w.imag), axis=-1)
-
-        if np.abs(tips(X) - ref).max() < atol:
-            return tips
-    return None

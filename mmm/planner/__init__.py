@@ -3,243 +3,35 @@
 :func:`plan` chooses, for every sample of a path, the division point ``p_M`` and the IK
 branches that minimise ``G = a2 * Ie - a1 * Ic`` (the first sample with ``a1 = 1, a2 = 0``),
 then solves the split IK; :func:`plan_baseline` gives the two comparison strategies of the
-paper's Fig. 5.  See docs/planning.md.
+paper's Fig. 5; :class:`Plan` is the result and its files.  See docs/planning.md.
 """
 
-from __future__ import annotations
+from .evaluators import EVALUATORS, make_evaluator
+from .ga import GAOptions, GAResult, run_ga
+from .general_evaluator import GeneralEvaluator
+from .objective import Evaluation, Evaluator, Previous
+from .optimizers import OPTIMIZERS, StepResult
+from .planar_evaluator import PlanarEvaluator
+from .planning import plan, plan_baseline
+from .region import Region, division_region
+from .result import Plan
 
-import math
-import time
-
-import numpy as np
-
-from ..arm import InputError
-from ..errors import MmmError, UnreachableError
-from ..paths import Path, check_reachable
-from ..plan import Plan
-from .baseline import fixed_micro, tip_division
-from .ga import GAOptions
-from .objective import compensability, make_evaluator
-from .optimizers import OPTIMIZERS, de_step, ga_step, grid_step
-from .region import division_region
-
-__all__ = ["GAOptions", "plan", "plan_baseline"]
-
-_GA_KEYS = (
-    "population",
-    "generations",
-    "elite",
-    "crossover",
-    "mutation",
-    "tournament",
-    "islands",
-)
-_COMMON_KEYS = ("bits", "evaluator", "warm_start", "warm_fraction", "first_population")
-_DE_KEYS = ("maxiter", "popsize")
-_VALID = {
-    "ga": _COMMON_KEYS + _GA_KEYS,
-    "grid": ("bits", "evaluator"),
-    "de": ("bits", "evaluator", "warm_start", *_DE_KEYS),
-}
-
-
-def _check_weight(name, v, positive=False) -> float:
-    v = float(v)
-    if not math.isfinite(v) or v < 0 or (positive and v == 0):
-        raise InputError(f"{name} = {v!r}; expected a finite number {'>' if positive else '>='} 0")
-    return v
-
-
-def plan(
-    arm,
-    path: Path,
-    a1: float = 1.0,
-    a2: float = 1.0,
-    lam: float = 2.5,
-    seed: int | np.random.Generator = 0,
-    optimizer: str = "ga",
-    progress=None,
-    **options,
-) -> Plan:
-    """Plan joint trajectories along ``path`` by task space division.
-
-    Minimises ``G = a2 * Ie - a1 * Ic`` per sample (``Ic``: compensability, eq. 32; ``Ie``:
-    energy index against the previous sample, eq. 33, weighted by ``lam``); the first sample
-    uses ``a1 = 1, a2 = 0``.  ``optimizer``: ``"ga"`` (the paper's genetic algorithm),
-    ``"grid"`` (exhaustive search of the same grid) or ``"de"`` (scipy differential
-    evolution).  Options: ``bits`` per coordinate (default 7 planar, 4 spatial), ``evaluator``
-    (``"auto"``, ``"planar"``, ``"general"``), ``warm_start`` (seed each sample from the
-    previous result, default True); GA: ``population`` (48), ``generations`` (100), ``elite``
-    (1), ``crossover`` (0.9), ``mutation`` (0.125 per bit), ``tournament`` (2),
-    ``warm_fraction`` (0.25), ``first_population`` (384, at least population: the cold-started
-    first sample, whose pure-compensability landscape is the most multimodal), ``islands``
-    (True: one sub-population per IK branch combination); DE: ``maxiter`` (100),
-    ``popsize`` (15).  The same ``seed`` gives the same plan.  ``progress``: optional callable
-    ``progress(done, total)``, called after each planned sample with the number of samples
-    done so far (1, 2, ..., N) and N (e.g. a progress bar; it must not raise).  Raises
-    :class:`~mmm.errors.UnreachableError` for a path sample out of reach.
-    """
-    if progress is not None and not callable(progress):
-        raise InputError(f"progress = {progress!r}; expected None or a callable(done, total)")
-    if optimizer not in OPTIMIZERS:
-        raise InputError(f"optimizer = {optimizer!r}; valid: {list(OPTIMIZERS)}")
-    unknown = sorted(set(options) - set(_VALID[optimizer]))
-    if unknown:
-        raise InputError(
-            f"unknown option(s) {unknown} for optimizer {optimizer!r}; valid: "
-            f"{sorted(_VALID[optimizer])}"
-        )
-    a1, a2 = _check_weight("a1", a1), _check_weight("a2", a2)
-    lam = _check_weight("lam", lam, positive=True)
-    if a1 == 0 and a2 == 0:
-        raise InputError("a1 = a2 = 0: the objective is identically zero; give a1 or a2 > 0")
-    check_reachable(arm, path)
-    t_start = time.perf_counter()
-    ev = make_evaluator(arm, options.get("evaluator", "auto"))
-    bits = options.get("bits", 7 if arm.task_dim == 2 else 4)
-    warm_start = bool(options.get("warm_start", True))
-    ga_opts = GAOptions(**{k: options[k] for k in (*_GA_KEYS, "warm_fraction") if k in options})
-    first_pop = int(options.get("first_population", max(384, ga_opts.population)))
-    ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
-    rng = np.random.default_rng(seed)
-    N = len(path)
-    q = np.empty((N, arm.nq))
-    pM = np.empty((N, arm.task_dim))
-    branches = np.empty((N, 2), dtype=int)
-    best_h, mean_h = [], []
-    evaluations = 0
-    prev = None
-    last = None
-    batch_ik = hasattr(ev, "solve_batch")
-    for i, p in enumerate(path.points):
-        region = division_region(arm, p, bits)
-        w1, w2 = (1.0, 0.0) if i == 0 else (a1, a2)
-        warm = last if warm_start else None
-        if optimizer == "ga":
-            fit = ev.fitness_function(region, prev, w1, w2, lam)
-            step = ga_step(fit, region, ga_first if i == 0 else ga_opts, rng, warm=warm)
-        elif optimizer == "grid":
-            step = grid_step(ev.fitness_function(region, prev, w1, w2, lam), region)
-        else:
-            step = de_step(
-                ev,
-                region,
-                prev,
-                w1,
-                w2,
-                lam,
-                rng,
-                maxiter=options.get("maxiter", 100),
-                popsize=options.get("popsize", 15),
-                warm=warm,
-            )
-        pM[i], branches[i] = step.point, step.branch
-        best_h.append(step.best_history)
-        mean_h.append(step.mean_history)
-        evaluations += step.evaluations
-        if batch_ik:
-            prev = ev.previous_from(p, step.point, step.branch)
-        else:
-            q[i] = ev.solve(p, step.point, step.branch, prev)
-            prev = ev.previous(q[i])
-        last = (step.point, step.branch)
-        if progress is not None:
-            progress(i + 1, N)
-    if batch_ik:
-        q = ev.solve_batch(path.points, pM, branches)
-    settings = {
-        "a1": a1,
-        "a2": a2,
-        "lam": lam,
-        "seed": seed if isinstance(seed, int) else None,
-        "optimizer": optimizer,
-        "bits": bits,
-        "evaluator": type(ev).__name__,
-        "warm_start": warm_start,
-        "evaluations": evaluations,
-        "planning_time_s": time.perf_counter() - t_start,
-        "n_macro": arm.n_macro,
-    }
-    if optimizer == "ga":
-        settings.update({k: getattr(ga_opts, k) for k in (*_GA_KEYS, "warm_fraction")})
-        settings["first_population"] = first_pop
-    if optimizer == "de":
-        settings.update({k: options.get(k, d) for k, d in (("maxiter", 100), ("popsize", 15))})
-    return _finish(arm, path, q, pM, branches, np.array(best_h), np.array(mean_h), "full", settings)
-
-
-def _finish(arm, path, q, pM, branches, best_h, mean_h, strategy, settings) -> Plan:
-    """Unwrap, verify the tip on the path, and compute Ic / Ie with the Pinocchio model."""
-    lam = settings.get("lam", 2.5)
-    wrapped = np.array([j.kind == "continuous" for j in arm.joints])
-    q = q.copy()
-    if wrapped.any():
-        q[:, wrapped] = np.unwrap(q[:, wrapped], axis=0)
-    planar = make_evaluator(arm).__class__.__name__ == "PlanarEvaluator"
-    if planar:  # batched planar kinematics (mmm.planar, tested against Pinocchio)
-        ch = arm._planar_chain
-        pts = ch.points(q)
-        tips, divs = pts.tip, pts.division
-        ic = ch.compensability(q, pts)
-    else:
-        tips = np.array([arm.tip(x) for x in q])
-        divs = np.array([arm.division_point(x) for x in q])
-        ic = compensability(arm, q)
-    err = np.linalg.norm(tips - path.points, axis=1)
-    if err.max() > 1e-6:
-        i = int(np.argmax(err))
-        raise MmmError(f"internal: planned sample {i} leaves the tip {err[i]:.3g} m off the path")
-    derr = np.linalg.norm(divs - pM, axis=1)
-    if derr.max() > 1e-6:
-        i = int(np.argmax(derr))
-        raise MmmError(f"internal: sample {i}'s division point is {derr[i]:.3g} m off q's")
-    ie = np.zeros(len(q))
-    if len(q) > 1:
-        d = arm.joint_difference(q[1:], q[:-1])
-        ie[1:] = lam * (d * d) @ arm.weights
-    return Plan(
-        arm_hash=arm.hash,
-        path=path,
-        q=q,
-        division_points=pM,
-        branches=branches,
-        compensability=ic,
-        energy=ie,
-        fitness_history=best_h,
-        mean_fitness_history=mean_h,
-        strategy=strategy,
-        settings=settings,
-    )
-
-
-def plan_baseline(
-    arm, path: Path, strategy: str = "fixed", seed: int = 0, micro_q=None, lam: float = 2.5
-) -> Plan:
-    """A comparison plan (paper Fig. 5): ``"fixed"`` micro held constant (at ``micro_q``; by
-    default the full planner's choice for the first sample, or the stretched micro (zeros)
-    when the macro cannot then reach the whole path), the macro alone tracking; or ``"tip"``:
-    division point on the task point, micro folded, compensating only."""
-    if strategy not in ("fixed", "tip"):
-        raise InputError(f"strategy = {strategy!r}; valid: 'fixed', 'tip'")
-    check_reachable(arm, path)
-    if strategy == "fixed":
-        first = plan(arm, Path(path.points[:1], path.t[:1], path.kind, path.params), seed=seed)
-        q0 = first.q[0].copy()
-        if micro_q is not None:
-            q0[arm.micro_idx] = np.asarray(micro_q, dtype=float)
-            q, br = fixed_micro(arm, path, q0)
-        else:
-            try:
-                q, br = fixed_micro(arm, path, q0)
-            except UnreachableError:
-                # the first sample's micro shape does not let the macro reach the whole path:
-                # hold the micro stretched (all micro angles 0) instead
-                q0[arm.micro_idx] = 0.0
-                q, br = fixed_micro(arm, path, q0)
-        br[:] = (1, 1)
-    else:
-        q, br = tip_division(arm, path)
-    pM = np.array([arm.division_point(x) for x in q])
-    empty = np.zeros((len(path), 0))
-    settings = {"strategy": strategy, "seed": seed, "lam": lam, "n_macro": arm.n_macro}
-    return _finish(arm, path, q, pM, br, empty, empty, strategy, settings)
+__all__ = [
+    "EVALUATORS",
+    "OPTIMIZERS",
+    "Evaluation",
+    "Evaluator",
+    "GAOptions",
+    "GAResult",
+    "GeneralEvaluator",
+    "Plan",
+    "PlanarEvaluator",
+    "Previous",
+    "Region",
+    "StepResult",
+    "division_region",
+    "make_evaluator",
+    "plan",
+    "plan_baseline",
+    "run_ga",
+]

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MmmError, UnreachableError
+from ..errors import InternalError, UnreachableError
+from ..kinematics import TwoLink, solve_two_link
 from ..linalg import damped_pinv, wrap_angle
 
 __all__ = ["fixed_micro", "tip_division"]
@@ -28,7 +29,7 @@ def _macro_newton(arm, q, p, iters: int = 60, tol: float = 1e-12) -> tuple[np.nd
     for _ in range(iters):
         if np.linalg.norm(err) < tol:
             break
-        J = arm.jacobians(q).macro
+        J = arm.jacobians(q).tip_macro
         q[M] += damped_pinv(J, 1e-6).matrix @ err
         err = p - arm.tip(q)
     return q, float(np.linalg.norm(err))
@@ -37,10 +38,8 @@ def _macro_newton(arm, q, p, iters: int = 60, tol: float = 1e-12) -> tuple[np.nd
 def _fixed_two_link(arm, path, q0):
     """Closed form for a planar 2R macro carrying a frozen micro: one effective 2R arm whose
     second link runs from the elbow joint to the tip."""
-    from ..ik import TwoLink, solve_two_link, two_link_models
-
-    macro, _ = two_link_models(arm)
-    ch = arm._planar_chain
+    macro, _ = arm.two_link
+    ch = arm.planar_chain
     k1, k2 = macro.joints
     qz = q0.copy()
     qz[[k1, k2]] = 0.0
@@ -81,13 +80,11 @@ def _fixed_two_link(arm, path, q0):
 
 def fixed_micro(arm, path, q0) -> tuple[np.ndarray, np.ndarray]:
     """Joint trajectory (N, nq) with the micro at ``q0``'s micro angles; returns (q, branches)."""
-    from ..ik import two_link_models
-
-    if arm.plane is not None and two_link_models(arm)[0] is not None:
+    if arm.two_link[0] is not None:
         return _fixed_two_link(arm, path, np.asarray(q0, dtype=float)), np.ones(
             (len(path), 2), dtype=int
         )
-    q = np.empty((len(path), arm.nq))
+    q = np.empty((len(path), arm.n_joints))
     cur = np.asarray(q0, dtype=float).copy()
     for i, p in enumerate(path.points):
         cur, res = _macro_newton(arm, cur, p)
@@ -106,12 +103,9 @@ def fixed_micro(arm, path, q0) -> tuple[np.ndarray, np.ndarray]:
 
 def tip_division(arm, path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Division point on the task point, micro folded; returns (q, branches)."""
-    from ..ik import two_link_models
-    from .region import reach_geometry
-
-    g = reach_geometry(arm)
-    _, micro = two_link_models(arm)
-    q = np.empty((len(path), arm.nq))
+    g = arm.reach_geometry
+    _, micro = arm.two_link
+    q = np.empty((len(path), arm.n_joints))
     prev = None
     for i, p in enumerate(path.points):
         pM = p.copy()
@@ -134,7 +128,7 @@ def tip_division(arm, path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
             qi = arm.ik(p, pM, branch=(branch, 1), q_seed=prev).q
         res = float(np.linalg.norm(arm.tip(qi) - p))
         if res > 1e-6:
-            raise MmmError(
+            raise InternalError(
                 f"tip-division baseline: sample {i} leaves the tip {res:.3g} m off the path"
             )
         q[i] = qi

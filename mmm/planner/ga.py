@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arm import InputError
+from ..errors import InputError
 
 __all__ = ["GAOptions", "GAResult", "default_mutation", "run_ga"]
 

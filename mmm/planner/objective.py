@@ -1,45 +1,51 @@
-"""The planner's objective (brief section 1): minimise ``G = a2 * Ie - a1 * Ic``.
+"""The planner's objective (docs/design.md, "The objective"): minimise ``G = a2 * Ie - a1 * Ic``.
 
 ``Ic`` is the compensability of eq. (32) (larger = less micro motion per unit deflection, so it
 is rewarded) and ``Ie`` the energy index of eq. (33) against the previous sample's
 configuration, with wrapped angle differences (so it is penalised).  The paper prints
 ``G = a1 Ic + a2 Ie`` but calls for compensability to grow with ``a1``; only the signed form is
-consistent with its text and figures (see docs/planning.md).
+consistent with its text and figures.
 
-Two evaluators compute ``G`` for a batch of candidates (division point + IK branches):
+An :class:`Evaluator` computes ``G`` for a batch of candidates (division point + IK branches);
+the registry :data:`mmm.planner.evaluators.EVALUATORS` holds the two implementations:
 
-* :class:`PlanarEvaluator`, for planar arms whose macro and micro are closed-form 2R sub-arms:
-  all of IK, the Jacobians, ``Ic`` and ``Ie`` in closed form on complex numbers (a 2-D vector is
-  one complex number, a rotation one product), about 80 numpy calls per batch whatever its size.
-* :class:`GeneralEvaluator`, for every other arm (spatial arms, numeric sub-arms): batched
-  numeric split IK, then one batched compensability call
-  (:func:`mmm.spatial_ik.batch_compensability`).
+* :class:`~mmm.planner.planar_evaluator.PlanarEvaluator`, for planar arms whose macro and micro
+  are closed-form 2R sub-arms: everything in closed form on complex numbers (the hot path);
+* :class:`~mmm.planner.general_evaluator.GeneralEvaluator`, for every other arm: batched
+  numeric split IK, then the batched compensability of :attr:`mmm.Arm.batch`.
 
-Both agree (tests compare them, and both with :meth:`Arm.compensability` /
-:meth:`Arm.energy`); infeasible candidates (IK failure, joint limits) get ``G = +inf``.
+Both agree (tests compare them, and both with :meth:`mmm.Arm.compensability` /
+:meth:`mmm.Arm.energy`); infeasible candidates (IK failure, joint limits) get ``G = +inf``.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import MmmError
+if TYPE_CHECKING:
+    from ..kinematics import Arm
+    from .region import Region
 
-__all__ = [
-    "Evaluation",
-    "GeneralEvaluator",
-    "PlanarEvaluator",
-    "Previous",
-    "compensability",
-    "make_evaluator",
-]
+__all__ = ["Evaluation", "Evaluator", "Fitness", "Previous"]
+
+#: a batch of genomes (n,) int64 -> objective G (n,)
+Fitness = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Objective terms for a batch: ``fitness`` G, ``compensability`` Ic, ``energy`` Ie (n,)."""
+    """Objective terms for a batch of n candidates.
+
+    Attributes:
+        fitness: ``G = a2 Ie - a1 Ic`` (n,) (``+inf`` where infeasible).
+        compensability: ``Ic`` (n,).
+        energy: ``Ie`` including ``lam`` (n,), rad^2.
+    """
 
     fitness: np.ndarray
     compensability: np.ndarray
@@ -48,441 +54,46 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class Previous:
-    """The previous sample's configuration ``q`` (rad) and evaluator-specific precomputation."""
+    """The previous sample's state, for the energy term of the next sample.
 
-    q: np.ndarray
-    cache: object = None
-
-
-def _c(v) -> complex:
-    return complex(v[0], v[1])
-
-
-def _angle(z):
-    return np.arctan2(z.imag, z.real)
-
-
-class PlanarEvaluator:
-    """Closed-form batched objective for a planar 2R macro + 2R micro (the paper's arm)."""
-
-    @staticmethod
-    def unsupported(arm) -> str | None:
-        """Why this evaluator cannot handle ``arm`` (``None`` when it can)."""
-        from ..ik import two_link_models
-
-        if arm.plane is None:
-            return "the arm is spatial"
-        if not arm.flexible:
-            return "the arm has no flexible link (Ic is infinite)"
-        macro, micro = two_link_models(arm)
-        if macro is None or micro is None:
-            return "a sub-arm is not a planar 2R arm"
-        ch = arm._planar_chain
-        if np.linalg.norm(ch.r0[micro.joints[0]] - ch.div0) > 1e-9:
-            return "the micro's first joint is not at the division point"
-        if macro.joints != (0, 1) or micro.joints != (2, 3) or arm.nq != 4:
-            return "the chain is not macro joints 0, 1 then micro joints 2, 3"
-        for j in arm.joints:
-            if j.kind == "revolute" and (j.upper - j.lower) < 2 * np.pi:
-                return f"joint {j.name!r} has limits (closed form ignores them)"
-        return None
-
-    def __init__(self, arm):
-        why = self.unsupported(arm)
-        if why:
-            raise MmmError(f"PlanarEvaluator cannot handle arm {arm.name!r}: {why}")
-        from ..ik import two_link_models
-
-        self.arm = arm
-        macro, micro = two_link_models(arm)
-        ch = arm._planar_chain
-        self.base = _c(ch.r0[0])
-        self.a, self.b = macro.a, macro.b
-        self.am, self.bm = micro.a, micro.b
-        self.cM = (macro.a**2 - macro.b**2) / 2.0
-        self.cm = (micro.a**2 - micro.b**2) / 2.0
-        self.cab = np.array([[self.cM], [self.cm]])
-        self.aa = np.array([[macro.a**2], [micro.a**2]])
-        # link directions at q = 0: joint 0 -> 1 and joint 1 -> division point
-        seg = [ch.r0[1] - ch.r0[0], ch.div0 - ch.r0[1]]
-        lengths = [macro.a, macro.b]
-        c3, c4 = ch.costs
-        # S and P as linear maps of the rows of B (see terms): c2 for sum w^2 c^2, c0 for
-        # sum w^2 |c|^2.  The eps column n_i = u_i kappa_i (u_i the unit link direction),
-        # rotated by -90 deg like every other column.
-        c2 = np.zeros((2, 8), dtype=complex)
-        c0 = np.zeros((2, 8))
-        for i, k in enumerate(int(j) for j in ch.flex_joint):
-            kappa = -1j * _c(ch.flex_n0[i]) / (_c(seg[k]) / np.linalg.norm(seg[k]))
-            we2, wa2 = ch.eps_weight[i] ** 2, ch.alpha_weight[i] ** 2
-            c2[0, 1 + k] += we2 * kappa**2 / lengths[k] ** 2  # eps: (v_k / |v_k|)^2 kappa^2
-            c0[0, 0] += we2  # |n_i|^2 = 1 (row 0 of B is ones)
-            row = 7 if k == 0 else 6  # alpha column: tip minus the link's tip (x or dm)
-            c2[0, row] += wa2
-            c0[0, row] += wa2
-        c2[1, 6], c2[1, 4] = 1 / c3**2, 1 / c4**2  # micro columns: dm and v4
-        c0[1, 6], c0[1, 4] = 1 / c3**2, 1 / c4**2
-        self.c2, self.c0 = c2, c0
-        self.kweights = arm.weights.astype(float)
-        # per-genome tables (see _genome_tables), shared by every evaluator of this arm
-        tables = getattr(arm, "_planar_genome_tables", None)
-        if tables is None:
-            tables = {}
-            arm._planar_genome_tables = tables
-        self._tables = tables
-        # fitness_function treats rows 1, 2, 5, 7 (v1, v2, d, x) as the p-dependent ones and
-        # needs P free of them, and S's |c|^2 sum free of all but x
-        if abs(c2[1, [1, 2, 5, 7]]).any() or c0[1, [1, 2, 5, 7]].any() or c0[0, [1, 2, 5]].any():
-            raise MmmError("internal: P or S's |c|^2 sum depends on a macro row")
-        if abs(c2[0, 5]):
-            raise MmmError("internal: S depends on the base -> division point row")
-
-    @staticmethod
-    def sides(branches) -> np.ndarray:
-        """Complex elbow sides for IK branches (+-1): ``-1j * branch``."""
-        return -1j * np.asarray(branches, dtype=float)
-
-    def previous(self, q_prev) -> Previous:
-        q_prev = self.arm.check_q(q_prev, "q_prev")
-        pts = self.arm._planar_chain.points(q_prev)
-        P = [_c(x) for x in pts.joints] + [_c(pts.tip)]
-        v = [P[k + 1] - P[k] for k in range(4)]
-        z = [v[0]] + [v[k] * np.conj(v[k - 1]) for k in (1, 2, 3)]
-        return Previous(q_prev, np.array([np.conj(x) / abs(x) for x in z])[:, None])
-
-    def terms(self, p: complex, pM, sides, prev: Previous | None):
-        """(Ic, Ie / lam) for complex division points ``pM`` (n,) and complex elbow sides
-        ``sides`` (2, n) (macro, micro; see :meth:`sides`).
-
-        Both sub-arm IKs (eqs. 17-18) in one pass on (2, n) arrays: for a 2R arm from ``o``
-        to ``t`` with links ``a``, ``b``, ``d = t - o`` and the elbow at ``o + d (u + s h)``,
-        ``u = 1/2 + (a^2 - b^2) / (2 |d|^2)``, ``h = sqrt(a^2 / |d|^2 - u^2)``, ``s = +-i``.
-        """
-        B = self._geometry(p, pM, sides)
-        ic = self._ic(B)
-        if prev is None:
-            return ic, None
-        # wrapped joint differences: angle of (relative link orientation) / (previous one)
-        Z = B[1:5] * B[0:4].conj()
-        Z *= prev.cache
-        dq = np.arctan2(Z.imag, Z.real)
-        return ic, self.kweights @ (dq * dq)
-
-    def _geometry(self, p, pM, sides):
-        """Rows 1, v1 (base->e), v2 (e->pM), v3 (pM->w), v4 (w->p), d (base->pM), dm (pM->p),
-        x (e->p) of both sub-arm IKs (complex, (8, n))."""
-        n = pM.shape[0]
-        B = np.empty((8, n), dtype=complex)
-        B[0] = 1.0
-        D = B[5:7]
-        np.subtract(pM, self.base, out=B[5])
-        np.subtract(p, pM, out=B[6])
-        r2 = (D * D.conj()).real
-        u = 0.5 + self.cab / r2
-        h = np.sqrt(np.maximum(self.aa / r2 - u * u, 0.0))
-        np.multiply(D, u + sides * h, out=B[1:5:2])
-        np.subtract(D, B[1:5:2], out=B[2:5:2])
-        np.add(B[6], B[2], out=B[7])
-        return B
-
-    def _ic(self, B):
-        """Ic of eq. (32) in closed form.
-
-        With ``Jt = T_m Jm^-1 Jd T_delta^-1``, the eigenvalues of ``Jt Jt^T`` are those of
-        ``S P^-1`` (``S = Jd W^2 Jd^T``, ``P = Jm T_m^-2 Jm^T``), the roots of
-        ``det(S - lambda P) = 0``; so ``Ic = 1 / lambda_max = 2 det P / (tau + sqrt(tau^2 -
-        4 det P det S))`` with ``tau = S11 P22 + S22 P11 - 2 S12 P12``.  A 2x2 ``sum_j w_j^2
-        c_j c_j^T`` is held as ``(sum w^2 |c|^2, sum w^2 c^2)`` (complex ``c``), which makes
-        both linear in the rows of ``B`` squared and turns determinants and ``tau`` into
-        complex products.  All columns may be rotated together (here by -90 deg), which
-        changes no eigenvalue.  ``Ic -> 0`` as the micro becomes singular (``det P -> 0``).
-        """
-        sq = self.c2 @ (B * B)  # (2, n): sum w^2 c^2 for S and P
-        ab = self.c0 @ (B * B.conj()).real  # (2, n): sum w^2 |c|^2
-        det = ab * ab - (sq * sq.conj()).real  # 4 det S, 4 det P
-        tau = ab[0] * ab[1] - (sq[0] * sq[1].conj()).real  # 2 tau
-        d_p = det[1]
-        return d_p / (tau + np.sqrt(np.maximum(tau * tau - det[0] * d_p, 0.0)) + 1e-300)
-
-    def _genome_tables(self, region) -> dict:
-        """Per-genome constants of ``region``'s encoding (cached per cell layout): everything
-        that depends only on the cell's offset ``p_M - p`` and the branch bits, not on ``p``.
-
-        The micro's IK (``p_M -> p``) and with it ``P`` (det, the ``|c|^2`` and ``c^2`` sums),
-        the micro-only parts of ``S`` and the micro joint's ``z4`` are the same for every task
-        point; only the macro's IK depends on ``p``.  Tables are indexed by genome (all
-        ``2^genome_bits`` codes, legal or not).
-        """
-        g = region.geometry
-        key = (region.bits, region.dim, region.branch_bits, g.micro_min, g.micro_max)
-        hit = self._tables.get(key)
-        if hit is not None:
-            return hit
-        nbr = region.n_branches
-        rel = region.centres - region.point
-        off = np.repeat(rel[:, 0] + 1j * rel[:, 1], nbr)  # (no BLAS call: it wakes threads)
-        sides = self.sides(region.branches_of(np.arange(len(off))).T)  # (2, n_genomes)
-        dm = -off  # pM -> p
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r2 = (dm * dm.conj()).real
-            u = 0.5 + self.cm / r2
-            h = np.sqrt(np.maximum(self.am**2 / r2 - u * u, 0.0))
-        v3 = dm * (u + sides[1] * h)
-        v4 = dm - v3
-        rows = {0: np.ones_like(off), 3: v3, 4: v4, 6: dm}  # the p-independent rows of B
-        sq = [sum(self.c2[s, r] * x * x for r, x in rows.items()) for s in (0, 1)]
-        ab = [sum(self.c0[s, r] * (x * x.conj()).real for r, x in rows.items()) for s in (0, 1)]
-        t = {
-            "off": off,
-            "neg_branch": (-region.branches_of(np.arange(len(off)))[:, 0]).astype(float),
-            "v3": v3,
-            "v4": v4,
-            "sq_s": sq[0],
-            "ab_s": ab[0],
-            "sq_p_conj": sq[1].conj(),
-            "ab_p": ab[1],
-            "det_p": ab[1] * ab[1] - (sq[1] * sq[1].conj()).real,  # 4 det P
-        }
-        self._tables[key] = t
-        return t
-
-    #: largest number of genomes (2^genome_bits) given per-genome lookup tables (~150 B each)
-    TABLE_LIMIT = 1 << 18
-
-    def _plain_fitness(self, region, prev, a1, a2, lam):
-        """:meth:`fitness_function` without lookup tables (for very fine grids)."""
-        p = complex(region.point[0], region.point[1])
-        use_e = prev is not None and a2 != 0
-
-        def fitness(genomes):
-            pts = region.division_points(genomes)
-            sides = self.sides(region.branches_of(genomes).T)
-            ic, ie = self.terms(p, pts[:, 0] + 1j * pts[:, 1], sides, prev if use_e else None)
-            return a2 * lam * ie - a1 * ic if use_e else -a1 * ic
-
-        return fitness
-
-    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
-        """A callable genomes (n,) -> G (n,) for the GA (the hot path).
-
-        The same closed form as :meth:`terms`, arranged for small batches (whose cost is
-        numpy's per-call overhead): per-genome lookup tables (:meth:`_genome_tables`) replace
-        the micro IK and the micro-only terms, the macro IK and the joint-angle chain are
-        computed on 1-D arrays and one reused (6, n) buffer; about 40 numpy calls per batch.
-        Regions with more than ``TABLE_LIMIT`` genomes (over 8 bits per coordinate) skip the
-        tables (their memory) and use :meth:`terms` directly.
-        """
-        if (1 << region.genome_bits) > self.TABLE_LIMIT:
-            return self._plain_fitness(region, prev, a1, a2, lam)
-        t = self._genome_tables(region)
-        off, nbranch, v3t, v4t = t["off"], t["neg_branch"], t["v3"], t["v4"]
-        sq_s, ab_s, sq_pc, ab_p, det_p = (
-            t[k] for k in ("sq_s", "ab_s", "sq_p_conj", "ab_p", "det_p")
-        )
-        # scalars as 0-d arrays: numpy's scalar-operand path costs ~0.5 us more per call
-        pb = np.array(complex(region.point[0], region.point[1]) - self.base)  # base -> p
-        cM, aM2 = np.array(self.cM), np.array(self.a**2)
-        has_cM = self.cM != 0
-        half, quarter, zero, tiny = np.array(0.5), np.array(0.25), np.array(0.0), np.array(1e-300)
-        k_sq = np.array([self.c2[0, 1], self.c2[0, 2], 0.0, 0.0, self.c2[0, 7]])
-        k_ab = np.array(self.c0[0, 7])
-        scale_ab = float(k_ab) != 1.0
-        use_e = prev is not None and a2 != 0
-        cache = prev.cache if use_e else None
-        ka = a2 * lam * self.kweights  # fold a2 * lam into the joint weights
-        neg_a1 = np.array(-float(a1))
-        a1_is_1 = float(a1) == 1.0
-        buffers: dict = {}
-
-        def fitness(genomes):
-            n = genomes.shape[0]
-            buf = buffers.get(n)
-            if buf is None:
-                # rows: 1, v1 (base->e), v2 (e->pM), v3 (pM->w), v4 (w->p), x (e->p), w (elbow
-                # factor), then the four relative link orientations Z
-                buf = buffers[n] = np.empty((11, n), dtype=complex)
-                buf[0] = 1.0
-                buf[6] = 0.5
-            B, w, Z = buf[:6], buf[6], buf[7:]
-            D = off[genomes] + pb  # base -> pM
-            r2 = (D * D.conj()).real
-            hh = aM2 / r2
-            if has_cM:
-                u = np.add(cM / r2, half, out=w.real)
-                hh -= u * u
-            else:
-                hh -= quarter
-            # elbow at base + D (u + s h), s = -i branch: w = u - i branch h
-            np.multiply(nbranch[genomes], np.sqrt(np.maximum(hh, zero)), out=w.imag)
-            v1 = np.multiply(D, w, out=B[1])
-            np.subtract(D, v1, out=B[2])
-            B[3] = v3t[genomes]
-            B[4] = v4t[genomes]
-            x = np.subtract(pb, v1, out=B[5])
-            W = B[1:6]
-            sq = np.dot(k_sq, W * W)
-            sq += sq_s[genomes]
-            ab = (x * x.conj()).real
-            if scale_ab:
-                ab *= k_ab
-            ab += ab_s[genomes]
-            dp = det_p[genomes]
-            tau = ab * ab_p[genomes]
-            tau -= (sq * sq_pc[genomes]).real
-            disc = ab * ab
-            disc -= (sq * sq.conj()).real
-            disc *= dp
-            np.subtract(tau * tau, disc, out=disc)
-            den = np.sqrt(np.maximum(disc, zero, out=disc), out=disc)
-            den += tau
-            den += tiny
-            if not use_e:
-                return np.divide(dp, den, out=den) * neg_a1
-            np.multiply(B[1:5], B[0:4].conj(), out=Z)
-            Z *= cache
-            dq = np.arctan2(Z.imag, Z.real)
-            e = np.dot(ka, dq * dq)
-            if a1_is_1:
-                return e - np.divide(dp, den, out=den)
-            return e + np.divide(dp, den, out=den) * neg_a1
-
-        return fitness
-
-    def solve(self, p, point, branch, prev) -> np.ndarray:
-        """The configuration (closed-form split IK, :meth:`Arm.ik`) of one candidate."""
-        seed = prev.q if prev is not None else None
-        return self.arm.ik(p, point, branch=tuple(int(b) for b in branch), q_seed=seed).q
-
-    def solve_batch(self, points, division_points, branches) -> np.ndarray:
-        """Closed-form split IK (eqs. 17-18, :func:`mmm.ik.solve_two_link`) for many rows:
-        task points, division points (N, 2) m, branches (N, 2) -> q (N, 4) rad."""
-        from ..ik import solve_two_link, two_link_models
-
-        arm = self.arm
-        macro, micro = two_link_models(arm)
-        ch = arm._planar_chain
-        P, PM = np.asarray(points, dtype=float), np.asarray(division_points, dtype=float)
-        br = np.asarray(branches)
-        q = np.zeros((len(P), arm.nq))
-        k1, k2 = macro.joints
-        seg = ch.r0[k2] - ch.r0[k1]
-        q[:, k1], q[:, k2], miss_M = solve_two_link(
-            macro, ch.r0[k1], np.arctan2(seg[1], seg[0]), PM, br[:, 0]
-        )
-        pts = ch.points(q)
-        m1, m2 = micro.joints
-        seg = ch.r0[m2] - ch.r0[m1]
-        phi = pts.theta[:, m1] - ch.signs[m1] * q[:, m1] + np.arctan2(seg[1], seg[0])
-        q[:, m1], q[:, m2], miss_m = solve_two_link(micro, pts.joints[:, m1], phi, P, br[:, 1])
-        bad = np.flatnonzero((miss_M > 1e-9) | (miss_m > 1e-9))
-        if bad.size:
-            i = int(bad[0])
-            raise MmmError(
-                f"internal: division point {PM[i].tolist()} for task point {P[i].tolist()} "
-                f"is out of the sub-arms' reach by {max(miss_M[i], miss_m[i]):.3g} m"
-            )
-        return q
-
-    def previous_from(self, p, point, branch) -> Previous:
-        """:meth:`previous` computed from a candidate's geometry (no IK; ``q`` left None)."""
-        pM = np.array([complex(point[0], point[1])])
-        sides = self.sides(np.asarray(branch, dtype=float))[:, None]
-        B = self._geometry(complex(p[0], p[1]), pM, sides)
-        v = B[1:5, 0]
-        z = np.array([v[0], v[1] * np.conj(v[0]), v[2] * np.conj(v[1]), v[3] * np.conj(v[2])])
-        return Previous(None, (np.conj(z) / np.abs(z))[:, None])
-
-    def evaluate_points(self, p, points, branches, prev, a1, a2, lam) -> Evaluation:
-        """Objective terms at arbitrary division points (n, 2) m and branches (n, 2)."""
-        points = np.atleast_2d(points)
-        branches = np.atleast_2d(branches)
-        pM = points[:, 0] + 1j * points[:, 1]
-        ic, ie = self.terms(complex(p[0], p[1]), pM, self.sides(branches.T), prev)
-        ie = np.zeros_like(ic) if ie is None else lam * ie
-        return Evaluation(a2 * ie - a1 * ic, ic, ie)
-
-
-def compensability(arm, q) -> np.ndarray:
-    """``Ic`` (eq. 32) of configurations ``q`` (n, nq): one batched
-    :func:`mmm.spatial_ik.batch_compensability` call when the micro is square (``n_micro ==
-    task_dim``, the case it handles), else :meth:`Arm.compensability` row by row."""
-    q = np.asarray(q, dtype=float).reshape(-1, arm.nq)
-    if len(q) and arm.n_micro == arm.task_dim:
-        from ..spatial_ik import batch_compensability
-
-        return np.asarray(batch_compensability(arm, q), dtype=float)
-    return np.array([arm.compensability(x) for x in q], dtype=float)
-
-
-class GeneralEvaluator:
-    """Objective through the Pinocchio-backed :class:`Arm` (any arm): batched numeric split IK
-    (:func:`mmm.spatial_ik.batch_split_ik`, seeded with the previous configuration; for the
-    first sample, which has none, with the ``"coarse"`` seed grid), then one batched
-    :func:`compensability` call and the eq. (33) energy with wrapped differences.
+    Attributes:
+        q: its configuration (n_joints,) rad, or ``None`` where the evaluator did not need to
+            solve it (the planar evaluator solves the whole path at the end).
+        cache: evaluator-specific precomputation.
     """
 
-    def __init__(self, arm):
-        self.arm = arm
+    q: np.ndarray | None
+    cache: Any = None
 
+
+class Evaluator(ABC):
+    """Computes the objective for one arm; one instance serves one planning run."""
+
+    arm: Arm
+
+    @abstractmethod
     def previous(self, q_prev) -> Previous:
-        return Previous(self.arm.check_q(q_prev, "q_prev"))
+        """The :class:`Previous` of a configuration ``q_prev`` (n_joints,) rad."""
 
-    def _ik(self, p, points, branches, prev):
-        from ..spatial_ik import batch_split_ik
+    @abstractmethod
+    def fitness_function(
+        self, region: Region, prev: Previous | None, a1: float, a2: float, lam: float
+    ) -> Fitness:
+        """A callable genomes -> ``G`` over ``region`` (the optimisers' hot path)."""
 
-        seed = prev.q if prev is not None else self.arm.neutral()
-        P = np.repeat(np.asarray(p)[None], len(points), 0)
-        # warm (previous sample) seed: the fast 2-seed search; cold first sample: coarse grid
-        search = "fast" if prev is not None else "coarse"
-        return batch_split_ik(self.arm, P, points, branches, seed, search=search)
+    @abstractmethod
+    def evaluate_points(
+        self, p, points, branches, prev: Previous | None, a1: float, a2: float, lam: float
+    ) -> Evaluation:
+        """Objective terms at arbitrary division points (n, task_dim) m and branches (n, 2)."""
 
-    def solve(self, p, point, branch, prev) -> np.ndarray:
-        """The configuration the objective was evaluated at (same IK as :meth:`evaluate_points`)."""
-        r = self._ik(p, np.asarray(point)[None], np.asarray(branch)[None], prev)
-        if r.ok[0] and r.residual[0] < 1e-9:
-            return r.q[0]
-        seed = prev.q if prev is not None else None
-        return self.arm.ik(p, point, branch=tuple(int(b) for b in branch), q_seed=seed).q
+    @abstractmethod
+    def commit(self, p, point, branch, prev: Previous | None) -> Previous:
+        """Accept ``point``/``branch`` as the plan at task point ``p``: the next sample's
+        :class:`Previous` (with ``q`` when this evaluator solved it)."""
 
-    def evaluate_points(self, p, points, branches, prev, a1, a2, lam) -> Evaluation:
-        arm = self.arm
-        points = np.atleast_2d(points)
-        branches = np.atleast_2d(branches)
-        n = len(points)
-        r = self._ik(p, points, branches, prev)
-        ok = r.ok & (r.residual < 1e-9)
-        ic = np.full(n, np.nan)
-        ie = np.zeros(n)
-        ic[ok] = compensability(arm, r.q[ok])
-        if prev is not None:
-            d = arm.joint_difference(r.q, prev.q)
-            ie = lam * (d * d) @ arm.weights
-        ie = np.where(ok, ie, np.nan)
-        fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
-        return Evaluation(fit, ic, ie)
-
-    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
-        p = region.point
-        a2 = a2 if prev is not None else 0.0
-
-        def fitness(genomes):
-            g = np.asarray(genomes)
-            uniq, inv = np.unique(g, return_inverse=True)
-            ev = self.evaluate_points(
-                p, region.division_points(uniq), region.branches_of(uniq), prev, a1, a2, lam
-            )
-            return ev.fitness[inv]
-
-        return fitness
-
-
-def make_evaluator(arm, kind: str = "auto"):
-    """``"planar"`` (closed form, batched), ``"general"`` (numeric IK, any arm) or
-    ``"auto"`` (planar whenever the arm allows it)."""
-    if kind == "auto":
-        kind = "planar" if PlanarEvaluator.unsupported(arm) is None else "general"
-    if kind == "planar":
-        return PlanarEvaluator(arm)
-    if kind == "general":
-        return GeneralEvaluator(arm)
-    raise MmmError(f"evaluator = {kind!r}; valid: 'auto', 'planar', 'general'")
+    @abstractmethod
+    def configurations(self, points, division_points, branches) -> np.ndarray:
+        """Joint trajectory (N, n_joints) rad of committed candidates (task points and
+        division points (N, task_dim) m, branches (N, 2)), for samples whose ``q`` was not
+        solved during planning."""

@@ -19,52 +19,21 @@ individual in the population; legal codes are left unchanged.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
-from ..errors import UnreachableError
+from ..errors import InputError, UnreachableError
+from ..kinematics import ReachGeometry
 
-__all__ = ["ReachGeometry", "Region", "division_region", "reach_geometry"]
+if TYPE_CHECKING:
+    from ..kinematics import Arm
+
+__all__ = ["Region", "division_region"]
 
 _TOL = 1e-12
-
-
-@dataclass(frozen=True)
-class ReachGeometry:
-    """Macro base (task coordinates, m) and the sub-arm reach radii (m) of eqs. 19-20;
-    ``branch_bits`` = (macro, micro): 1 for a non-redundant sub-arm (two IK branches: the
-    elbow sign of a planar 2R arm, the aspect of a numeric one, see :mod:`mmm.spatial_ik`)."""
-
-    base: np.ndarray
-    macro_min: float
-    macro_max: float
-    micro_min: float
-    micro_max: float
-    branch_bits: tuple[int, int]
-
-
-def reach_geometry(arm) -> ReachGeometry:
-    """Reach radii and macro base of ``arm`` (cached on the arm)."""
-    cached = getattr(arm, "_reach_geometry_cache", None)
-    if cached is not None:
-        return cached
-    import pinocchio as pin
-
-    r = arm.reach()
-    data = arm.model.createData()
-    pin.framesForwardKinematics(arm.model, data, arm.to_pin(arm.neutral()))
-    base = arm.to_task(data.oMi[arm.joints[int(arm.macro_idx[0])].joint_id].translation)
-    g = ReachGeometry(
-        base=np.asarray(base, dtype=float),
-        macro_min=float(r.macro_min),
-        macro_max=float(r.macro_max),
-        micro_min=float(r.micro_min),
-        micro_max=float(r.micro_max),
-        branch_bits=(int(arm.n_macro == arm.task_dim), int(arm.n_micro == arm.task_dim)),
-    )
-    arm._reach_geometry_cache = g
-    return g
 
 
 @dataclass(frozen=True)
@@ -84,6 +53,7 @@ class Region:
     repair_table: np.ndarray
     branch_bits: tuple[int, int]
     geometry: ReachGeometry
+    shared_genome_table: np.ndarray | None = None
 
     @property
     def dim(self) -> int:
@@ -152,16 +122,15 @@ class Region:
         inside = (g >= 0) & (g < (len(self.legal) << self.n_branch_bits))
         return inside & self.legal[np.where(inside, g >> self.n_branch_bits, 0)]
 
-    @property
+    @cached_property
     def genome_repair_table(self) -> np.ndarray:
-        """:meth:`repair` as one lookup table over all ``2^genome_bits`` genomes (cached)."""
-        t = self.__dict__.get("_genome_table")
-        if t is None:
-            nb = self.n_branch_bits
-            low = np.arange(1 << nb, dtype=np.int64)
-            t = ((self.repair_table << nb)[:, None] | low).ravel()
-            object.__setattr__(self, "_genome_table", t)
-        return t
+        """:meth:`repair` as one lookup table over all ``2^genome_bits`` genomes (cached; shared
+        between regions with the same cell layout when ``shared_genome_table`` is given)."""
+        if self.shared_genome_table is not None:
+            return self.shared_genome_table
+        nb = self.n_branch_bits
+        low = np.arange(1 << nb, dtype=np.int64)
+        return ((self.repair_table << nb)[:, None] | low).ravel()
 
     def repair(self, genomes) -> np.ndarray:
         """Map every genome onto the nearest legal cell, keeping its branch bits (identity on
@@ -255,19 +224,17 @@ def _repair_table(mask: np.ndarray, bits: int, dim: int) -> np.ndarray:
     return encode[nearest[decode]].astype(np.int64)
 
 
-def division_region(arm, p, bits: int = 7) -> Region:
+def division_region(arm: Arm, p, bits: int = 7) -> Region:
     """The discretised division region of task point ``p`` (m) with ``bits`` per coordinate.
 
     Raises :class:`UnreachableError` when no cell centre is legal (``p`` out of reach, or the
     region thinner than a cell: use more bits).
     """
-    if int(bits) != bits or not 1 <= bits <= 12:
-        from ..arm import InputError
-
+    if isinstance(bits, bool) or int(bits) != bits or not 1 <= bits <= 12:
         raise InputError(f"bits = {bits!r}; expected an integer in [1, 12] per coordinate")
     bits = int(bits)
     p = arm.check_point(p, "task point")
-    g = reach_geometry(arm)
+    g = arm.reach_geometry
     dim = arm.task_dim
     off, disc_mask, _ = _offsets(g, bits, dim)
     centres = p + off
@@ -311,7 +278,6 @@ def division_region(arm, p, bits: int = 7) -> Region:
         repair_table=table,
         branch_bits=g.branch_bits,
         geometry=g,
+        shared_genome_table=genome_table,
     )
-    if genome_table is not None:
-        object.__setattr__(region, "_genome_table", genome_table)
     return region

@@ -1,22 +1,28 @@
-"""Viewer internals: deflected beam shapes, the meshcat scene and meshcat windows.
+"""The meshcat viewer: :func:`view` (an arm, a plan, a simulation in the browser), beam drawing,
+the scene, meshcat windows without a long-lived server, headless screenshots."""
 
-The public entry point is :func:`mmm.view`.
-"""
-
-from .deflection import Deflection, beam_points, beam_transform, quasi_static_deflection, shape
-from .scene import Frames, SceneInfo, build_scene, visual_model
+from .beam import beam_points, beam_transform, shape
+from .browser import find_chromium, screenshot
+from .scene import CompensatedTrack, Frames, SceneInfo, build_scene, compensate_track, visual_model
+from .viewing import View, auto_exaggeration, open_in_browser, view
 from .window import RecordingWindow, ServerWindow
 
 __all__ = [
-    "Deflection",
+    "CompensatedTrack",
     "Frames",
     "RecordingWindow",
     "SceneInfo",
     "ServerWindow",
+    "View",
+    "auto_exaggeration",
     "beam_points",
     "beam_transform",
     "build_scene",
-    "quasi_static_deflection",
+    "compensate_track",
+    "find_chromium",
+    "open_in_browser",
+    "screenshot",
     "shape",
+    "view",
     "visual_model",
 ]

@@ -12,13 +12,11 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-__all__ = ["BrowserError", "find_chromium", "screenshot"]
+from ..errors import BrowserError, InternalError
+
+__all__ = ["find_chromium", "screenshot"]
 
 _NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
-
-
-class BrowserError(RuntimeError):
-    """Chromium is missing or failed to render the page."""
 
 
 def find_chromium() -> str | None:
@@ -52,7 +50,7 @@ def screenshot(
         except BrowserError:
             if attempt == attempts - 1:
                 raise
-    raise AssertionError("unreachable")  # pragma: no cover
+    raise InternalError("screenshot: no attempt was made")  # pragma: no cover
 
 
 def _screenshot(html, png, budget_ms, size, timeout, chromium) -> Path:

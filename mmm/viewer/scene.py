@@ -5,19 +5,24 @@ The rigid geometry is the URDF's visual ``GeometryModel`` loaded through Pinocch
 flexible link's tip displaced by its ``eps``/``alpha`` times the exaggeration factor) and recorded
 as a meshcat animation (one keyframe per frame, slider in the viewer's "Animations" panel).
 A flexible link is drawn as a chain of short boxes along its deflected cubic shape
-(:mod:`mmm.viewer.deflection`); its undeformed URDF visual stays as a translucent ghost.
+(:mod:`mmm.viewer.beam`); its undeformed URDF visual stays as a translucent ghost.
 """
 
 from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from .deflection import beam_points, beam_transform
+from .beam import beam_points, beam_transform
 from .window import RecordingWindow
+
+if TYPE_CHECKING:
+    from ..kinematics import Arm
 
 __all__ = [
     "CompensatedTrack",
@@ -61,38 +66,17 @@ class SceneInfo:
     center: np.ndarray
 
 
-def visual_model(arm) -> pin.GeometryModel:
+def visual_model(arm: Arm) -> pin.GeometryModel:
     """The URDF's visual ``GeometryModel`` (meshes resolved with ``arm.package_dirs`` and the
     URDF's folder)."""
     dirs = list(arm.package_dirs)
     if arm.urdf_path:
-        from pathlib import Path
-
         dirs.append(str(Path(arm.urdf_path).resolve().parent))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return pin.buildGeomFromUrdfString(
             arm.model, arm.urdf_xml, pin.GeometryType.VISUAL, package_dirs=dirs
         )
-
-
-class _DeflectedKinematics:
-    """Forward kinematics with each flexible tip displaced (same convention as mmm.Arm)."""
-
-    def __init__(self, arm):
-        self.arm = arm
-        self.model = pin.Model(arm.model)
-        self.data = self.model.createData()
-
-    def forward(self, q, eps, alpha):
-        arm = self.arm
-        for i, f in enumerate(arm.flexible):
-            X = beam_transform(f, f.length, eps[i], alpha[i])
-            self.model.jointPlacements[f.tip_joint_id] = (
-                X * arm.model.jointPlacements[f.tip_joint_id]
-            )
-        pin.forwardKinematics(self.model, self.data, arm.to_pin(q))
-        return self.data.oMi
 
 
 def _segment_frames(P: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
@@ -212,7 +196,7 @@ def _disc_rotation(normal) -> np.ndarray:
 
 
 def build_scene(
-    arm,
+    arm: Arm,
     frames: Frames,
     fps: float = 30.0,
     segments: int = 12,
@@ -298,7 +282,6 @@ def build_scene(
     )
 
     # animation
-    kin = _DeflectedKinematics(arm)
     anim = Animation(default_framerate=fps)
     disc_R = _disc_rotation(normal)
     nf = len(frames.t)
@@ -307,7 +290,7 @@ def build_scene(
         # frame 0 is also the static pose (shown before / without the animation)
         fr = _Both(anim.at_frame(vis, round(frames.t[k] * fps)), vis if k == pose_frame else None)
         q = frames.q[k]
-        oMi = kin.forward(q, frames.eps[k], frames.alpha[k])
+        oMi = arm.deflected_joint_placements(q, frames.eps[k], frames.alpha[k])
         for gi, g in enumerate(geom.geometryObjects):
             j = g.parentJoint
             if j in flex_of and gi not in beams:
@@ -328,7 +311,7 @@ def build_scene(
             for j, T in enumerate(_segment_frames(Pw, n1w)):
                 fr[f"beams/{f.link}/{j:02d}"].set_transform(T)
             points.extend(Pw)
-        p_div = _frame_world(arm, kin, arm.division_frame, frames.eps[k], frames.alpha[k])
+        p_div = _frame_world(arm, oMi, arm.division_frame, frames.eps[k], frames.alpha[k])
         T = np.eye(4)
         T[:3, 3] = p_div
         fr["overlays/division_point"].set_transform(T)
@@ -380,10 +363,12 @@ class _Both:
             self.static.set_transform(T)
 
 
-def _frame_world(arm, kin: _DeflectedKinematics, frame: str, eps, alpha) -> np.ndarray:
-    """World position (m) of a model frame on the deflected arm (after ``kin.forward``)."""
+def _frame_world(arm: Arm, oMi, frame: str, eps, alpha) -> np.ndarray:
+    """World position (m) of a model frame on the deflected arm whose joint placements are
+    ``oMi`` (:meth:`mmm.Arm.deflected_joint_placements`); frames along a flexible link ride on
+    its drawn (cubic) shape."""
     fr = arm.model.frames[arm.model.getFrameId(frame)]
-    M = kin.data.oMi[fr.parentJoint]
+    M = oMi[fr.parentJoint]
     for i, f in enumerate(arm.flexible):
         if f.joint_id == fr.parentJoint:
             s = float(np.clip(f.beam_rotation[:, 0] @ fr.placement.translation, 0, f.length))
@@ -428,75 +413,53 @@ class CompensatedTrack:
 
 
 def compensate_track(
-    arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60, stop_on_failure: bool = False
-):
+    arm: Arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60, stop_on_failure: bool = False
+) -> CompensatedTrack:
     """Micro joints putting the deflected arm's tip back on the rigid tip, frame after frame.
 
-    Exact compensation (the converged form of eq. 11) by damped Gauss-Newton on the deflected
-    kinematics, warm-started from the previous frame's correction and, when that fails, by
-    continuation in the deflection (scaled 1/4, 1/2, 3/4, 1), so that large drawn (exaggerated)
-    deflections stay on the compensated branch.  Frames the micro cannot compensate keep the
-    uncompensated angles (``ok`` is False there); ``stop_on_failure`` returns at the first
-    such frame (the later frames are then left uncompensated and not ``ok``).
-    """
-    import pinocchio as pin
+    Exact compensation (the converged form of eq. 11, :meth:`mmm.Arm.compensate` with
+    ``iterations`` Newton steps), warm-started from the previous frame's correction and, when
+    that fails, by continuation in the deflection (scaled 1/4, 1/2, 3/4, 1), so that large drawn
+    (exaggerated) deflections stay on the compensated branch.
 
-    kin = _DeflectedKinematics(arm)
-    fid = arm.model.getFrameId(arm.tip_frame)
+    Args:
+        arm: the arm.
+        q: joint angles per frame (F, n_joints), rad.
+        eps, alpha: drawn deflections per frame (F, ...) (m, rad).
+        tol: residual (m) under which a frame counts as compensated.
+        iterations: Newton steps per attempt.
+        stop_on_failure: return at the first frame the micro cannot compensate (the later
+            frames are then left uncompensated and not ``ok``).
+
+    Returns:
+        A :class:`CompensatedTrack`; frames the micro cannot compensate keep the uncompensated
+        angles (``ok`` is False there).
+    """
     micro = arm.micro_idx
-    v_micro = np.array([arm.joints[i].idx_v for i in micro], dtype=int)
-    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     q = np.asarray(q, dtype=float)
     out = q.copy()
     res = np.zeros(len(q))
     ok = np.zeros(len(q), dtype=bool)
 
-    def tip(qk, e, a):
-        kin.forward(qk, e, a)
-        pin.updateFramePlacement(kin.model, kin.data, fid)
-        return kin.data.oMf[fid].translation.copy()
-
-    def solve(qk, target, e, a):
-        qk = qk.copy()
-        r = target - tip(qk, e, a)
-        for _ in range(iterations):
-            if np.linalg.norm(r) < tol:
-                break
-            J = pin.computeFrameJacobian(kin.model, kin.data, arm.to_pin(qk), fid, lwa)
-            J = J[:3, v_micro]
-            if arm.plane is not None:
-                J, rr = arm.plane.T @ J, arm.plane.T @ r
-            else:
-                rr = r
-            mu2 = 1e-6 * max(float(np.trace(J @ J.T)), 1e-12)
-            dq = J.T @ np.linalg.solve(J @ J.T + mu2 * np.eye(len(rr)), rr)
-            step = 1.0
-            while step > 1e-3:
-                trial = qk.copy()
-                trial[micro] += step * dq
-                r_new = target - tip(trial, e, a)
-                if np.linalg.norm(r_new) < np.linalg.norm(r):
-                    qk, r = trial, r_new
-                    break
-                step *= 0.5
-            else:
-                break
-        return qk, float(np.linalg.norm(r))
+    def attempt(qk, e, a, start):
+        return arm.compensate(
+            qk, e, a, iterations=iterations, tol=tol, micro_start=start, warn=False
+        )
 
     prev = None
     for k in range(len(q)):
-        target = tip(q[k], 0 * eps[k], 0 * alpha[k])
-        start = q[k].copy()
+        start = None
         if prev is not None:
-            start[micro] = prev[micro] + (q[k][micro] - q[k - 1][micro])
-        qk, r = solve(start, target, eps[k], alpha[k])
-        if r >= tol:
-            qk = q[k].copy()
+            start = prev[micro] + (q[k][micro] - q[k - 1][micro])
+        c = attempt(q[k], eps[k], alpha[k], start)
+        if c.residual >= tol:
+            guess = q[k][micro]
             for scale in (0.25, 0.5, 0.75, 1.0):
-                qk, r = solve(qk, target, scale * eps[k], scale * alpha[k])
-        res[k] = r
-        if r < tol:
-            out[k], ok[k], prev = qk, True, qk
+                c = attempt(q[k], scale * np.asarray(eps[k]), scale * np.asarray(alpha[k]), guess)
+                guess = c.q[micro]
+        res[k] = c.residual
+        if c.residual < tol:
+            out[k], ok[k], prev = c.q, True, c.q
         elif stop_on_failure:
             res[k + 1 :] = np.inf
             break

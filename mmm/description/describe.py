@@ -1,0 +1,334 @@
+"""``describe``: the :class:`~mmm.description.model.ArmDescription` of an annotated URDF.
+
+The annotations (``<mmm:*>`` elements, optionally overridden by a TOML sidecar) are read by
+:mod:`mmm.description.annotations`; the URDF is parsed by Pinocchio and checked as written by
+:mod:`mmm.description.urdf`; this module resolves the partition (macro and micro joints,
+division and tip frames) and the flexible links against the model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+
+from ..errors import AnnotationError, UrdfError
+from .annotations import Annotations, parse_sidecar, parse_urdf_annotations
+from .model import ArmDescription, JointInfo, joint_kind, perp_basis, resolve_flexible
+from .urdf import UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
+
+__all__ = ["build_description", "describe"]
+
+
+def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
+    chain = []
+    while joint_id > 0:
+        chain.append(joint_id)
+        joint_id = model.parents[joint_id]
+    return chain[::-1]
+
+
+def _frame_id(model: pin.Model, name: str, attribute: str) -> int:
+    if not model.existFrame(name):
+        valid = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+        raise AnnotationError(
+            f'<mmm:arm>: {attribute}="{name}" is not a frame of the model; body frames: {valid}',
+            element="mmm:arm",
+            attribute=attribute,
+            valid=valid,
+        )
+    return model.getFrameId(name)
+
+
+def describe(
+    source: str | Path,
+    annotations: str | Path | None = None,
+    package_dirs: Sequence[str | Path] | None = None,
+) -> ArmDescription:
+    """Describe a macro-micro arm from a URDF path (or XML string) with mmm annotations.
+
+    Args:
+        source: URDF file path, or the URDF's XML text.
+        annotations: optional TOML sidecar whose entries override the URDF's own ``<mmm:*>``
+            elements (schema: :mod:`mmm.description.annotations`, docs/annotations.md).
+        package_dirs: folders where ``package://`` mesh paths resolve (only needed for
+            visualisation).
+
+    Returns:
+        The resolved :class:`~mmm.description.model.ArmDescription`.
+
+    Raises:
+        MissingFileError: a file does not exist.
+        UrdfError: the URDF cannot be parsed or is not a serial macro-micro arm.
+        AnnotationError: malformed or inconsistent annotations.
+    """
+    xml, path = read_source(source)
+    name = path or "<urdf string>"
+    ann = parse_urdf_annotations(xml, source=name)
+    annotation_text = ""
+    if annotations is not None:
+        side = parse_sidecar(annotations)
+        ann = ann.merged(side)
+        annotation_text = Path(annotations).read_text()
+    root = etree.fromstring(xml.encode())
+    tree = urdf_tree(root, name)
+    if package_dirs:
+        check_package_uris(root, package_dirs, name)
+    try:
+        model = pin.buildModelFromXML(xml)
+    except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+        raise UrdfError(f"{name}: Pinocchio could not parse the URDF: {exc}") from None
+    inertials = link_inertials(root)
+    return build_description(model, ann, inertials, xml, path, package_dirs, annotation_text, tree)
+
+
+def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str]) -> None:
+    """Structural checks on the URDF tree: division frame on the tip's path, flexible links on
+    the macro's path with a child joint towards the tip, no mimic joint on the chain."""
+    spec = ann.arm
+    tip_link = tree.link_of(spec.tip_frame)
+    div_link = tree.link_of(spec.division_frame)
+    if tip_link is None or div_link is None:
+        return  # frames added by other means (e.g. composition) are checked on the model
+    path = tree.path_to(tip_link)
+    if div_link not in path:
+        raise AnnotationError(
+            f'<mmm:arm>: division_frame="{spec.division_frame}" is not on the chain from the base '
+            f'to tip_frame="{spec.tip_frame}": link {div_link!r} is on a branch off it; the path '
+            f"is {path}",
+            element="mmm:arm",
+            attribute="division_frame",
+            valid=path,
+        )
+    macro_path = path[: path.index(div_link) + 1]
+    for link in ann.flexible:
+        element = f'<mmm:flexible> of link "{link}"'
+        if link not in tree.parent_joint and link != tree.root:
+            continue  # unknown link: resolve_flexible reports it
+        if not tree.children(link):
+            raise AnnotationError(
+                f"{element}: link {link!r} has no child joint, so it has no tip to deflect; a "
+                f"flexible link must be a macro link with a child joint towards the division "
+                f"frame (macro path: {macro_path})",
+                element="mmm:flexible",
+                attribute="link",
+                valid=macro_path,
+            )
+        if link not in macro_path:
+            raise AnnotationError(
+                f"{element}: link {link!r} is not a link of the macro chain (the path from "
+                f"the base to the division frame {spec.division_frame!r}: {macro_path}); "
+                "flexible links must be macro links with a child joint towards the tip",
+                element="mmm:flexible",
+                attribute="link",
+                valid=macro_path,
+            )
+    for joint, master in tree.mimic.items():
+        if joint in chain_names:
+            raise UrdfError(
+                f"joint {joint!r} mimics {master!r} (URDF <mimic>) and lies on the chain from the "
+                "base to the tip; mmm supports mimic joints only off that chain (e.g. gripper "
+                "fingers, held at their neutral value)"
+            )
+
+
+def _check_square(names: list[str], n_macro: int, task_dim: int, spec) -> None:
+    """Each sub-arm must have exactly ``task_dim`` joints (paper, section 2: the sub-arms are
+    not redundant, the whole arm is)."""
+    kind = "planar" if task_dim == 2 else "spatial"
+    for which, joints in (("macro", names[:n_macro]), ("micro", names[n_macro:])):
+        if len(joints) == task_dim:
+            continue
+        problem = "redundant" if len(joints) > task_dim else "deficient"
+        raise AnnotationError(
+            f"<mmm:arm>: the {which} has {len(joints)} joints {joints} but the task space of this "
+            f"{kind} arm has {task_dim} dimensions; mmm supports sub-arms with exactly "
+            f"{task_dim} joints (non-redundant macro and micro, paper section 2); this {which} is "
+            f"{problem}: move division_frame={spec.division_frame!r} or tip_frame="
+            f"{spec.tip_frame!r}, or lock joints (make them fixed) so that each sub-arm has "
+            f"{task_dim}",
+            element="mmm:arm",
+            attribute=which,
+        )
+
+
+def build_description(
+    model: pin.Model,
+    ann: Annotations,
+    inertials: dict,
+    xml: str,
+    path: str | None,
+    package_dirs: Sequence[str | Path] | None,
+    annotation_text: str,
+    tree: UrdfTree | None = None,
+) -> ArmDescription:
+    """Resolve ``ann`` against the Pinocchio ``model`` (partition, joints, flexible links)."""
+    spec = ann.arm
+    if spec.tip_frame is None or spec.division_frame is None:
+        missing = "tip_frame" if spec.tip_frame is None else "division_frame"
+        raise AnnotationError(
+            f'<mmm:arm>: attribute {missing} is required (declare <mmm:arm division_frame="..." '
+            'tip_frame="..."/> in the URDF or [arm] in the sidecar)',
+            element="mmm:arm",
+            attribute=missing,
+        )
+    tip_fid = _frame_id(model, spec.tip_frame, "tip_frame")
+    div_fid = _frame_id(model, spec.division_frame, "division_frame")
+    chain_ids = [
+        j for j in _chain_to(model, model.frames[tip_fid].parentJoint) if model.joints[j].nv > 0
+    ]
+    div_joint = model.frames[div_fid].parentJoint
+    if div_joint != 0 and div_joint not in chain_ids:
+        raise AnnotationError(
+            f'<mmm:arm>: division_frame="{spec.division_frame}" is not on the chain from the base '
+            f'to tip_frame="{spec.tip_frame}" (chain joints: {[model.names[j] for j in chain_ids]})',
+            element="mmm:arm",
+            attribute="division_frame",
+        )
+    n_macro = chain_ids.index(div_joint) + 1 if div_joint != 0 else 0
+    names = [model.names[j] for j in chain_ids]
+    for attr, listed, derived in (
+        ("macro", spec.macro, names[:n_macro]),
+        ("micro", spec.micro, names[n_macro:]),
+    ):
+        if listed is None:
+            continue
+        for other, other_list in (("macro", spec.macro), ("micro", spec.micro)):
+            if other != attr and other_list is not None:
+                both = sorted(set(listed) & set(other_list))
+                if both:
+                    raise AnnotationError(
+                        f"<mmm:arm>: joints {both} are listed as both macro and micro",
+                        element="mmm:arm",
+                        attribute=attr,
+                    )
+        for j in listed:
+            if j not in names:
+                valid = [n for n in model.names[1:]]
+                where = (
+                    "is not a joint of the model"
+                    if j not in valid
+                    else ("is not an actuated joint on the chain from the base to the tip")
+                )
+                raise AnnotationError(
+                    f'<mmm:arm>: {attr}="{" ".join(listed)}": joint {j!r} {where}; '
+                    f"{attr} joints here: {derived}",
+                    element="mmm:arm",
+                    attribute=attr,
+                    valid=derived,
+                )
+        if list(listed) != list(derived):
+            raise AnnotationError(
+                f'<mmm:arm>: {attr}="{" ".join(listed)}" does not match the chain: between '
+                f"{'the base' if attr == 'macro' else spec.division_frame!r} and "
+                f"{spec.division_frame if attr == 'macro' else spec.tip_frame!r} the actuated "
+                f"joints are {derived}",
+                element="mmm:arm",
+                attribute=attr,
+                valid=derived,
+            )
+    if n_macro == 0 or n_macro == len(chain_ids):
+        raise AnnotationError(
+            f"<mmm:arm>: the partition gives {n_macro} macro and {len(chain_ids) - n_macro} micro "
+            "joints; both sub-arms need at least one joint",
+            element="mmm:arm",
+        )
+    for jname in ann.joints:
+        if jname not in names:
+            raise AnnotationError(
+                f'<mmm:joint name="{jname}">: not an actuated joint of the chain; valid: {names}',
+                element="mmm:joint",
+                attribute="name",
+                valid=names,
+            )
+    if tree is not None:
+        _check_tree(tree, ann, names)
+    data = model.createData()
+    q0 = pin.neutral(model)
+    pin.forwardKinematics(model, data, q0)
+    chain: list[JointInfo] = []
+    world_axes = []
+    kinds = []
+    for jid in chain_ids:
+        jm = model.joints[jid]
+        kind = joint_kind(jm)
+        if kind is None or jm.nv != 1:
+            raise UrdfError(
+                f"joint {model.names[jid]!r} is of type {jm.shortname()}; supported on the chain: "
+                "revolute, continuous, prismatic"
+            )
+        Jl = pin.computeJointJacobian(model, data, q0, jid)[:, jm.idx_v]
+        axis = Jl[3:] if kind != "prismatic" else Jl[:3]
+        axis = axis / np.linalg.norm(axis)
+        lo, hi = -np.inf, np.inf
+        if kind != "continuous":
+            lo = float(model.lowerPositionLimit[jm.idx_q])
+            hi = float(model.upperPositionLimit[jm.idx_q])
+            if not np.isfinite(lo) or lo < -1e10:
+                lo = -np.inf
+            if not np.isfinite(hi) or hi > 1e10:
+                hi = np.inf
+        js = ann.joints.get(model.names[jid])
+        chain.append(
+            JointInfo(
+                name=model.names[jid],
+                joint_id=jid,
+                kind=kind,
+                idx_q=jm.idx_q,
+                idx_v=jm.idx_v,
+                lower=lo,
+                upper=hi,
+                cost=js.cost if js else 1.0,
+                weight=js.weight if js else 1.0,
+                axis_local=axis,
+            )
+        )
+        world_axes.append(data.oMi[jid].rotation @ axis)
+        kinds.append(kind)
+    rev_axes = [a for a, k in zip(world_axes, kinds, strict=True) if k != "prismatic"]
+    planar_axis = None
+    if rev_axes and all(np.linalg.norm(np.cross(rev_axes[0], a)) < 1e-9 for a in rev_axes):
+        n = rev_axes[0]
+        if all(
+            abs(a @ n) < 1e-9 for a, k in zip(world_axes, kinds, strict=True) if k == "prismatic"
+        ):
+            planar_axis = n
+    plane = normal = None
+    if planar_axis is not None:
+        plane = perp_basis(planar_axis)
+        normal = np.cross(plane[:, 0], plane[:, 1])
+    _check_square(names, n_macro, 2 if planar_axis is not None else 3, spec)
+    flexible = []
+    links_in_urdf = dict(inertials)
+    local_axis = None
+    for fspec in ann.flexible.values():
+        if planar_axis is not None:
+            # the plane normal expressed in the link's joint frame (for prismatic drivers)
+            fid = model.getFrameId(fspec.link) if model.existFrame(fspec.link) else None
+            if fid is not None:
+                local_axis = data.oMi[model.frames[fid].parentJoint].rotation.T @ planar_axis
+        flexible.append(resolve_flexible(model, chain, n_macro, fspec, links_in_urdf, local_axis))
+    flexible.sort(key=lambda f: f.macro_index)
+    if len({f.joint_id for f in flexible}) != len(flexible):
+        raise AnnotationError(
+            "<mmm:flexible>: two flexible links are driven by the same joint (merged by fixed "
+            "joints); annotate one of them",
+            element="mmm:flexible",
+        )
+    return ArmDescription(
+        model=model,
+        chain=tuple(chain),
+        n_macro=n_macro,
+        division_frame=spec.division_frame,
+        tip_frame=spec.tip_frame,
+        flexible=tuple(flexible),
+        plane=plane,
+        normal=normal,
+        urdf_xml=xml,
+        urdf_path=path,
+        package_dirs=tuple(str(p) for p in (package_dirs or ())),
+        annotation_text=annotation_text,
+    )

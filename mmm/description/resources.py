@@ -1,0 +1,35 @@
+"""Files bundled with mmm: the arm descriptions of ``urdf/``.
+
+The repository's ``urdf/`` folder is installed as the package ``mmm.urdf`` (see pyproject.toml),
+so ``bundled("paper_4dof.urdf")`` works from a source checkout, an editable install and a wheel.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ..errors import MissingFileError
+
+__all__ = ["bundled", "bundled_names"]
+
+_REPO_URDF = Path(__file__).resolve().parents[2] / "urdf"
+
+
+def _folder() -> Path:
+    if _REPO_URDF.is_dir():
+        return _REPO_URDF
+    return Path(str(resources.files("mmm.urdf")))
+
+
+def bundled_names() -> list[str]:
+    """Names of the bundled arm description files."""
+    return sorted(p.name for p in _folder().iterdir() if p.suffix in (".urdf", ".toml"))
+
+
+def bundled(name: str) -> Path:
+    """Path of a bundled file, e.g. ``bundled("paper_4dof.urdf")``."""
+    path = _folder() / name
+    if not path.is_file():
+        raise MissingFileError(f"no bundled file {name!r}; bundled: {bundled_names()}")
+    return path

@@ -1,0 +1,190 @@
+"""Reading URDF text: the file or string, link inertials, the link tree, package:// meshes.
+
+These are the checks made on the URDF *as written* (fixed joints included), before and beside
+Pinocchio's parse: one root, one parent per link, known parent and child links, meshes that
+resolve.  :func:`example_robot_data_dir` finds the robots of the ``example-robot-data`` package.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import MissingFileError, MmmError, UrdfError
+
+__all__ = [
+    "LinkInertial",
+    "UrdfTree",
+    "check_package_uris",
+    "example_robot_data_dir",
+    "link_inertials",
+    "read_source",
+    "urdf_tree",
+]
+
+
+@dataclass(frozen=True)
+class LinkInertial:
+    """A URDF ``<inertial>``: mass (kg), com (m) and 3x3 inertia (kg m^2) in the link frame."""
+
+    mass: float
+    com: np.ndarray
+    rotation: np.ndarray
+    inertia: np.ndarray
+
+    def to_pin(self) -> pin.Inertia:
+        rotated = self.rotation @ self.inertia @ self.rotation.T
+        return pin.Inertia(self.mass, self.com, rotated)
+
+
+def example_robot_data_dir() -> Path:
+    """The folder that holds ``example-robot-data``'s robots (for ``package_dirs``)."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    for f in dist.files or []:
+        parts = Path(str(f)).parts
+        if "example-robot-data" in parts and "robots" in parts:
+            root = Path(str(dist.locate_file(f)))
+            while root.name != "example-robot-data":
+                root = root.parent
+            return root.parent
+    raise MmmError("example-robot-data is installed but its robots/ folder was not found")
+
+
+def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
+    if text is None:
+        return np.full(n, default)
+    return np.array([float(x) for x in text.split()])
+
+
+def link_inertials(root) -> dict[str, LinkInertial | None]:
+    out: dict[str, LinkInertial | None] = {}
+    for link in root.findall("link"):
+        iner = link.find("inertial")
+        if iner is None:
+            out[link.get("name")] = None
+            continue
+        mass_el = iner.find("mass")
+        mass = float(mass_el.get("value")) if mass_el is not None else 0.0
+        origin = iner.find("origin")
+        com = _floats(origin.get("xyz") if origin is not None else None, 3)
+        rpy = _floats(origin.get("rpy") if origin is not None else None, 3)
+        I = np.zeros((3, 3))
+        i_el = iner.find("inertia")
+        if i_el is not None:
+            g = {k: float(i_el.get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            I = np.array(
+                [
+                    [g["ixx"], g["ixy"], g["ixz"]],
+                    [g["ixy"], g["iyy"], g["iyz"]],
+                    [g["ixz"], g["iyz"], g["izz"]],
+                ]
+            )
+        R = pin.rpy.rpyToMatrix(*rpy)
+        out[link.get("name")] = LinkInertial(mass, com, R, I)
+    return out
+
+
+def read_source(source) -> tuple[str, str | None]:
+    if isinstance(source, Path) or (
+        isinstance(source, str) and not source.lstrip().startswith("<")
+    ):
+        path = Path(source)
+        if not path.is_file():
+            raise MissingFileError(f"URDF file {str(path)!r} does not exist")
+        return path.read_text(), str(path)
+    if isinstance(source, str):
+        return source, None
+    raise UrdfError(f"expected a URDF path or XML string, got {type(source).__name__}")
+
+
+@dataclass(frozen=True)
+class UrdfTree:
+    """The link tree of a URDF as written (fixed joints included), for structural checks.
+
+    parent_joint: child link -> joint name; joints: joint name -> (type, parent link, child link);
+    mimic: joint name -> mimicked joint name.
+    """
+
+    root: str
+    parent_joint: dict[str, str]
+    joints: dict[str, tuple[str, str, str]]
+    mimic: dict[str, str]
+
+    def link_of(self, frame: str) -> str | None:
+        """The URDF link whose frame a Pinocchio frame named ``frame`` is (joint -> child link)."""
+        if frame in self.joints:
+            return self.joints[frame][2]
+        if frame == self.root or frame in self.parent_joint:
+            return frame
+        return None
+
+    def path_to(self, link: str) -> list[str]:
+        """Links from the root to ``link`` (inclusive)."""
+        out = [link]
+        while out[-1] in self.parent_joint:
+            out.append(self.joints[self.parent_joint[out[-1]]][1])
+        return out[::-1]
+
+    def children(self, link: str) -> list[str]:
+        return [j for j, (_, parent, _) in self.joints.items() if parent == link]
+
+
+def urdf_tree(root, source: str) -> UrdfTree:
+    """Check the URDF is one tree (one root, one parent per link) and return it."""
+    links = [link.get("name") for link in root.findall("link")]
+    joints: dict[str, tuple[str, str, str]] = {}
+    parent_joint: dict[str, str] = {}
+    mimic: dict[str, str] = {}
+    for j in root.findall("joint"):
+        name = j.get("name")
+        p, c = j.find("parent"), j.find("child")
+        if p is None or c is None:
+            raise UrdfError(
+                f"{source}: joint {name!r} needs a <parent link=...> and a <child link=...>"
+            )
+        parent, child = p.get("link"), c.get("link")
+        for role, link in (("parent", parent), ("child", child)):
+            if link not in links:
+                raise UrdfError(
+                    f"{source}: joint {name!r}: {role} link {link!r} is not a link of the URDF; "
+                    f"links: {links}"
+                )
+        if child in parent_joint:
+            raise UrdfError(
+                f"{source}: link {child!r} is the child of two joints ({parent_joint[child]!r} "
+                f"and {name!r}): closed kinematic loops are not supported, a URDF must be a tree"
+            )
+        joints[name] = (j.get("type", ""), parent, child)
+        parent_joint[child] = name
+        m = j.find("mimic")
+        if m is not None:
+            mimic[name] = m.get("joint")
+    roots = [link for link in links if link not in parent_joint]
+    if len(roots) != 1:
+        raise UrdfError(
+            f"{source}: the URDF has {len(roots)} root links {roots}; a serial arm needs exactly "
+            "one (attach the others with fixed joints)"
+        )
+    return UrdfTree(root=roots[0], parent_joint=parent_joint, joints=joints, mimic=mimic)
+
+
+def check_package_uris(root, package_dirs, source: str) -> None:
+    """Every ``package://`` mesh must resolve in one of ``package_dirs`` (when given)."""
+    missing = []
+    for mesh in root.iter("mesh"):
+        uri = mesh.get("filename", "")
+        if not uri.startswith("package://"):
+            continue
+        rel = uri[len("package://") :]
+        if not any((Path(d) / rel).is_file() for d in package_dirs):
+            missing.append(uri)
+    if missing:
+        raise UrdfError(
+            f"{source}: {len(missing)} package:// mesh(es) not found in package_dirs "
+            f"{[str(d) for d in package_dirs]}, e.g. {missing[0]!r} (a package_dirs entry must be "
+            "the folder that contains the package folder)"
+        )

@@ -1,0 +1,39 @@
+"""Kinematics of macro-micro arms: the :class:`Arm` (the Pinocchio-backed reference), batched
+planar and serial chains, closed-form and numeric split inverse kinematics, reach.
+"""
+
+from .arm import Arm, Compensation, Jacobians
+from .compensability import compensability_from_jacobians
+from .loading import compose, load
+from .numeric_ik import BatchIK, SubArmSolutions, batch_split_ik, solve_sub_arm, sub_arm_solutions
+from .planar import PlanarChain, PlanarPoints
+from .reach import Reach, ReachGeometry, Workspace
+from .serial import BatchKinematics, ChainPoints, SerialChain
+from .split_ik import IKSolution, split_ik
+from .two_link import TwoLink, solve_two_link
+
+__all__ = [
+    "Arm",
+    "BatchIK",
+    "BatchKinematics",
+    "ChainPoints",
+    "Compensation",
+    "IKSolution",
+    "Jacobians",
+    "PlanarChain",
+    "PlanarPoints",
+    "Reach",
+    "ReachGeometry",
+    "SerialChain",
+    "SubArmSolutions",
+    "TwoLink",
+    "Workspace",
+    "batch_split_ik",
+    "compensability_from_jacobians",
+    "compose",
+    "load",
+    "solve_sub_arm",
+    "solve_two_link",
+    "split_ik",
+    "sub_arm_solutions",
+]

@@ -1,0 +1,65 @@
+"""Compensability ``Ic`` (paper eqs. 27-32) from the Jacobians, batched: the one reference.
+
+``Jt = T_m J_delta T_delta^-1`` with ``J_delta = -J_m^+ J_defl`` (the micro motion that cancels
+the first-order tip error of a unit deflection; eq. 22 with the sign of docs/design.md),
+``T_m = diag(cost)^-1`` over the micro joints (eq. 30) and ``T_delta^-1 = diag(eps_max...,
+alpha_max...)`` (eq. 28); ``Ic = 1 / ||Jt Jt^T||_2 = 1 / sigma_max(Jt)^2``.  Larger is better:
+less cost-weighted micro motion per unit of normalised deflection.
+
+:meth:`mmm.Arm.compensability` and both batched chains (:mod:`mmm.kinematics.planar`,
+:mod:`mmm.kinematics.serial`) call :func:`compensability_from_jacobians`; the planner's
+closed-form planar hot path (:mod:`mmm.planner.planar_evaluator`) is tested against it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["compensability_from_jacobians"]
+
+#: relative smallest singular value of ``J_m`` below which the micro counts as singular
+RANK_TOLERANCE = 1e-10
+
+
+def compensability_from_jacobians(
+    J_micro: np.ndarray,
+    J_deflection: np.ndarray,
+    micro_costs: np.ndarray,
+    deflection_scale: np.ndarray,
+) -> np.ndarray:
+    """``Ic`` for a batch of configurations.
+
+    Args:
+        J_micro: tip Jacobian w.r.t. the micro joints, shape (..., task_dim, m), m/rad.
+        J_deflection: tip error per unit deflection (:meth:`mmm.Arm.deflection_jacobian`),
+            shape (..., task_dim, n_deflection).
+        micro_costs: joint costs of eq. (30), shape (m,).
+        deflection_scale: ``eps_max`` then ``alpha_max`` per deflection entry (eq. 28), shape
+            (n_deflection,).
+
+    Returns:
+        ``Ic`` of shape (...): 0 where ``J_micro`` is rank deficient in the task space (an error
+        along its singular direction cannot be compensated), ``inf`` where ``Jt`` is zero.
+        Units: 1 / (normalised micro motion)^2.
+    """
+    Jm = np.asarray(J_micro, dtype=float)
+    Jdef = np.asarray(J_deflection, dtype=float)
+    d, m = Jm.shape[-2], Jm.shape[-1]
+    s = np.linalg.svd(Jm, compute_uv=False)
+    ok = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
+    if s.shape[-1] < d:
+        ok = np.zeros(Jm.shape[:-2], dtype=bool)
+    if m == d:
+        safe = np.where(ok[..., None, None], Jm, np.eye(d))
+        Jd = -np.linalg.solve(safe, Jdef)
+    else:
+        Jd = -np.linalg.pinv(Jm) @ Jdef
+    Jt = (
+        Jd
+        * np.asarray(deflection_scale, dtype=float)
+        / np.asarray(micro_costs, dtype=float)[:, None]
+    )
+    lam = np.linalg.eigvalsh(Jt @ np.swapaxes(Jt, -1, -2))[..., -1]
+    with np.errstate(divide="ignore"):
+        ic = np.where(lam > 0, 1.0 / np.where(lam > 0, lam, 1.0), np.inf)
+    return np.where(ok, ic, 0.0)

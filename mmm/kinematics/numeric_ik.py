@@ -1,0 +1,322 @@
+"""Numeric inverse kinematics of one sub-arm without a closed form (spatial arms, eqs. 17-18).
+
+A sub-arm (the macro, which places the division point ``p_M``, or the micro, which then puts the
+tip on ``p``) with as many joints as task dimensions has finitely many IK solutions.  They are
+found by Levenberg-Marquardt (damped least squares) on a batched copy of the Pinocchio chain,
+run from a fixed, deterministic set of seeds (plus the caller's ``q_seed``), with joint limits
+enforced by projection; converged results that differ by more than ``1e-6`` rad are distinct
+solutions.
+
+Branches of a numeric sub-arm.  The branch of a solution is its *aspect*: the sign of the
+determinant of the sub-arm's square task Jacobian (``+1`` or ``-1``; ``+1`` on an exact
+singularity).  A solution can only change aspect through a singularity, so the aspect is the
+spatial analogue of the planar 2R elbow sign (for a planar 2R sub-arm with axes along the plane
+normal, ``det J = a b sin(gamma)``: the same sign as the closed-form branch).  Each aspect of a
+spatial 3R arm holds up to two solutions (e.g. shoulder front/back combined with elbow
+up/down); :func:`solve_sub_arm` returns the one closest to ``q_seed`` in the eq. (33) metric
+``sum k_i (q_i - q_seed_i)^2`` (wrapped for continuous joints), so that a path planned sample by
+sample stays on one continuous solution.  :func:`sub_arm_solutions` returns them all.
+
+Everything is batched over leading axes (the planner evaluates a population at once).  The
+chain model is exact rigid kinematics of the Pinocchio model (tests compare it with
+``pinocchio.framesForwardKinematics`` and frame Jacobians).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import InputError, UnreachableError
+from ..linalg import wrap_angle
+
+if TYPE_CHECKING:
+    from .arm import Arm
+
+__all__ = [
+    "BatchIK",
+    "SubArmSolutions",
+    "aspect",
+    "batch_split_ik",
+    "default_seeds",
+    "solve_sub_arm",
+    "sub_arm_solutions",
+]
+
+_CONVERGED = 1e-12  # m: a converged sub-arm solution
+_DISTINCT = 1e-6  # rad: two solutions closer than this are the same
+_MAX_STEP = 0.5  # rad (or m): largest joint change of one Levenberg-Marquardt step
+
+
+def _indices(arm, which: str) -> np.ndarray:
+    if which not in ("macro", "micro"):
+        raise InputError(f"which = {which!r}; valid: ['macro', 'micro']")
+    return arm.macro_idx if which == "macro" else arm.micro_idx
+
+
+def default_seeds(arm, which: str, per_joint: int | None = None) -> np.ndarray:
+    """The fixed seed set of a sub-arm, shape (S, n_sub) (rad or m).
+
+    A grid of ``g`` values per joint (``g = per_joint``, default 5 for up to 3 joints and 4 for
+    4 joints): the centres of ``g`` equal parts of the joint range, ``[-pi, pi]`` for unbounded
+    revolute joints and ``[-0.2, 0.2]`` m for unbounded prismatic ones.  Larger sub-arms use 128
+    Halton points.
+    """
+    idx = _indices(arm, which)
+    g = per_joint if per_joint is not None else (5 if len(idx) <= 3 else 4)
+    ranges = []
+    for k in idx:
+        lo, hi = arm.lower[k], arm.upper[k]
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            lo, hi = (-0.2, 0.2) if arm.joints[k].kind == "prismatic" else (-np.pi, np.pi)
+        ranges.append((lo, hi))
+    if len(idx) <= 4:
+        axes = [lo + (np.arange(g) + 0.5) / g * (hi - lo) for lo, hi in ranges]
+        return np.array(list(itertools.product(*axes)), dtype=float)
+    primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37]
+    out = np.empty((128, len(idx)))
+    for c, (lo, hi) in enumerate(ranges):
+        b = primes[c % len(primes)]
+        for i in range(128):
+            f, r, n = 1.0, 0.0, i + 1
+            while n:
+                f /= b
+                r += f * (n % b)
+                n //= b
+            out[i, c] = lo + r * (hi - lo)
+    return out
+
+
+def _project(arm, q: np.ndarray, idx) -> np.ndarray:
+    lo, hi = arm.lower[idx], arm.upper[idx]
+    sub = np.clip(q[..., idx], lo, hi)
+    q = q.copy()
+    q[..., idx] = sub
+    return q
+
+
+def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters: int = 60):
+    """Projected Levenberg-Marquardt on rows of ``q`` (B, nq); returns (q, error norm).
+
+    Each iteration only touches the rows still active (not converged to ``_CONVERGED``, not stalled).
+    """
+    ch = arm.serial_chain
+    q = _project(arm, np.array(q, dtype=float), idx)
+    target = np.broadcast_to(np.asarray(target, dtype=float), (len(q), ch.task_dim))
+    Rb, ob = ch.base(q, which)  # the other sub-arm does not move
+    x, J = ch.end_and_jacobian(q, which, (Rb, ob))
+    err = target - x
+    e2 = np.sum(err**2, axis=-1)
+    mu = np.full(q.shape[0], 1e-3)
+    slow = np.zeros(q.shape[0], dtype=int)  # consecutive iterations with < 10 % progress
+    n = len(idx)
+    eye = np.eye(n)
+    for _ in range(iters):
+        # stalled rows (mu at its cap, or stuck in a local minimum of the error) stop
+        act = np.flatnonzero((e2 > _CONVERGED**2) & (mu < 1e6) & (slow < 6))
+        if act.size == 0:
+            break
+        qa, ea, Ja = q[act], err[act], J[act]
+        JT = np.swapaxes(Ja, -1, -2)
+        scale = np.einsum("bij,bij->b", Ja, Ja) / n
+        A = JT @ Ja + (mu[act] * np.maximum(scale, 1e-12))[:, None, None] * eye
+        dq = np.linalg.solve(A, JT @ ea[..., None])[..., 0]
+        big = np.max(np.abs(dq), axis=-1, keepdims=True)
+        dq = dq * np.minimum(1.0, _MAX_STEP / np.maximum(big, 1e-300))
+        q_new = qa.copy()
+        q_new[:, idx] += dq
+        q_new = _project(arm, q_new, idx)
+        x_new, J_new = ch.end_and_jacobian(q_new, which, (Rb[act], ob[act]))
+        err_new = target[act] - x_new
+        e2_new = np.sum(err_new**2, axis=-1)
+        better = e2_new < e2[act]
+        slow[act] = np.where(e2_new > 0.81 * e2[act], slow[act] + 1, 0)
+        acc = act[better]
+        q[acc], err[acc], e2[acc], J[acc] = (
+            q_new[better],
+            err_new[better],
+            e2_new[better],
+            J_new[better],
+        )
+        mu[act] = np.clip(np.where(better, mu[act] / 3.0, mu[act] * 4.0), 1e-9, 1e6)
+    return q, np.sqrt(e2)
+
+
+def aspect(arm, q) -> np.ndarray:
+    """Branch labels ``(..., 2)``: sign of det of the macro and micro task Jacobians (+1 at 0).
+
+    Only meaningful for square sub-arms (as many joints as task dimensions).
+    """
+    ch = arm.serial_chain
+    q = np.asarray(q, dtype=float)
+    pts = ch.points(q)
+    out = []
+    for which in ("macro", "micro"):
+        d = np.linalg.det(ch.sub_jacobian(pts, which))
+        out.append(np.where(d < 0, -1, 1))
+    return np.stack(out, axis=-1)
+
+
+def _canonical(arm, q: np.ndarray, idx, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shift revolute/continuous angles by multiples of 2 pi as close to ``ref`` as the limits
+    allow; returns (q, within_limits)."""
+    q = q.copy()
+    ok = np.ones(q.shape[:-1], dtype=bool)
+    for k in idx:
+        if arm.joints[k].kind == "prismatic":
+            ok &= (q[..., k] >= arm.lower[k] - 1e-12) & (q[..., k] <= arm.upper[k] + 1e-12)
+            continue
+        lo, hi = arm.lower[k], arm.upper[k]
+        base = ref[..., k] + wrap_angle(q[..., k] - ref[..., k])
+        best = np.full(base.shape, np.nan)
+        for shift in (0.0, 2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi):
+            cand = base + shift
+            inside = (cand >= lo - 1e-12) & (cand <= hi + 1e-12)
+            take = inside & np.isnan(best)
+            best = np.where(take, np.clip(cand, lo, hi), best)
+        ok &= ~np.isnan(best)
+        q[..., k] = np.where(np.isnan(best), q[..., k], best)
+    return q, ok
+
+
+def _distance(arm, q, ref, idx) -> np.ndarray:
+    d = q[..., idx] - ref[..., idx]
+    wrapped = np.array([arm.joints[k].kind == "continuous" for k in idx])
+    d = np.where(wrapped, wrap_angle(d), d)
+    return np.sum(arm.weights[idx] * d**2, axis=-1)
+
+
+@dataclass(frozen=True)
+class SubArmSolutions:
+    """All distinct IK solutions of one sub-arm for one target.
+
+    q: (S, nq) full joint vectors (only the sub-arm's entries differ between rows), sorted by
+    distance to the reference configuration; branch: (S,) aspect of each (+1/-1); residual: (S,)
+    m; distance: (S,) eq. (33) metric to the reference (rad^2).
+    """
+
+    which: str
+    q: np.ndarray
+    branch: np.ndarray
+    residual: np.ndarray
+    distance: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+
+def sub_arm_solutions(arm, which: str, target, q, q_seed=None, seeds=None) -> SubArmSolutions:
+    """Every distinct solution the seed set finds for sub-arm ``which`` ("macro": division point
+    on ``target``; "micro": tip on ``target`` with the macro of ``q`` fixed).
+
+    ``q``: (nq,) context (the macro configuration for the micro problem); ``q_seed``: extra seed
+    and reference for sorting (default ``q``); ``seeds``: (S, n_sub) seed set (default
+    :func:`default_seeds`).  Solutions outside the joint limits are dropped.
+    """
+    idx = _indices(arm, which)
+    q = arm.check_q(q)
+    ref = q if q_seed is None else arm.check_q(q_seed, "q_seed")
+    target = np.asarray(target, dtype=float)
+    seeds = default_seeds(arm, which) if seeds is None else np.asarray(seeds, dtype=float)
+    rows = np.repeat(q[None], len(seeds) + 1, axis=0)
+    rows[0, idx] = ref[idx]
+    rows[1:, idx] = seeds
+    sol, err = _solve_batch(arm, rows, idx, which, target)
+    sol, inside = _canonical(arm, sol, idx, np.broadcast_to(ref, sol.shape))
+    keep = (err < 1e-10) & inside
+    sol, err = sol[keep], err[keep]
+    distinct: list[int] = []
+    for i in range(len(sol)):
+        if all(np.max(np.abs(wrap_angle(sol[i, idx] - sol[j, idx]))) > _DISTINCT for j in distinct):
+            distinct.append(i)
+    sol, err = sol[distinct], err[distinct]
+    dist = _distance(arm, sol, np.broadcast_to(ref, sol.shape), idx)
+    order = np.argsort(dist, kind="stable")
+    sol, err, dist = sol[order], err[order], dist[order]
+    br = aspect(arm, sol)[:, 0 if which == "macro" else 1] if len(sol) else np.zeros(0, int)
+    return SubArmSolutions(which=which, q=sol, branch=br, residual=err, distance=dist)
+
+
+def solve_sub_arm(arm, which: str, target, q, branch: int, q_seed=None) -> np.ndarray:
+    """``q`` with sub-arm ``which`` solved for ``target`` in aspect ``branch`` (+1/-1), the
+    solution closest to ``q_seed`` (default ``q``).  Raises :class:`UnreachableError` when no
+    solution of that branch exists (the message lists the branches that do)."""
+    sols = sub_arm_solutions(arm, which, target, q, q_seed=q_seed)
+    pick = np.flatnonzero(sols.branch == branch)
+    end = "division point" if which == "macro" else "tip"
+    if len(pick) == 0:
+        found = sorted({int(b) for b in sols.branch})
+        what = f"branches {found} exist" if found else "no solution within the joint limits exists"
+        raise UnreachableError(
+            f"{which} IK: no solution with branch {branch} puts the {end} on "
+            f"{np.asarray(target).tolist()}; {what} (branch = sign of det of the {which} "
+            "Jacobian)",
+            point=np.asarray(target, dtype=float),
+        )
+    return sols.q[pick[0]]
+
+
+@dataclass(frozen=True)
+class BatchIK:
+    """Result of :func:`batch_split_ik`: q (B, nq), ok (B,) bool (both sub-arms converged in the
+    requested branches within the limits), residual (B,) tip error (m; inf where not ok)."""
+
+    q: np.ndarray
+    ok: np.ndarray
+    residual: np.ndarray
+
+
+def batch_split_ik(arm: Arm, p, p_M, branch, q_seed, search: str = "fast") -> BatchIK:
+    """Split IK for a batch of (task point, division point, branch) rows, numerically.
+
+    ``p``, ``p_M``: (B, task_dim) m; ``branch``: (B, 2) aspects; ``q_seed``: (nq,) or (B, nq).
+    ``search="fast"`` (default): each sub-arm is solved from ``q_seed`` and from ``q_seed`` with
+    the sub-arm's joints mirrored (2 seeds per row: for warm starts, e.g. the previous sample of
+    a path); a row whose solutions miss the requested branch is marked not ok.
+    ``search="coarse"``: ``q_seed`` plus a 2-per-joint grid (9 seeds for 3 joints: for a first
+    sample without a good seed).  ``search="full"``: ``q_seed`` plus
+    :func:`default_seeds`, the closest-to-seed solution of the branch, exactly like
+    :func:`solve_sub_arm`.
+    """
+    if search not in ("fast", "coarse", "full"):
+        raise InputError(f"search = {search!r}; valid: ['fast', 'coarse', 'full']")
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    p_M = np.atleast_2d(np.asarray(p_M, dtype=float))
+    B = len(p)
+    branch = np.broadcast_to(np.asarray(branch, dtype=int), (B, 2))
+    ref = np.broadcast_to(np.asarray(q_seed, dtype=float), (B, arm.n_joints)).copy()
+    q = ref.copy()
+    ok = np.ones(B, dtype=bool)
+    for s, which, target in ((0, "macro", p_M), (1, "micro", p)):
+        idx = _indices(arm, which)
+        if search == "fast":
+            extra = None
+            S = 2
+        else:
+            extra = default_seeds(arm, which, 2 if search == "coarse" else None)
+            S = 1 + len(extra)
+        rows = np.repeat(q[:, None, :], S, axis=1)
+        if extra is None:
+            rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
+        else:
+            rows[:, 1:, idx] = extra[None]
+        rows = rows.reshape(B * S, arm.n_joints)
+        tgt = np.repeat(target, S, axis=0)
+        sol, err = _solve_batch(arm, rows, idx, which, tgt)
+        refS = np.repeat(ref, S, axis=0)
+        sol, inside = _canonical(arm, sol, idx, refS)
+        br = aspect(arm, sol)[:, s]
+        good = (err < 1e-10) & inside & (br == np.repeat(branch[:, s], S))
+        dist = np.where(good, _distance(arm, sol, refS, idx), np.inf).reshape(B, S)
+        best = np.argmin(dist, axis=1)
+        sol = sol.reshape(B, S, arm.n_joints)[np.arange(B), best]
+        ok &= np.isfinite(dist[np.arange(B), best])
+        q[:, idx] = sol[:, idx]
+    ch = arm.serial_chain
+    pts = ch.points(q)
+    res = np.linalg.norm(ch.to_task(pts.tip) - p, axis=-1)
+    res = np.where(ok, res, np.inf)
+    return BatchIK(q=q, ok=ok, residual=res)

@@ -1,0 +1,245 @@
+"""Batched rigid kinematics of any serial chain, and the interface shared with planar chains.
+
+:class:`SerialChain` walks an :class:`~mmm.Arm`'s base-to-tip chain joint by joint with
+Rodrigues' formula, for joint vectors of shape ``(..., n_joints)`` (a whole GA population at
+once).  It is exact rigid kinematics of the Pinocchio model (the tests compare it with
+``pinocchio.framesForwardKinematics`` and frame Jacobians).  :class:`BatchKinematics` is the
+interface it shares with :class:`~mmm.kinematics.planar.PlanarChain`; get an arm's chain from
+:attr:`mmm.Arm.serial_chain` or :attr:`mmm.Arm.batch` (cached).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from ..errors import InternalError
+from .compensability import compensability_from_jacobians
+
+if TYPE_CHECKING:
+    from .arm import Arm
+
+__all__ = ["BatchKinematics", "ChainPoints", "SerialChain"]
+
+
+class BatchKinematics(Protocol):
+    """Batched kinematics of an arm: every method takes joint vectors ``q`` (..., n_joints)
+    (rad, or m for prismatic joints) and broadcasts over the leading axes."""
+
+    n_joints: int
+
+    def tip(self, q) -> np.ndarray:
+        """Tip positions (..., task_dim), m."""
+        ...
+
+    def division_point(self, q) -> np.ndarray:
+        """Division points (..., task_dim), m."""
+        ...
+
+    def tip_jacobian(self, q) -> np.ndarray:
+        """d tip / d q, (..., task_dim, n_joints)."""
+        ...
+
+    def deflection_jacobian(self, q) -> np.ndarray:
+        """d tip / d [eps; alpha] at zero deflection, (..., task_dim, n_deflection)."""
+        ...
+
+    def compensability(self, q) -> np.ndarray:
+        """``Ic`` of eq. (32), (...)."""
+        ...
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class ChainPoints:
+    """Batched forward kinematics: joint origins (..., K, 3) m, joint axes in the world (..., K, 3),
+    division point and tip (..., 3) m, world positions (not task coordinates)."""
+
+    origins: np.ndarray
+    axes: np.ndarray
+    division: np.ndarray
+    tip: np.ndarray
+
+
+class SerialChain:
+    """Batched rigid kinematics of an :class:`~mmm.Arm`'s base-to-tip chain (any arm).
+
+    ``oMi_k = oMi_(k-1) * X_k * exp(axis_k q_k)`` with ``X_k`` Pinocchio's joint placement (fixed
+    joints are already merged into it) and Rodrigues' formula for the joint motion.
+    """
+
+    def __init__(self, arm: Arm):
+        model = arm.model
+        ids = [j.joint_id for j in arm.joints]
+        for k, jid in enumerate(ids):
+            parent = model.parents[jid]
+            if parent != (ids[k - 1] if k else 0):
+                raise InternalError(
+                    f"joint {model.names[jid]!r}: its parent {model.names[parent]!r} is not the "
+                    "previous joint of the chain"
+                )
+        self.arm = arm
+        self.n_joints = len(ids)
+        self.n_macro = arm.n_macro
+        self.prismatic = np.array([j.kind == "prismatic" for j in arm.joints])
+        self.axis = np.array([j.axis_local for j in arm.joints])
+        R0 = np.array([model.jointPlacements[j].rotation for j in ids])
+        self.p0 = np.array([model.jointPlacements[j].translation for j in ids])
+        K = np.array([_skew(a) for a in self.axis])
+        self.R0 = R0
+        self.R0K = R0 @ K
+        self.R0K2 = R0 @ K @ K
+        self.R0axis = np.einsum("kij,kj->ki", R0, self.axis)
+        div = model.frames[arm.division_frame_id]
+        tip = model.frames[arm.tip_frame_id]
+        self.div_joint = ids.index(div.parentJoint)
+        if self.div_joint != arm.n_macro - 1:
+            raise InternalError("the division frame is not on the last macro joint's body")
+        self.div_offset = div.placement.translation.copy()
+        self.tip_offset = tip.placement.translation.copy()
+        if ids.index(tip.parentJoint) != self.n_joints - 1:
+            raise InternalError("the tip frame is not on the last joint of the chain")
+        self.plane = arm.plane
+        self.task_dim = arm.task_dim
+
+    def _walk(self, q, k0: int, k1: int, R, o, rotations=None):
+        """Joints ``k0..k1-1`` from the frame (R, o) of joint ``k0 - 1``: their world origins and
+        axes (..., k1 - k0, 3) and the frame of joint ``k1 - 1`` (``rotations``: a list that
+        collects each joint's world rotation)."""
+        origins, axes = [], []
+        for k in range(k0, k1):
+            o = o + R @ self.p0[k]
+            if self.prismatic[k]:
+                R = R @ self.R0[k]
+                a = R @ self.axis[k]
+                o = o + a * q[..., k, None]
+            else:
+                a = R @ self.R0axis[k]
+                qk = q[..., k, None, None]
+                R = R @ (self.R0[k] + np.sin(qk) * self.R0K[k] + (1.0 - np.cos(qk)) * self.R0K2[k])
+            origins.append(o)
+            axes.append(a)
+            if rotations is not None:
+                rotations.append(R)
+        return np.stack(origins, axis=-2), np.stack(axes, axis=-2), R, o
+
+    def points(self, q) -> ChainPoints:
+        """World joint origins, axes, division point and tip for ``q`` of shape (..., nq)."""
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        R0 = np.broadcast_to(np.eye(3), (*batch, 3, 3))
+        o0 = np.zeros((*batch, 3))
+        M = self.div_joint + 1
+        om, am, R, o = self._walk(q, 0, M, R0, o0)
+        div = o + R @ self.div_offset
+        ou, au, R, o = self._walk(q, M, self.n_joints, R, o)
+        tip = o + R @ self.tip_offset
+        origins = np.concatenate([om, ou], axis=-2)
+        axes = np.concatenate([am, au], axis=-2)
+        return ChainPoints(origins=origins, axes=axes, division=div, tip=tip)
+
+    def base(self, q, which: str):
+        """Frame (R, o) from which sub-arm ``which`` starts (identity for the macro)."""
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
+        o = np.zeros((*batch, 3))
+        if which == "micro":
+            _, _, R, o = self._walk(q, 0, self.div_joint + 1, R, o)
+        return R, o
+
+    def end_and_jacobian(self, q, which: str, base):
+        """Task position of the sub-arm's end and its Jacobian w.r.t. the sub-arm's joints,
+        (..., d) and (..., d, n), from the sub-arm's base frame (see :meth:`base`)."""
+        R, o = base
+        if which == "macro":
+            org, ax, R, o = self._walk(q, 0, self.div_joint + 1, R, o)
+            end = o + R @ self.div_offset
+            pris = self.prismatic[: self.div_joint + 1]
+        else:
+            org, ax, R, o = self._walk(q, self.div_joint + 1, self.n_joints, R, o)
+            end = o + R @ self.tip_offset
+            pris = self.prismatic[self.div_joint + 1 :]
+        cols = np.cross(ax, end[..., None, :] - org)
+        if pris.any():
+            cols = np.where(pris[:, None], ax, cols)
+        J = np.swapaxes(cols, -1, -2)
+        if self.plane is not None:
+            return end @ self.plane, np.swapaxes(self.plane, 0, 1) @ J
+        return end, J
+
+    def to_task(self, x: np.ndarray) -> np.ndarray:
+        return x @ self.plane if self.plane is not None else x
+
+    def sub_jacobian(self, pts: ChainPoints, which: str) -> np.ndarray:
+        """Task Jacobian of the sub-arm's end (division point for ``"macro"``, tip for
+        ``"micro"``) w.r.t. its own joints, shape (..., task_dim, n_sub)."""
+        idx = self.arm.macro_idx if which == "macro" else self.arm.micro_idx
+        end = pts.division if which == "macro" else pts.tip
+        a = pts.axes[..., idx, :]
+        rel = end[..., None, :] - pts.origins[..., idx, :]
+        cols = np.where(self.prismatic[idx][:, None], a, np.cross(a, rel))
+        J = np.swapaxes(cols, -1, -2)
+        return np.swapaxes(self.plane, 0, 1) @ J if self.plane is not None else J
+
+    def sub_end(self, pts: ChainPoints, which: str) -> np.ndarray:
+        return self.to_task(pts.division if which == "macro" else pts.tip)
+
+    def tip(self, q) -> np.ndarray:
+        """Tip positions in task coordinates (..., task_dim), m."""
+        return self.to_task(self.points(q).tip)
+
+    def division_point(self, q) -> np.ndarray:
+        """Division points in task coordinates (..., task_dim), m."""
+        return self.to_task(self.points(q).division)
+
+    def tip_jacobian(self, q, pts: ChainPoints | None = None) -> np.ndarray:
+        """d tip / d q in task coordinates, shape (..., task_dim, n_joints)."""
+        pts = pts or self.points(q)
+        cols = np.cross(pts.axes, pts.tip[..., None, :] - pts.origins)
+        if self.prismatic.any():
+            cols = np.where(self.prismatic[:, None], pts.axes, cols)
+        J = np.swapaxes(cols, -1, -2)
+        return np.swapaxes(self.plane, 0, 1) @ J if self.plane is not None else J
+
+    def deflection_jacobian(self, q) -> np.ndarray:
+        """d tip / d [eps; alpha] at zero deflection in task coordinates, shape
+        (..., task_dim, n_deflection): :meth:`mmm.Arm.deflection_jacobian`, batched."""
+        arm = self.arm
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        rots: list = []
+        R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
+        o = np.zeros((*batch, 3))
+        org, _, R, o = self._walk(q, 0, self.n_joints, R, o, rotations=rots)
+        tip = o + R @ self.tip_offset
+        nf, k = len(arm.flexible), arm.planes_per_link
+        cols = np.empty((*batch, 3, 2 * nf * k))
+        for i, f in enumerate(arm.flexible):
+            kk = f.macro_index
+            RB = rots[kk] @ f.beam_rotation
+            oB = org[..., kk, :] + rots[kk] @ f.tip_point
+            r = tip - oB
+            for plane in range(k):
+                c = i * k + plane
+                cols[..., c] = RB[..., :, 1 + plane]
+                axis = RB[..., :, 2] if plane == 0 else -RB[..., :, 1]
+                cols[..., nf * k + c] = np.cross(axis, r)
+        return np.swapaxes(self.plane, 0, 1) @ cols if self.plane is not None else cols
+
+    def compensability(self, q) -> np.ndarray:
+        """Batched :meth:`mmm.Arm.compensability` (eq. 32) for ``q`` (..., n_joints); 0 where
+        the micro Jacobian is singular, ``inf`` for an arm without flexible links."""
+        arm = self.arm
+        q = np.asarray(q, dtype=float)
+        if not arm.flexible:
+            return np.full(q.shape[:-1], np.inf)
+        Jm = self.tip_jacobian(q)[..., arm.micro_idx]
+        return compensability_from_jacobians(
+            Jm, self.deflection_jacobian(q), arm.costs[arm.micro_idx], arm.deflection_scale()
+        )

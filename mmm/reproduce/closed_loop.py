@@ -1,0 +1,105 @@
+"""Closed-loop part of ``mmm reproduce``: the four strategies on the reproduction path.
+
+:func:`run` simulates ``none``, ``fixed``, ``tip`` and ``full`` (:func:`mmm.simulate`) on the
+paper arm along the reproduction path, writes ``sim_tip_error.png`` (tip error against time, and
+the micro correction of ``tip`` and ``full``) and one ``sim_<strategy>.npz`` per strategy into
+``out_dir``, and returns the metrics to merge into ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path as _FsPath
+
+import numpy as np
+
+from .. import paths
+from ..errors import SingularityWarning
+from ..planner import plan as make_plan
+from ..simulation import simulate
+from .scenario import paper_arm, reproduction_path
+
+__all__ = ["STRATEGIES", "run"]
+
+STRATEGIES = ("none", "fixed", "tip", "full")
+
+
+def _path_from_summary(summary: dict):
+    spec = summary.get("path") if isinstance(summary, dict) else None
+    if isinstance(spec, dict) and spec.get("kind") == "circle":
+        p = spec.get("params", spec)
+        try:
+            return paths.circle(
+                center=p["center"],
+                start=p["start"],
+                samples=int(spec.get("samples", p.get("samples", 120))),
+                duration=float(p.get("duration", 4.0)),
+                turns=float(p.get("turns", 1.0)),
+            )
+        except (KeyError, TypeError, ValueError):
+            pass
+    return reproduction_path()
+
+
+def run(out_dir, summary: dict | None = None, arm=None, plan=None, seed: int = 0) -> dict:
+    """Simulate the four strategies; returns ``{"simulation": {...}}`` for ``summary.json``.
+
+    ``summary``: the reproduction's summary so far (its ``"path"`` entry, if a circle, gives the
+    path; ``"quick": True`` shortens nothing here: a run takes about a minute).  ``arm`` /
+    ``plan``: reuse the caller's (default: the paper arm and ``mmm.plan(arm, path, seed=seed)``).
+    """
+    summary = summary or {}
+    out = _FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if arm is None:
+        arm = paper_arm()
+    if plan is None:
+        plan = make_plan(arm, _path_from_summary(summary), seed=seed)
+    sims = {}
+    for strategy in STRATEGIES:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SingularityWarning)
+            sims[strategy] = simulate(arm, plan, strategy=strategy, seed=seed)
+        sims[strategy].save(out / f"sim_{strategy}.npz")
+    _plot(sims, out / "sim_tip_error.png")
+    first = sims["full"]
+    result = {
+        "simulation": {
+            "strategies": {s: sims[s].summary() for s in STRATEGIES},
+            "settings": {
+                k: first.settings[k] for k in ("dt", "substeps", "n_segments", "kp", "kd")
+            },
+            "real_time_factor": float(np.mean([s.real_time_factor for s in sims.values()])),
+            "figure": "sim_tip_error.png",
+            "path": {"kind": plan.path.kind, "params": plan.path.params},
+        }
+    }
+    return result
+
+
+def _plot(sims: dict, filename) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    for s, sim in sims.items():
+        ax1.semilogy(
+            sim.t,
+            np.maximum(1e3 * sim.tip_error, 1e-4),
+            label=f"{s}: rms {1e3 * sim.tip_error_rms:.2f} mm, max {1e3 * sim.tip_error_max:.2f} mm",
+        )
+    ax1.set_ylabel("tip error (mm)")
+    ax1.set_title("Closed-loop tracking on the flexible paper arm (assumed-modes model)")
+    ax1.legend(fontsize=8)
+    for s in ("tip", "full"):
+        c = sims[s].micro_correction
+        for j in range(c.shape[1]):
+            ax2.plot(sims[s].t, c[:, j], label=f"{s}: micro joint {j + 1}")
+    ax2.set_ylabel("micro correction (rad)")
+    ax2.set_xlabel("time (s)")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(filename, dpi=120)
+    plt.close(fig)

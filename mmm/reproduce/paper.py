@@ -1,0 +1,406 @@
+"""``mmm reproduce``: analogues of the paper's Figs. 1-5 and the numbers behind them.
+
+:func:`run` plans the reproduction path on the paper arm for the three weightings of section 3
+((a1, a2) = (1, 1), (1, 0), (0, 1)), builds the two baselines of Fig. 5 and runs the kinematic
+sinusoidal-disturbance test, then writes PNG figures (matplotlib, Agg) and ``summary.json``.
+
+The paper's own circle (start (1.1, 0), centre (1.1, 0.5)) reaches 1.708 m from the base of an
+arm whose reach is 1.32 m, so it cannot be planned; the reproduction uses a reachable variant
+(:data:`REPRODUCTION_CIRCLE`: centre (0.6, 0.3) m, start (0.6, 0.05) m, radius 0.25 m), which
+stays inside the macro's own reach so that the "division point on the tip" baseline exists at
+every sample.  Every caption says so, and ``summary.json`` records the refusal message of the
+literal path.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from pathlib import Path as FsPath
+
+import numpy as np
+
+from .. import paths
+from ..errors import SingularityWarning, UnreachableError
+from ..planner import plan as make_plan
+from ..planner import plan_baseline
+from . import closed_loop
+from .scenario import (
+    CASE_TITLES,
+    CASES,
+    DISTURBANCE_AMPLITUDE,
+    DISTURBANCE_FREQUENCY,
+    PAPER_CIRCLE,
+    VARIANT,
+    paper_arm,
+    reproduction_path,
+)
+
+__all__ = ["EXACT_ITERATIONS", "disturbance_test", "run"]
+
+EXACT_ITERATIONS = 20  # Newton steps of the exact compensation shown beside the paper's one step
+_VARIANT = VARIANT
+
+
+def _figure(w, h):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def disturbance_test(
+    arm,
+    plan,
+    amplitude=DISTURBANCE_AMPLITUDE,
+    frequency=DISTURBANCE_FREQUENCY,
+    iterations: int = 1,
+):
+    """Fig. 5's kinematic test: ``delta(t) = amplitude sin(2 pi f t)`` on every deflection
+    coordinate, compensated by the micro for plans whose micro takes part ("full", "tip"):
+    ``iterations=1`` is the paper's one-step correction (eq. 11 with the sign of
+    docs/design.md), more iterations the exact correction on the deflected kinematics
+    (:meth:`mmm.Arm.compensate`).  A "fixed" plan's micro stays put.
+
+    Returns a dict of arrays: ``t``, ``error_before`` / ``error_after`` (N,) m,
+    ``micro_before`` / ``micro_after`` (N, m) rad, ``damped`` (N,) bool.
+    """
+    nf, k = len(arm.flexible), arm.planes_per_link
+    shape = (nf,) if k == 1 else (nf, k)
+    t = plan.t
+    s = amplitude * np.sin(2 * np.pi * frequency * t)
+    before = np.empty(len(t))
+    after = np.empty(len(t))
+    m_before = plan.q[:, arm.micro_idx]
+    m_after = m_before.copy()
+    damped = np.zeros(len(t), dtype=bool)
+    for i, q in enumerate(plan.q):
+        eps = np.full(shape, s[i])
+        alpha = np.full(shape, s[i])
+        p = arm.tip(q)
+        before[i] = np.linalg.norm(arm.tip(q, eps, alpha) - p)
+        if plan.strategy == "fixed":
+            after[i] = before[i]
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SingularityWarning)
+            c = arm.compensate(q, eps, alpha, iterations=iterations, warn=False)
+        after[i] = c.residual
+        m_after[i] = c.q[arm.micro_idx]
+        damped[i] = c.damped
+    return {
+        "t": t,
+        "error_before": before,
+        "error_after": after,
+        "micro_before": m_before,
+        "micro_after": m_after,
+        "damped": damped,
+    }
+
+
+def _rms(x) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def _draw_arm(ax, arm, q, **kw):
+    pts = arm.planar_chain.points(q)
+    j = np.vstack([pts.joints, pts.tip[None]])
+    M = arm.n_macro
+    ax.plot(j[: M + 1, 0], j[: M + 1, 1], "-", color="0.45", lw=2.2, **kw)
+    ax.plot(j[M:, 0], j[M:, 1], "-", color="tab:orange", lw=1.4, **kw)
+    ax.plot(j[:-1, 0], j[:-1, 1], "o", color="k", ms=2.0, **kw)
+
+
+def _fig1(arm, plans, path, fn, n_snap):
+    fig = _figure(13, 4.6)
+    axes = fig.subplots(1, 3, sharex=True, sharey=True)
+    idx = np.linspace(0, len(path) - 1, n_snap).round().astype(int)
+    for ax, (c, plan) in zip(axes, plans.items(), strict=True):
+        ax.plot(path.points[:, 0], path.points[:, 1], "b-", lw=1, label="task path")
+        ax.plot(plan.division_points[:, 0], plan.division_points[:, 1], "g--", lw=1,
+                label="division point")  # fmt: skip
+        for i in idx:
+            _draw_arm(ax, arm, plan.q[i], alpha=0.35 + 0.65 * i / max(len(path) - 1, 1))
+        ax.plot(0, 0, "ks", ms=6)
+        ax.set_aspect("equal")
+        ax.set_title(CASE_TITLES[c], fontsize=9)
+        ax.set_xlabel("x (m)")
+    axes[0].set_ylabel("y (m)")
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"Fig. 1 analogue: planned arm configurations ({_VARIANT})", fontsize=10)
+    fig.savefig(fn, dpi=110)
+
+
+def _fig2(arm, plans, fn):
+    fig = _figure(13, 4.2)
+    axes = fig.subplots(1, 3, sharey=True)
+    for ax, (c, plan) in zip(axes, plans.items(), strict=True):
+        for j in range(arm.n_joints):
+            ax.plot(plan.t, plan.q[:, j], label=arm.joint_names[j])
+        ax.set_title(CASE_TITLES[c], fontsize=9)
+        ax.set_xlabel("t (s)")
+    axes[0].set_ylabel("joint angle (rad, unwrapped)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"Fig. 2 analogue: planned joint angles ({_VARIANT})", fontsize=10)
+    fig.savefig(fn, dpi=110)
+
+
+def _fig3(plans, fn):
+    fig = _figure(7.5, 4.2)
+    ax = fig.subplots()
+    for c, plan in plans.items():
+        ax.plot(plan.t, plan.compensability, label=CASE_TITLES[c])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("compensability Ic (eq. 32)")
+    ax.legend(fontsize=8)
+    ax.set_title(f"Fig. 3 analogue: compensability ({_VARIANT})", fontsize=9)
+    fig.savefig(fn, dpi=110)
+
+
+def _fig4(plan, samples, fn):
+    fig = _figure(7.5, 4.2)
+    ax = fig.subplots()
+    gens = np.arange(1, plan.fitness_history.shape[1] + 1)
+    for i, color in zip(samples, ("tab:blue", "tab:red", "tab:green"), strict=False):
+        ax.plot(gens, plan.fitness_history[i], "-", color=color, label=f"sample {i}: best")
+        ax.plot(gens, plan.mean_fitness_history[i], ":", color=color, label=f"sample {i}: mean")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("G = a2 Ie - a1 Ic (minimised)")
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.legend(fontsize=7)
+    ax.set_title("Fig. 4 analogue: GA fitness per generation (case a; sample 0: a1=1, a2=0)",
+                 fontsize=9)  # fmt: skip
+    fig.savefig(fn, dpi=110)
+
+
+def _fig5(arm, tests, exact, fn):
+    titles = {
+        "fixed": "(a) fixed micro (no compensation)",
+        "tip": "(b) division point on the tip",
+        "full": "(c) full scheme (case a)",
+    }
+    fig = _figure(13, 6.5)
+    axes = fig.subplots(2, 3, sharex=True)
+    for col, (s, d) in enumerate(tests.items()):
+        ax = axes[0, col]
+        ax.plot(d["t"], 1e3 * d["error_before"], "r-", lw=1, label="deflected, uncompensated")
+        ax.plot(d["t"], 1e3 * d["error_after"], "b-", lw=1, label="after one-step correction")
+        if s != "fixed":
+            ax.plot(d["t"], 1e3 * exact[s]["error_after"], "g:", lw=1.2, label="after exact")
+        ax.set_title(titles[s], fontsize=9)
+        ax.set_ylabel("tip error (mm)")
+        ax.legend(fontsize=7)
+        ax = axes[1, col]
+        for j in range(arm.n_micro):
+            name = arm.joint_names[arm.n_macro + j]
+            ax.plot(d["t"], d["micro_before"][:, j], "--", lw=1, label=f"{name} planned")
+            ax.plot(d["t"], d["micro_after"][:, j], "-", lw=1, label=f"{name} one-step")
+            if s != "fixed":
+                ax.plot(d["t"], exact[s]["micro_after"][:, j], ":", lw=1.2, label=f"{name} exact")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("micro joint angle (rad)")
+        ax.legend(fontsize=7)
+    fig.suptitle(
+        f"Fig. 5 analogue: sinusoidal deflection {DISTURBANCE_AMPLITUDE} sin(2 pi "
+        f"{DISTURBANCE_FREQUENCY:g} t) on [eps; alpha] ({_VARIANT})",
+        fontsize=10,
+    )
+    fig.savefig(fn, dpi=110)
+
+
+def _case_numbers(plan) -> dict:
+    dq = np.abs(np.diff(plan.q, axis=0))
+    dt = np.diff(plan.t)
+    return {
+        "mean_Ic": float(np.mean(plan.compensability)),
+        "min_Ic": float(np.min(plan.compensability)),
+        "max_Ic": float(np.max(plan.compensability)),
+        "total_joint_motion_rad": float(dq.sum()),
+        "joint_motion_per_joint_rad": dq.sum(axis=0).tolist(),
+        "max_joint_speed_rad_s": float((dq / dt[:, None]).max()),
+        "sum_Ie": float(np.sum(plan.energy)),
+        "planning_time_s": float(plan.settings.get("planning_time_s", 0.0)),
+        "evaluations": int(plan.settings.get("evaluations", 0)),
+    }
+
+
+def _disturbance_numbers(d) -> dict:
+    adj = d["micro_after"] - d["micro_before"]
+    rate = np.abs(np.diff(adj, axis=0)) / np.diff(d["t"])[:, None]
+    return {
+        "tip_error_before_rms_m": _rms(d["error_before"]),
+        "tip_error_before_max_m": float(np.max(d["error_before"])),
+        "tip_error_after_rms_m": _rms(d["error_after"]),
+        "tip_error_after_max_m": float(np.max(d["error_after"])),
+        "micro_adjustment_max_rad": float(np.max(np.abs(adj))),
+        "micro_adjustment_rms_rad": _rms(adj),
+        "micro_adjustment_rate_max_rad_s": float(rate.max()) if rate.size else 0.0,
+        "damped_samples": int(np.sum(d["damped"])),
+    }
+
+
+def _claims(cases: dict, dist: dict, exact: dict, plans: dict) -> list[dict]:
+    a, b, c = cases["a"], cases["b"], cases["c"]
+    below = int(np.sum(plans["b"].compensability < plans["a"].compensability - 1e-12))
+    hist = plans["a"].fitness_history
+    reached = [int(np.argmax(h <= h[-1] + 1e-15)) + 1 for h in hist]
+    full, tip, fixed = dist["full"], dist["tip"], dist["fixed"]
+    xfull, xtip = exact["full"], exact["tip"]
+    motion = {k: v["total_joint_motion_rad"] for k, v in cases.items()}
+    return [
+        {
+            "claim": "compensability is largest for a1=1, a2=0 (Figs. 2-3)",
+            "holds": b["mean_Ic"] >= max(a["mean_Ic"], c["mean_Ic"]),
+            "evidence": f"mean Ic: a {a['mean_Ic']:.4g}, b {b['mean_Ic']:.4g}, "
+            f"c {c['mean_Ic']:.4g}",
+        },
+        {
+            "claim": "compensability increases with the weight a1: case a above case c",
+            "holds": a["mean_Ic"] > c["mean_Ic"],
+            "evidence": f"mean Ic: a (a1=1) {a['mean_Ic']:.4g}, c (a1=0) {c['mean_Ic']:.4g}",
+        },
+        {
+            "claim": "at some positions case b's Ic is below case a's (initial states, Fig. 3)",
+            "holds": below > 0,
+            "evidence": f"{below} of {len(plans['a'])} samples",
+        },
+        {
+            "claim": "joint angles change faster when energy is ignored (a2=0, Fig. 2)",
+            "holds": motion["b"] > max(motion["a"], motion["c"]),
+            "evidence": "total |dq|: " + ", ".join(f"{k} {v:.3g} rad" for k, v in motion.items()),
+        },
+        {
+            "claim": "the GA's best fitness settles within the generations run (Fig. 4)",
+            "holds": bool(np.median(reached) < hist.shape[1]),
+            "evidence": f"median generation at which the final best is first reached: "
+            f"{np.median(reached):.0f} of {hist.shape[1]}",
+        },
+        {
+            "claim": "a fixed micro leaves the deflection's tip error uncompensated (Fig. 5a)",
+            "holds": fixed["tip_error_after_rms_m"] > 3 * full["tip_error_after_rms_m"],
+            "evidence": f"tip error RMS: fixed {1e3 * fixed['tip_error_after_rms_m']:.3g} mm, "
+            f"full scheme (one step) {1e3 * full['tip_error_after_rms_m']:.3g} mm",
+        },
+        {
+            "claim": "division on the tip: the (singular) micro compensates worse (Fig. 5b)",
+            "holds": tip["tip_error_after_rms_m"] > 2 * full["tip_error_after_rms_m"],
+            "evidence": f"one-step residual RMS: tip {1e3 * tip['tip_error_after_rms_m']:.3g} "
+            f"mm, full {1e3 * full['tip_error_after_rms_m']:.3g} mm",
+        },
+        {
+            "claim": "division on the tip gives more rapid micro motion (Fig. 5b)",
+            "holds": xtip["micro_adjustment_rate_max_rad_s"]
+            > xfull["micro_adjustment_rate_max_rad_s"],
+            "evidence": f"exact compensation, max micro rate: tip "
+            f"{xtip['micro_adjustment_rate_max_rad_s']:.3g} rad/s, full "
+            f"{xfull['micro_adjustment_rate_max_rad_s']:.3g} rad/s; max adjustment: tip "
+            f"{xtip['micro_adjustment_max_rad']:.3g} rad, full "
+            f"{xfull['micro_adjustment_max_rad']:.3g} rad",
+        },
+        {
+            "claim": "the full scheme compensates with smaller micro adjustments (Fig. 5c)",
+            "holds": xfull["micro_adjustment_max_rad"] < xtip["micro_adjustment_max_rad"]
+            and xfull["tip_error_after_rms_m"] < 1e-9,
+            "evidence": f"exact compensation: residual {xfull['tip_error_after_rms_m']:.2g} m "
+            f"with at most {xfull['micro_adjustment_max_rad']:.3g} rad of micro motion",
+        },
+    ]
+
+
+def run(out_dir, quick: bool = False, seed: int = 0, simulate: bool | None = None) -> dict:
+    """Write the Fig. 1-5 analogues and ``summary.json`` into ``out_dir``; returns the summary.
+
+    ``quick``: 30 samples, 30 generations, 6 bits (a few seconds; for tests).  ``simulate``:
+    also run the closed-loop simulation part (:mod:`mmm.reproduce.closed_loop`) and merge its
+    numbers; default: on unless ``quick``.
+    """
+    t0 = time.perf_counter()
+    out = FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    arm = paper_arm()
+    samples = 30 if quick else 120
+    options = {"generations": 30, "population": 48, "bits": 6} if quick else {}
+    literal = paths.circle(**PAPER_CIRCLE, samples=120)
+    try:
+        paths.check_reachable(arm, literal)
+        refusal = None
+    except UnreachableError as e:
+        refusal = {"message": str(e), "index": e.index, "missing_m": e.missing}
+    path = reproduction_path(samples=samples, duration=4.0)
+    plans = {c: make_plan(arm, path, a1=a1, a2=a2, lam=2.5, seed=seed, **options)
+             for c, (a1, a2) in CASES.items()}  # fmt: skip
+    baselines = {s: plan_baseline(arm, path, s, seed=seed) for s in ("fixed", "tip")}
+    subjects = {"fixed": baselines["fixed"], "tip": baselines["tip"], "full": plans["a"]}
+    tests = {s: disturbance_test(arm, p) for s, p in subjects.items()}
+    exact = {s: disturbance_test(arm, p, iterations=EXACT_ITERATIONS) for s, p in subjects.items()}
+    figures = {
+        "fig1": "fig1_configurations.png",
+        "fig2": "fig2_joint_angles.png",
+        "fig3": "fig3_compensability.png",
+        "fig4": "fig4_ga_fitness.png",
+        "fig5": "fig5_disturbance.png",
+    }
+    fit_samples = [0, len(path) // 2]
+    _fig1(arm, plans, path, out / figures["fig1"], 9 if quick else 13)
+    _fig2(arm, plans, out / figures["fig2"])
+    _fig3(plans, out / figures["fig3"])
+    _fig4(plans["a"], fit_samples, out / figures["fig4"])
+    _fig5(arm, tests, exact, out / figures["fig5"])
+    cases = {
+        c: {"a1": CASES[c][0], "a2": CASES[c][1], **_case_numbers(p)} for c, p in plans.items()
+    }
+    dist = {s: _disturbance_numbers(d) for s, d in tests.items()}
+    dist_exact = {s: _disturbance_numbers(d) for s, d in exact.items()}
+    summary = {
+        "quick": quick,
+        "seed": seed,
+        "arm": {"name": arm.name, "hash": arm.hash},
+        "path": {"kind": "circle", "params": path.params, "samples": len(path)},
+        "paper_path_refused": refusal,
+        "planner_settings": {k: v for k, v in plans["a"].settings.items() if k != "a1"},
+        "figures": figures,
+        "fig1_fig2_fig3_cases": cases,
+        "fig3_compensability": {c: p.compensability.tolist() for c, p in plans.items()},
+        "fig4_fitness": {
+            str(i): {
+                "best": plans["a"].fitness_history[i].tolist(),
+                "mean": plans["a"].mean_fitness_history[i].tolist(),
+            }
+            for i in fit_samples
+        },
+        "fig5_disturbance": {
+            "amplitude": DISTURBANCE_AMPLITUDE,
+            "frequency_hz": DISTURBANCE_FREQUENCY,
+            "compensation": "one-step, eq. (11) with the sign of docs/design.md; damped inverse near "
+            "micro singularities (the folded micro of 'tip')",
+            "strategies": dist,
+            "exact_compensation": {"iterations": EXACT_ITERATIONS, "strategies": dist_exact},
+        },
+    }
+    summary["claims"] = _claims(cases, dist, dist_exact, plans)
+    if simulate is None:
+        simulate = not quick
+    if simulate:
+        summary.update(closed_loop.run(out, summary, arm=arm, plan=plans["a"], seed=seed))
+    summary["wall_time_s"] = time.perf_counter() - t0
+    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=1))
+    return summary
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.bool_ | bool):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating):
+        return float(x)
+    return x

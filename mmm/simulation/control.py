@@ -1,0 +1,320 @@
+"""The controller of a simulation: computed torque on the rigid model plus PD, and the micro
+compensation laws (paper eq. 11 with the sign of docs/design.md).
+
+Every control period the law gives a joint acceleration command ``a_cmd``; the computed-torque
+law turns it into torques on the *rigid* model (one Pinocchio RNEA)::
+
+    tau = M_rigid(q) a_cmd + h_rigid(q, qd),
+    a_cmd = qdd_ref + Kd (qd_ref - qd) + Kp (q_ref - q)
+
+with ``q_ref`` the plan's reference, corrected on the micro joints by the compensation
+``dq_m = -J_m^+ J_defl delta`` of the measured deflection ``delta`` (and its rate through
+``Kd``).  The laws:
+
+* :class:`PlanTracking`: no compensation (strategies ``"none"`` and ``"fixed"``);
+* :class:`OneStepCompensation`: the paper's one step, maps precomputed along the plan;
+* :class:`FoldedCompensation`: the same for planar arms with the measurement folded into the
+  law (``a_cmd = base_k - KG_k y + GW_k sin(P y)``: three matrix products per step);
+* :class:`IteratedCompensation`: :meth:`mmm.Arm.compensate` with Newton iterations every step.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..dynamics import rotor_inertias
+
+if TYPE_CHECKING:
+    from ..dynamics import PlanarMeasure
+    from ..kinematics import Arm
+
+__all__ = [
+    "ComputedTorque",
+    "ControlLaw",
+    "FoldedCompensation",
+    "Gains",
+    "IteratedCompensation",
+    "OneStepCompensation",
+    "PlanTracking",
+    "compensation_maps",
+    "default_gains",
+    "default_rotor_inertia",
+    "rigid_configuration",
+]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Joint-space PD gains of the computed-torque law.
+
+    Attributes:
+        kp: proportional gains (n_joints,), 1/s^2.
+        kd: derivative gains (n_joints,), 1/s.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+
+
+def default_rotor_inertia(arm: Arm, macro: float = 0.02, micro: float = 1e-3) -> np.ndarray:
+    """Motor rotor inertias (kg m^2, reflected through the gearbox) assumed when the URDF has
+    none: 0.02 on macro joints (e.g. a 2e-6 kg m^2 rotor behind a 100:1 gear), 1e-3 on micro
+    joints.  Without any, a joint torque acts on the bare root of a flexible link, whose
+    high-frequency inertia (joint free, modes free) is about 2e-4 kg m^2 on the paper arm, and
+    a 1 kHz sampled joint controller with useful gains is unstable (docs/dynamics.md)."""
+    J = np.full(arm.n_joints, float(macro))
+    J[arm.micro_idx] = float(micro)
+    return J
+
+
+def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 2.0) -> Gains:
+    """Critically damped error dynamics ``e'' + 2 w e' + w^2 e = 0``.
+
+    Args:
+        arm: the arm.
+        macro_hz: natural frequency of the macro joints' error dynamics, Hz (about twice the
+            arm's first flexural mode, so the loop does not fight the flexible links).
+        micro_hz: the same for the stiff micro joints, Hz.
+    """
+    w = np.full(arm.n_joints, 2 * np.pi * macro_hz)
+    w[arm.micro_idx] = 2 * np.pi * micro_hz
+    return Gains(kp=w**2, kd=2 * w)
+
+
+def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> tuple[np.ndarray, bool]:
+    """``-J_m^+ J_defl`` at every control step, shape (T, n_micro, n_deflection).
+
+    Damped like :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular
+    value is below ``threshold`` (m/rad); batched with :attr:`mmm.Arm.batch`.  Returns the maps
+    and whether any step was damped.
+    """
+    J = arm.batch.tip_jacobian(q_plan)
+    Jm = J[..., arm.n_macro :]
+    Jd = arm.batch.deflection_jacobian(q_plan)
+    U, sv, Vt = np.linalg.svd(Jm, full_matrices=False)
+    full = sv.shape[-1] == min(arm.task_dim, arm.n_micro)
+    damp = (sv[..., -1] < threshold) | (not full)
+    gains = np.where(damp[..., None], sv / (sv**2 + threshold**2), 1.0 / np.where(sv > 0, sv, 1))
+    inv = (np.swapaxes(Vt, -1, -2) * gains[..., None, :]) @ np.swapaxes(U, -1, -2)
+    return -inv @ Jd, bool(damp.any())
+
+
+def rigid_configuration(arm: Arm, rigid: pin.Model) -> Callable[[np.ndarray], np.ndarray]:
+    """``q -> `` Pinocchio configuration of the rigid model in few numpy calls (continuous
+    joints as (cos, sin) pairs): ``q0 + P [cos q; sin q; q]``."""
+    n = arm.n_joints
+    if rigid.nq == 2 * n and all(
+        jt.kind == "continuous" and jt.idx_q == 2 * i for i, jt in enumerate(arm.joints)
+    ):
+        # [cos q0, sin q0, cos q1, ...] = cos(q[idx] - [0, pi/2, 0, pi/2, ...])
+        idx = np.repeat(np.arange(n), 2)
+        off = np.tile([0.0, 0.5 * np.pi], n)
+        return lambda q: np.cos(q[idx] - off)
+    q0 = pin.neutral(rigid)
+    P = np.zeros((rigid.nq, 3 * n))
+    for i, jt in enumerate(arm.joints):
+        if jt.kind == "continuous":
+            q0[jt.idx_q : jt.idx_q + 2] = 0.0
+            P[jt.idx_q, i] = 1.0
+            P[jt.idx_q + 1, n + i] = 1.0
+        else:
+            q0[jt.idx_q] = 0.0
+            P[jt.idx_q, 2 * n + i] = 1.0
+    return lambda q: q0 + P.dot(np.concatenate((np.cos(q), np.sin(q), q)))
+
+
+class ComputedTorque:
+    """``tau = M_rigid(q) a_cmd + h_rigid(q, qd)`` on the rigid arm (motor rotor inertias as
+    Pinocchio's ``armature``), one RNEA per call.
+
+    Args:
+        arm: the arm.
+        rotor_inertia: reflected rotor inertia per joint (kg m^2), as the flexible model's.
+        gravity: world gravity vector (3,), m/s^2.
+    """
+
+    def __init__(self, arm: Arm, rotor_inertia, gravity: np.ndarray):
+        rigid = pin.Model(arm.model)
+        for jt, Jr in zip(arm.joints, rotor_inertias(arm, rotor_inertia), strict=True):
+            rigid.armature[jt.idx_v] += Jr
+        rigid.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+        self.model = rigid
+        self.data = rigid.createData()
+        self._to_pin = rigid_configuration(arm, rigid)
+        self._idx_v = np.array([j.idx_v for j in arm.joints])
+        self._identity = rigid.nv == arm.n_joints and np.array_equal(
+            self._idx_v, np.arange(arm.n_joints)
+        )
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, a_cmd: np.ndarray) -> np.ndarray:
+        """Joint torques (n_joints,) N m for joint angles ``q``, rates ``qd`` and ``a_cmd``."""
+        if self._identity:
+            return pin.rnea(self.model, self.data, self._to_pin(q), qd, a_cmd)
+        v = np.zeros(self.model.nv)
+        v[self._idx_v] = qd
+        a = np.zeros(self.model.nv)
+        a[self._idx_v] = a_cmd
+        return pin.rnea(self.model, self.data, self._to_pin(q), v, a)[self._idx_v]
+
+
+class ControlLaw(ABC):
+    """A joint acceleration command per control step, and the reference it tracked.
+
+    Args:
+        base: ``qdd_ref + Kd qd_ref + Kp q_ref`` of the plan at every step (T, n_joints).
+        kpd: ``[Kp Kd]`` acting on the state ``y = [x; xd]``, shape (n_joints, 2 nx).
+        q_plan: the plan's reference (T, n_joints), rad.
+    """
+
+    #: whether :meth:`command` needs the deflection measured at every step
+    needs_measurement = True
+
+    def __init__(self, base: np.ndarray, kpd: np.ndarray, q_plan: np.ndarray):
+        self.base = base
+        self.kpd = kpd
+        self.q_plan = q_plan
+
+    @abstractmethod
+    def command(self, k: int, y: np.ndarray, delta, rate_extra) -> np.ndarray:
+        """``a_cmd`` (n_joints,) at step ``k`` for the state ``y`` and, when
+        :attr:`needs_measurement`, the measured deflection ``delta`` (n_deflection,) and the
+        rate of an injected deflection ``rate_extra`` (n_deflection,)."""
+
+    def reference(self, deflections: np.ndarray) -> np.ndarray:
+        """The corrected reference ``q_ref`` (T, n_joints) rad for the recorded deflections."""
+        return self.q_plan.copy()
+
+
+class PlanTracking(ControlLaw):
+    """PD tracking of the plan with no compensation."""
+
+    needs_measurement = False
+
+    def command(self, k, y, delta=None, rate_extra=None):
+        return self.base[k] - self.kpd.dot(y)
+
+
+class OneStepCompensation(ControlLaw):
+    """The paper's one-step compensation with the maps ``-J_m^+ J_defl`` precomputed.
+
+    Args:
+        maps: ``-J_m^+ J_defl`` at every step (T, n_micro, n_deflection).
+        gains: the PD gains (``kp`` weights the deflection, ``kd`` its rate).
+        deflection_rate: ``d [eps; alpha] / d delta`` (n_deflection, n_modes), for rates.
+        micro: micro joint indices; n_joints: joint count; rate_correction: correct the rate.
+    """
+
+    def __init__(
+        self,
+        base,
+        kpd,
+        q_plan,
+        maps: np.ndarray,
+        gains: Gains,
+        deflection_rate: np.ndarray,
+        micro: np.ndarray,
+        rate_correction: bool = True,
+    ):
+        super().__init__(base, kpd, q_plan)
+        self.maps = maps
+        self.micro = micro
+        nd, nm = deflection_rate.shape
+        self.n_deflection, self.n_joints = nd, q_plan.shape[1]
+        kp, kd = gains.kp, gains.kd
+        # G_k: kp-weighted compensation of the deflection, kd-weighted of its rate (the
+        # modes' rate through deflection_rate, plus an injected deflection's rate)
+        G = np.zeros((len(q_plan), q_plan.shape[1], 2 * nd + nm))
+        G[:, micro, :nd] = kp[micro, None] * maps
+        if rate_correction:
+            G[:, micro, nd : nd + nm] = kd[micro, None] * (maps @ deflection_rate)
+            G[:, micro, nd + nm :] = kd[micro, None] * maps
+        self.G = G
+
+    def command(self, k, y, delta, rate_extra):
+        nx2 = self.kpd.shape[1]
+        modal_rate = y[nx2 // 2 + self.n_joints :]
+        return (
+            self.base[k]
+            - self.kpd.dot(y)
+            + self.G[k].dot(np.concatenate((delta, modal_rate, rate_extra)))
+        )
+
+    def reference(self, deflections):
+        q_ref = self.q_plan.copy()
+        q_ref[:, self.micro] += np.einsum("tij,tj->ti", self.maps, deflections)
+        return q_ref
+
+
+class FoldedCompensation(OneStepCompensation):
+    """:class:`OneStepCompensation` for planar arms with the measurement folded in.
+
+    The planar measurement is ``delta = W sin(P y) + S y`` (:class:`mmm.dynamics.PlanarMeasure`),
+    so ``a_cmd = base_k - KG_k y + GW_k sin(P y)``: three matrix products per step, no
+    per-step measurement (deflections are recorded in one batch after the run).
+    """
+
+    needs_measurement = False
+
+    def __init__(self, base, kpd, q_plan, maps, gains, deflection_rate, micro, measure: PlanarMeasure,
+                 rate_correction: bool = True):  # fmt: skip
+        super().__init__(base, kpd, q_plan, maps, gains, deflection_rate, micro, rate_correction)
+        n, nx = q_plan.shape[1], kpd.shape[1] // 2
+        nd, nm = deflection_rate.shape
+        Py = np.zeros((measure.P.shape[0], 2 * nx))
+        Py[:, n:nx] = measure.P
+        Sy = np.zeros((nd, 2 * nx))
+        Sy[:, n:nx] = measure.SP
+        Cy = np.zeros((nm, 2 * nx))
+        Cy[:, nx + n :] = np.eye(nm)
+        G1, G2 = self.G[:, :, :nd], self.G[:, :, nd : nd + nm]
+        self.KG = kpd - G1 @ Sy - G2 @ Cy
+        self.GW = G1 @ measure.W
+        self.Py = Py
+        del self.G
+
+    def command(self, k, y, delta=None, rate_extra=None):
+        return self.base[k] - self.KG[k].dot(y) + self.GW[k].dot(np.sin(self.Py.dot(y)))
+
+
+class IteratedCompensation(ControlLaw):
+    """:meth:`mmm.Arm.compensate` with ``iterations`` Newton steps at every control step.
+
+    Args:
+        arm: the arm; gains: the PD gains; iterations: Newton steps (> 1);
+        deflection_rate: ``d [eps; alpha] / d delta`` (n_deflection, n_modes);
+        rate_correction: correct the micro rate by ``Kd J_delta d delta/dt``.
+    """
+
+    def __init__(self, base, kpd, q_plan, arm: Arm, gains: Gains, iterations: int,
+                 deflection_rate: np.ndarray, rate_correction: bool = True):  # fmt: skip
+        super().__init__(base, kpd, q_plan)
+        self.arm = arm
+        self.gains = gains
+        self.iterations = iterations
+        self.C = deflection_rate
+        self.rate_correction = rate_correction
+        self.q_ref = q_plan.copy()
+
+    def command(self, k, y, delta, rate_extra):
+        arm, kp, kd = self.arm, self.gains.kp, self.gains.kd
+        q_plan = self.q_plan[k]
+        eps, alpha = arm.split_deflection(delta)
+        comp = arm.compensate(q_plan, eps, alpha, iterations=self.iterations, warn=False)
+        self.q_ref[k] = comp.q
+        a_cmd = self.base[k] - self.kpd.dot(y) + kp * (comp.q - q_plan)
+        if self.rate_correction:
+            n = arm.n_joints
+            nx = self.kpd.shape[1] // 2
+            rate = self.C @ y[nx + n :] + rate_extra
+            micro = arm.micro_idx
+            a_cmd[micro] += kd[micro] * (arm.micro_deflection_map(q_plan) @ rate)
+        return a_cmd
+
+    def reference(self, deflections):
+        return self.q_ref

@@ -1,0 +1,446 @@
+"""Closed-loop tracking simulation of a plan on the flexible (assumed-modes) arm.
+
+Every control period ``dt`` (default 1 ms): the deflections ``eps``, ``alpha`` are measured from
+the modal state (:func:`mmm.dynamics.measured_deflection`), the control law
+(:mod:`mmm.simulation.control`) corrects the micro reference by the paper's compensation and
+computes the joint torques by computed torque on the *rigid* model plus PD; the torques are
+held over the period while the flexible model is integrated by a fixed-step scheme
+(:class:`mmm.dynamics.Stepper`, ``substeps`` per period).
+
+:class:`Simulator` holds one run's arm, plan, options and model; :func:`simulate` is the
+one-call convenience, which also builds the baseline plans of the ``"fixed"`` and ``"tip"``
+strategies.  Strategies: ``"none"`` (plan, no compensation), ``"full"`` (plan + compensation,
+the paper's scheme), ``"fixed"`` (the ``fixed`` baseline plan, micro held, no compensation),
+``"tip"`` (the ``tip`` baseline plan: division point on the task point, micro only
+compensates, through a damped inverse near its singularity).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..dynamics import (
+    FlexibleModel,
+    PlanarMeasure,
+    Stepper,
+    deflection_map,
+    measured_deflection,
+    segment_tips,
+)
+from ..errors import SimulationError, SingularityWarning
+from ..planner import plan_baseline
+from .control import (
+    ComputedTorque,
+    ControlLaw,
+    FoldedCompensation,
+    Gains,
+    IteratedCompensation,
+    OneStepCompensation,
+    PlanTracking,
+    compensation_maps,
+    default_gains,
+    default_rotor_inertia,
+)
+from .disturbance import Disturbance, tip_force_generalized
+from .reference import Reference
+from .result import Simulation
+
+if TYPE_CHECKING:
+    from ..kinematics import Arm
+
+__all__ = ["EXTEND", "INTEGRATORS", "STRATEGIES", "SimulationOptions", "Simulator", "simulate"]
+
+STRATEGIES = ("full", "none", "fixed", "tip")
+EXTEND = ("hold",)
+INTEGRATORS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """Options of a closed-loop simulation (validated on construction).
+
+    Attributes:
+        duration: simulated time, s (default: the plan's span; longer needs ``extend``).
+        dt: control period, s.
+        gains: PD gains (:func:`~mmm.simulation.control.default_gains` when ``None``).
+        substeps: integration steps per control period.
+        n_segments: rigid segments per flexible link of the model built for the run.
+        rotor_inertia: reflected motor rotor inertias (kg m^2, scalar or per joint), ``None``
+            for none, or ``"default"`` (:func:`~mmm.simulation.control.default_rotor_inertia`).
+        gravity: False, True (9.81 m/s^2 along -y of the task plane, or -z for spatial arms) or
+            a task-space vector, m/s^2.
+        disturbance: optional :class:`~mmm.simulation.disturbance.Disturbance`.
+        extend: ``"hold"``: past the plan's last sample, hold it.
+        integrator: ``"rk4-extrapolated"`` (default: ``M`` and ``h`` once per step,
+            extrapolated to its midpoint; second order, about 2x faster than exact RK4 and
+            within 1e-6 rad of it in closed loop), ``"rk4"`` (exact RK4, four CRBA + RNEA per
+            step) or ``"rk4-frozen-mass"`` (first order; kept for comparison); see
+            :mod:`mmm.dynamics.stepping` and docs/dynamics.md.
+        iterations: 1 = the paper's one-step compensation with maps precomputed along the plan;
+            > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
+        rate_correction: also correct the micro rate by the deflection rate.
+        singular_threshold: smallest micro singular value (m/rad) below which the compensation
+            uses a damped inverse.
+    """
+
+    duration: float | None = None
+    dt: float = 1e-3
+    gains: Gains | None = None
+    substeps: int = 1
+    n_segments: int = 8
+    rotor_inertia: Any = "default"
+    gravity: Any = False
+    disturbance: Disturbance | None = None
+    extend: str | None = None
+    integrator: str = "rk4-extrapolated"
+    iterations: int = 1
+    rate_correction: bool = True
+    singular_threshold: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise SimulationError(f"dt = {self.dt!r}; expected a control period > 0 s")
+        if (
+            isinstance(self.substeps, bool)
+            or int(self.substeps) != self.substeps
+            or self.substeps < 1
+        ):
+            raise SimulationError(f"substeps = {self.substeps!r}; expected an integer >= 1")
+        if self.integrator not in INTEGRATORS:
+            raise SimulationError(f"integrator = {self.integrator!r}; valid: {list(INTEGRATORS)}")
+        if (
+            isinstance(self.iterations, bool)
+            or int(self.iterations) != self.iterations
+            or self.iterations < 1
+        ):
+            raise SimulationError(f"iterations = {self.iterations!r}; expected an integer >= 1")
+        if self.extend is not None and self.extend not in EXTEND:
+            raise SimulationError(f"extend = {self.extend!r}; valid: {[None, *EXTEND]}")
+        if self.duration is not None and not (np.isfinite(self.duration) and self.duration > 0):
+            raise SimulationError(f"duration = {self.duration!r}; expected > 0 s")
+        if not (np.isfinite(self.singular_threshold) and self.singular_threshold > 0):
+            raise SimulationError(
+                f"singular_threshold = {self.singular_threshold!r}; expected a positive number"
+                " (m/rad)"
+            )
+
+
+def _gravity_vector(arm: Arm, gravity) -> np.ndarray:
+    if gravity is False or gravity is None:
+        return np.zeros(3)
+    if gravity is True:
+        if arm.plane is not None:
+            return -9.81 * arm.plane[:, 1]
+        return np.array([0.0, 0.0, -9.81])
+    g = np.asarray(gravity, dtype=float)
+    if g.shape != (arm.task_dim,) or not np.all(np.isfinite(g)):
+        raise SimulationError(
+            f"gravity = {gravity!r}; expected False, True (9.81 m/s^2 along -y of the task "
+            f"plane, or -z for spatial arms) or a task-space vector of shape ({arm.task_dim},)"
+        )
+    return arm.from_task(g) if arm.plane is not None else g
+
+
+def _check_plan(arm: Arm, plan) -> None:
+    check = getattr(plan, "check_arm", None)
+    if callable(check):
+        check(arm)
+    else:
+        arm.check_hash(getattr(plan, "arm_hash", None), "plan")
+
+
+class Simulator:
+    """One closed-loop run of ``plan`` on the flexible model of ``arm``.
+
+    Args:
+        arm: the arm.
+        plan: a :class:`~mmm.planner.Plan` (or an object with ``arm_hash``, ``t``, ``q``,
+            ``path`` and ``strategy``) made for ``arm``; for the ``"fixed"`` and ``"tip"``
+            strategies it must be the matching baseline plan (:func:`simulate` builds it).
+        strategy: one of :data:`STRATEGIES`.
+        options: the :class:`SimulationOptions`.
+        model: a :class:`~mmm.dynamics.FlexibleModel` of ``arm`` to reuse (default: built with
+            ``options.n_segments``, the options' gravity and rotor inertias).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        plan,
+        strategy: str = "full",
+        options: SimulationOptions | None = None,
+        model: FlexibleModel | None = None,
+    ):
+        if strategy not in STRATEGIES:
+            raise SimulationError(f"strategy = {strategy!r}; valid: {list(STRATEGIES)}")
+        opts = options if options is not None else SimulationOptions()
+        _check_plan(arm, plan)
+        if strategy in ("fixed", "tip") and getattr(plan, "strategy", None) != strategy:
+            raise SimulationError(
+                f"strategy {strategy!r} runs the {strategy!r} baseline plan, but this plan's "
+                f"strategy is {getattr(plan, 'strategy', None)!r}; use mmm.simulate (which "
+                f"builds it) or mmm.plan_baseline(arm, path, {strategy!r})"
+            )
+        t_plan = np.asarray(plan.t, dtype=float)
+        q_samples = np.asarray(plan.q, dtype=float)
+        n = arm.n_joints
+        if q_samples.ndim != 2 or q_samples.shape[1] != n or len(t_plan) != len(q_samples):
+            raise SimulationError(
+                f"plan.q has shape {q_samples.shape} for {len(t_plan)} times; expected "
+                f"({len(t_plan)}, {n})"
+            )
+        if len(t_plan) < 2:
+            raise SimulationError("the plan has fewer than 2 samples; nothing to interpolate")
+        span = float(t_plan[-1] - t_plan[0])
+        duration = span if opts.duration is None else float(opts.duration)
+        if duration > span + 1e-9 and opts.extend is None:
+            raise SimulationError(
+                f"duration = {duration:g} s is longer than the plan's time span {span:g} s; "
+                f"pass extend='hold' to hold the last planned configuration, or duration <= "
+                f"{span:g}"
+            )
+        gains = opts.gains if opts.gains is not None else default_gains(arm)
+        kp = np.broadcast_to(np.asarray(gains.kp, dtype=float), (n,)).copy()
+        kd = np.broadcast_to(np.asarray(gains.kd, dtype=float), (n,)).copy()
+        if np.any(kp < 0) or np.any(kd < 0) or not np.all(np.isfinite(kp + kd)):
+            raise SimulationError(f"gains kp={kp.tolist()}, kd={kd.tolist()} must be finite, >= 0")
+        g_world = _gravity_vector(arm, opts.gravity)
+        rotor = opts.rotor_inertia
+        if isinstance(rotor, str) and rotor == "default":
+            rotor = default_rotor_inertia(arm)
+        if model is None:
+            model = FlexibleModel(
+                arm, n_segments=opts.n_segments, gravity=g_world, rotor_inertia=rotor
+            )
+        else:
+            arm.check_hash(model.arm.hash, "flexible model")
+        model.segments.model.gravity = pin.Motion(g_world, np.zeros(3))
+        self.arm, self.plan, self.strategy, self.options = arm, plan, strategy, opts
+        self.model = model
+        self.gains = Gains(kp, kd)
+        self.gravity = g_world
+        self.duration = duration
+        self.reference = Reference.from_samples(
+            t_plan, q_samples, plan.path.points, opts.dt, duration
+        )
+        self.torque = ComputedTorque(arm, model.rotor_inertia, g_world)
+        self.disturbance = opts.disturbance or Disturbance()
+        self.measure = PlanarMeasure(model) if model.planar_layout is not None else None
+        self.law = self._control_law()
+
+    def _control_law(self) -> ControlLaw:
+        arm, fm, opts, ref = self.arm, self.model, self.options, self.reference
+        kp, kd = self.gains.kp, self.gains.kd
+        n, nx = arm.n_joints, fm.nx
+        kpd = np.zeros((n, 2 * nx))
+        kpd[np.arange(n), np.arange(n)] = kp
+        kpd[np.arange(n), nx + np.arange(n)] = kd
+        base = ref.qdd + kd * ref.qd + kp * ref.q
+        if self.strategy not in ("full", "tip"):
+            return PlanTracking(base, kpd, ref.q)
+        C = deflection_map(fm)
+        if opts.iterations > 1:
+            return IteratedCompensation(
+                base, kpd, ref.q, arm, self.gains, int(opts.iterations), C, opts.rate_correction
+            )
+        maps, was_damped = compensation_maps(arm, ref.q, opts.singular_threshold)
+        if was_damped:
+            warnings.warn(
+                f"strategy {self.strategy!r}: the micro Jacobian is near singular along the "
+                "plan; the compensation uses a damped inverse there",
+                SingularityWarning,
+                stacklevel=3,
+            )
+        if self.measure is not None and self.disturbance.deflection is None:
+            return FoldedCompensation(
+                base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, self.measure,
+                opts.rate_correction,
+            )  # fmt: skip
+        return OneStepCompensation(
+            base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, opts.rate_correction
+        )
+
+    def _measure(self, y: np.ndarray) -> np.ndarray:
+        fm = self.model
+        if self.measure is not None:
+            return self.measure(y[fm.n_joints : fm.nx])
+        return measured_deflection(fm, y[: fm.nx], forward=True)
+
+    def run(self, progress: bool | Callable[[float, float], Any] = False) -> Simulation:
+        """Run the simulation.
+
+        Args:
+            progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+
+        Returns:
+            The :class:`~mmm.simulation.result.Simulation`.
+        """
+        arm, fm, opts, ref, law = self.arm, self.model, self.options, self.reference, self.law
+        n, nx, nd = arm.n_joints, fm.nx, arm.n_deflection
+        t = ref.t
+        T = len(t)
+        stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator)
+        dist_defl, dist_force = self.disturbance.deflection, self.disturbance.tip_force
+        per_step = law.needs_measurement or dist_defl is not None
+        y = np.concatenate([ref.q[0], np.zeros(fm.n_modes), ref.qd[0], np.zeros(fm.n_modes)])
+        rec_y = np.zeros((T, 2 * nx))
+        rec_tau = np.zeros((T, n))
+        rec_defl = np.zeros((T, nd))
+        rec_tip_extra = np.zeros((T, arm.task_dim)) if dist_defl is not None else None
+        f = np.zeros(nx)
+        delta = rate_extra = np.zeros(nd)
+        extra_prev = rate_extra
+        next_report = 0.1
+        wall0 = time.perf_counter()
+        for k in range(T):
+            if per_step:
+                delta = self._measure(y)
+                if dist_defl is not None:
+                    extra = np.asarray(dist_defl(t[k]), dtype=float)
+                    if extra.shape != (nd,):
+                        raise SimulationError(
+                            f"disturbance.deflection(t) has shape {extra.shape}; expected "
+                            f"({nd},) = [eps; alpha]"
+                        )
+                    delta = delta + extra
+                    rec_tip_extra[k] = arm.deflection_jacobian(y[:n]) @ extra
+                    # its rate, as a controller would get it: backward difference
+                    rate_extra = (extra - extra_prev) / opts.dt if k else np.zeros_like(extra)
+                    extra_prev = extra
+                rec_defl[k] = delta
+            a_cmd = law.command(k, y, delta, rate_extra)
+            tau = self.torque(y[:n], y[nx : nx + n], a_cmd)
+            rec_y[k] = y
+            rec_tau[k] = tau
+            if k == T - 1:
+                break
+            # integrate over control period k with the torque held
+            f[:n] = tau
+            f_ext = f
+            if dist_force is not None:
+                f_ext = f + tip_force_generalized(arm, fm, dist_force, t[k], y[:nx])
+            for _ in range(opts.substeps):
+                y = stepper.step(y, f_ext)
+            if k % 50 == 49 and not np.isfinite(y).all():
+                raise SimulationError(
+                    f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or "
+                    "raise substeps"
+                )
+            if progress and (k + 1) / T >= next_report and next_report < 0.95:
+                next_report = _report(progress, self.strategy, (k + 1) / T, t[k], next_report)
+        if progress:
+            _report(progress, self.strategy, 1.0, t[-1], next_report)
+        if not np.isfinite(rec_y).all():
+            raise SimulationError(
+                "the simulation diverged; reduce dt or the gains, or raise substeps"
+            )
+        rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
+        if not per_step:  # deflections recorded in one batch
+            if self.measure is not None:
+                rec_defl = self.measure.batch(rec_x[:, n:])
+            else:
+                rec_defl = np.array([measured_deflection(fm, x) for x in rec_x]).reshape(T, nd)
+        rec_tip = segment_tips(fm, rec_x)
+        if rec_tip_extra is not None:
+            rec_tip += rec_tip_extra
+        wall = time.perf_counter() - wall0
+        nf, kk = len(arm.flexible), arm.planes_per_link
+        shape = (T, nf) if kk == 1 else (T, nf, kk)
+        settings = {
+            "dt": opts.dt,
+            "substeps": int(opts.substeps),
+            "n_segments": fm.segments.n_segments,
+            "integrator": opts.integrator,
+            "kp": self.gains.kp.tolist(),
+            "kd": self.gains.kd.tolist(),
+            "gravity": self.gravity.tolist(),
+            "iterations": int(opts.iterations),
+            "extend": opts.extend,
+            "n_micro": int(arm.n_micro),
+            "plan_strategy": getattr(self.plan, "strategy", None),
+        }
+        return Simulation(
+            t=t,
+            q=rec_x[:, :n].copy(),
+            qd=rec_xd[:, :n].copy(),
+            eps=rec_defl[:, : nf * kk].reshape(shape),
+            alpha=rec_defl[:, nf * kk :].reshape(shape),
+            tip=rec_tip,
+            tip_desired=ref.tip,
+            q_ref=law.reference(rec_defl),
+            q_plan=ref.q,
+            tau=rec_tau,
+            modal=rec_x[:, n:].copy(),
+            strategy=self.strategy,
+            arm_hash=arm.hash,
+            settings=settings,
+            wall_time=wall,
+        )
+
+
+def _report(progress, strategy, frac, t, next_report) -> float:
+    if callable(progress):
+        progress(frac, t)
+    else:
+        print(f"mmm.simulate [{strategy}]: {100 * frac:3.0f} % (t = {t:.2f} s)", file=sys.stderr)
+    return next_report + 0.1
+
+
+_OPTION_NAMES = tuple(f.name for f in dataclasses.fields(SimulationOptions))
+
+
+def simulate(
+    arm: Arm,
+    plan,
+    strategy: str = "full",
+    options: SimulationOptions | None = None,
+    *,
+    model: FlexibleModel | None = None,
+    seed: int = 0,
+    progress: bool | Callable[[float, float], Any] = False,
+    **overrides: Any,
+) -> Simulation:
+    """Run ``plan`` on the flexible arm in closed loop (the one-call form of :class:`Simulator`).
+
+    Args:
+        arm: the arm.
+        plan: a plan made for ``arm`` (:func:`mmm.plan`).  For the ``"fixed"`` and ``"tip"``
+            strategies the matching baseline is planned along ``plan.path`` unless ``plan``
+            already is one.
+        strategy: ``"full"`` (the paper's scheme), ``"none"``, ``"fixed"`` or ``"tip"``.
+        options: :class:`SimulationOptions`; ``overrides`` (its field names as keywords, e.g.
+            ``duration=2.0, dt=5e-4, integrator="rk4"``) replace single fields.
+        model: a :class:`~mmm.dynamics.FlexibleModel` of ``arm`` to reuse.
+        seed: seed of the baseline planning (``"fixed"``).
+        progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+
+    Returns:
+        The :class:`~mmm.simulation.result.Simulation`.
+
+    Raises:
+        SimulationError: bad options, or a diverged run.
+        ArmMismatchError: ``plan`` or ``model`` made for another arm.
+    """
+    unknown = sorted(set(overrides) - set(_OPTION_NAMES))
+    if unknown:
+        raise SimulationError(
+            f"unknown simulation option(s) {unknown}; valid: {sorted(_OPTION_NAMES)}"
+        )
+    opts = options if options is not None else SimulationOptions()
+    if overrides:
+        opts = dataclasses.replace(opts, **overrides)
+    if strategy not in STRATEGIES:
+        raise SimulationError(f"strategy = {strategy!r}; valid: {list(STRATEGIES)}")
+    _check_plan(arm, plan)
+    if strategy in ("fixed", "tip") and getattr(plan, "strategy", None) != strategy:
+        plan = plan_baseline(arm, plan.path, strategy=strategy, seed=seed)
+    return Simulator(arm, plan, strategy, opts, model=model).run(progress=progress)
