@@ -13,7 +13,9 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -27,6 +29,10 @@ from .planner import plan as make_plan
 from .simulation import Simulation, simulate
 from .viewer import view
 
+if TYPE_CHECKING:
+    from .kinematics import Arm
+    from .paths import Path as TaskPath
+
 __all__ = ["Progress", "build_parser", "main"]
 
 EXIT_USER_ERROR = 2
@@ -37,9 +43,14 @@ class Progress:
     """A one-line progress bar on stderr (``done``/``total`` items); silent when ``quiet``.
 
     Call it as ``progress(done, total)``: it can be passed to functions that report progress.
+
+    Args:
+        label: the text before the bar.
+        quiet: print nothing.
+        stream: where to print (default: ``sys.stderr``).
     """
 
-    def __init__(self, label: str, quiet: bool = False, stream=None):
+    def __init__(self, label: str, quiet: bool = False, stream: TextIO | None = None) -> None:
         self.label = label
         self.quiet = quiet
         self.stream = stream if stream is not None else sys.stderr
@@ -47,7 +58,13 @@ class Progress:
         self._last = -1
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
 
-    def __call__(self, done, total=None) -> None:
+    def __call__(self, done: Any, total: int | None = None) -> None:
+        """Show the progress (at most every 10 % when the stream is not a terminal).
+
+        Args:
+            done: items done (a number, with ``total``), or anything shown after the label.
+            total: items in all, or ``None``.
+        """
         if self.quiet:
             return
         if total:
@@ -64,6 +81,11 @@ class Progress:
         print(text, end=end, file=self.stream, flush=True)
 
     def done(self, message: str = "") -> None:
+        """Print the label, the time since construction (s) and ``message``.
+
+        Args:
+            message: appended after the time.
+        """
         if self.quiet:
             return
         dt = time.perf_counter() - self.start
@@ -71,7 +93,7 @@ class Progress:
         print(f"{self.label}: done in {dt:.1f} s{message}{pad}", file=self.stream, flush=True)
 
 
-def _say(args, *parts) -> None:
+def _say(args: argparse.Namespace, *parts: object) -> None:
     if not args.quiet:
         print(*parts)
 
@@ -83,7 +105,7 @@ def _existing(path: str, what: str) -> Path:
     return p
 
 
-def _load_arm(args):
+def _load_arm(args: argparse.Namespace) -> Arm:
     _existing(args.urdf, "URDF file")
     annotations = getattr(args, "annotations", None)
     if annotations is not None:
@@ -91,20 +113,31 @@ def _load_arm(args):
     return load(args.urdf, annotations=annotations, package_dirs=args.package_dir or None)
 
 
-def _load_plan(path: str, arm):
+def _load_plan(path: str, arm: Arm) -> Plan:
     plan = Plan.load(_existing(path, "plan file"))
     plan.check_arm(arm)
     return plan
 
 
 # ---------------------------------------------------------------------------------- info
-def _frequencies(arm) -> tuple[np.ndarray, str]:
+def _frequencies(arm: Arm) -> tuple[np.ndarray, str]:
     """First natural frequencies (Hz) of the assembled arm at q = 0, joints locked."""
     omega = np.asarray(natural_frequencies(arm, arm.neutral()), dtype=float)
     return omega / (2 * np.pi), "assembled arm at q = 0, joints locked"
 
 
-def cmd_info(args) -> int:
+def cmd_info(args: argparse.Namespace) -> int:
+    """``mmm info``: print the arm's joints, flexible links and reach.
+
+    Args:
+        args: the parsed command line (``urdf``, ``annotations``, ``package_dir``).
+
+    Returns:
+        The exit status, 0.
+
+    Raises:
+        MmmError: a missing or malformed URDF or annotations file.
+    """
     arm = _load_arm(args)
     print(f"arm {arm.name!r} from {args.urdf}  (hash {arm.hash[:16]})")
     kind = "planar (task space 2-D)" if arm.plane is not None else "spatial (task space 3-D)"
@@ -159,7 +192,7 @@ def _read_waypoints(path: str) -> np.ndarray:
     return pts
 
 
-def _make_path(args):
+def _make_path(args: argparse.Namespace) -> TaskPath:
     given = [a for a in ("circle", "line", "waypoints") if getattr(args, a) is not None]
     if len(given) != 1:
         raise InputError(
@@ -189,16 +222,24 @@ def _make_path(args):
     return paths.waypoints(pts, samples=args.samples, duration=args.duration)
 
 
-def cmd_plan(args) -> int:
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``mmm plan``: plan a path and write the plan file.
+
+    Args:
+        args: the parsed command line (the arm, the path, the planner's options, ``out``).
+
+    Returns:
+        The exit status, 0.
+
+    Raises:
+        MmmError: a missing or malformed input, or an unreachable path.
+    """
     arm = _load_arm(args)
     path = _make_path(args)
     paths.check_reachable(arm, path)
     progress = Progress(f"planning {len(path)} samples ({args.strategy})", args.quiet)
     progress("started")
     if args.strategy == "full":
-        options = {}
-        if not args.quiet:
-            options["progress"] = progress  # mmm.plan calls progress(done, total) per sample
         plan = make_plan(
             arm,
             path,
@@ -207,7 +248,8 @@ def cmd_plan(args) -> int:
             lam=args.lam,
             seed=args.seed,
             optimizer=args.optimizer,
-            **options,
+            # mmm.plan calls progress(done, total) per sample
+            progress=None if args.quiet else progress,
         )
     else:
         plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
@@ -221,19 +263,36 @@ def cmd_plan(args) -> int:
 
 
 # ---------------------------------------------------------------------------------- simulate
-def cmd_simulate(args) -> int:
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``mmm simulate``: simulate a plan file and write the simulation file.
+
+    Args:
+        args: the parsed command line (the arm, ``plan``, ``strategy``, ``dt`` s,
+            ``integrator``, ``duration`` s, ``hold``, ``out``).
+
+    Returns:
+        The exit status, 0.
+
+    Raises:
+        MmmError: a missing or malformed input, a plan of another arm, or a diverged run.
+    """
     arm = _load_arm(args)
     plan = _load_plan(args.plan, arm)
     progress = Progress(f"simulating ({args.strategy})", args.quiet)
-    options = {}
-    if not args.quiet:
-        options["progress"] = lambda fraction, t=None: progress(round(100 * fraction), 100)
-    if args.duration is not None:
-        options["duration"] = args.duration
-    if args.hold:
-        options["extend"] = "hold"
+
+    def report(fraction: float, t: float | None = None) -> None:
+        progress(round(100 * fraction), 100)
+
+    # None and False are the defaults of duration, extend and progress
     sim = simulate(
-        arm, plan, strategy=args.strategy, dt=args.dt, integrator=args.integrator, **options
+        arm,
+        plan,
+        strategy=args.strategy,
+        progress=False if args.quiet else report,
+        dt=args.dt,
+        integrator=args.integrator,
+        duration=args.duration,
+        extend="hold" if args.hold else None,
     )
     out = Path(args.out)
     sim.save(out)
@@ -245,7 +304,19 @@ def cmd_simulate(args) -> int:
 
 
 # ---------------------------------------------------------------------------------- view
-def cmd_view(args) -> int:
+def cmd_view(args: argparse.Namespace) -> int:
+    """``mmm view``: show the arm, a plan and a simulation (live viewer or HTML page).
+
+    Args:
+        args: the parsed command line (the arm, ``plan``, ``sim``, ``html``, ``no_open``,
+            ``exaggeration``, ``deflection``, ``at`` s, ``timeout`` s).
+
+    Returns:
+        The exit status, 0 (also after Ctrl-C).
+
+    Raises:
+        MmmError: a missing or malformed input, or a plan or simulation of another arm.
+    """
     arm = _load_arm(args)
     plan = _load_plan(args.plan, arm) if args.plan else None
     sim = None
@@ -283,10 +354,18 @@ def cmd_view(args) -> int:
 
 
 # ---------------------------------------------------------------------------------- reproduce
-def cmd_reproduce(args) -> int:
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``mmm reproduce``: write the paper's figures and ``summary.json`` into a folder.
+
+    Args:
+        args: the parsed command line (``out``, ``quick``).
+
+    Returns:
+        The exit status, 0.
+    """
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    options = {}
+    options: dict[str, bool] = {}
     if args.quick:
         options["quick"] = True
     reproduce.run(out, **options)
@@ -333,7 +412,7 @@ _DESCRIPTIONS = {
 }
 
 
-def _common(debug_default=argparse.SUPPRESS) -> argparse.ArgumentParser:
+def _common(debug_default: Any = argparse.SUPPRESS) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
     p.add_argument(
         "-q", "--quiet", action="store_true", default=debug_default, help="print nothing but errors"
@@ -359,6 +438,11 @@ def _arm_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``mmm`` argument parser with its sub-commands.
+
+    Returns:
+        The parser; each sub-command sets ``func`` to its ``cmd_*`` function.
+    """
     parser = argparse.ArgumentParser(
         prog="mmm",
         parents=[_common(False)],
@@ -369,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     common = _common()
 
-    def add(name):
+    def add(name: str) -> argparse.ArgumentParser:
         return sub.add_parser(
             name,
             parents=[common],
@@ -523,8 +607,15 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
-def main(argv=None) -> int:
-    """Entry point of the ``mmm`` console script; returns the exit status."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``mmm`` console script; returns the exit status.
+
+    Args:
+        argv: the arguments (default: ``sys.argv[1:]``).
+
+    Returns:
+        0 on success, 2 on a user error, 1 on a bug of mmm, 130 on Ctrl-C.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -548,6 +639,10 @@ def main(argv=None) -> int:
             raise
         print("mmm: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # anything else is a bug of mmm, reported as one
+        if args.debug:
+            raise
+        return _bug(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -50,6 +50,13 @@ class AnnotationError(MmmError, ValueError):
 
     Attributes name the offending ``element`` and ``attribute`` and the ``valid`` choices, when
     known.
+
+    Args:
+        message: the error message.
+        element: the offending element, e.g. ``"mmm:arm"`` or ``"[flexible.link1]"`` (empty
+            when unknown).
+        attribute: the offending attribute of that element (empty when unknown).
+        valid: the valid choices (a list of names, a range as text, ...), or ``None``.
     """
 
     def __init__(
@@ -74,6 +81,12 @@ class UnreachableError(MmmError, ValueError):
 
     ``point`` is the offending point, ``index`` its sample index on a path (or ``None``) and
     ``missing`` the distance in metres by which it misses the reachable set.
+
+    Args:
+        message: the error message.
+        point: the offending point, task space, m (shape (task_dim,)), or ``None``.
+        index: its sample index on a path, or ``None``.
+        missing: distance by which it misses the reachable set, m (>= 0).
     """
 
     def __init__(
@@ -132,6 +145,13 @@ class SingularityWarning(UserWarning):
 
 
 def not_positive_definite(x: Any) -> ModelError:
-    """The error for a reduced mass matrix that is not positive definite at the state ``x``."""
+    """The error for a reduced mass matrix that is not positive definite at the state ``x``.
+
+    Args:
+        x: the model state (an array or a sequence of numbers), shape (n_state,).
+
+    Returns:
+        The :class:`ModelError` to raise (it is returned, not raised).
+    """
     values = x.tolist() if hasattr(x, "tolist") else list(x)
     return ModelError(f"the reduced mass matrix is not positive definite at x = {values}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["DampedInverse", "checked_array", "damped_pinv", "wrap_angle"]
 
@@ -14,7 +15,8 @@ class DampedInverse:
     """A (possibly damped) pseudo-inverse and the singular values it saw.
 
     ``matrix`` is J^+ (or the damped-least-squares inverse J^T (J J^T + mu^2 I)^-1 when
-    ``damped``); ``sigma_min``/``sigma_max`` are J's extreme singular values (same units as J).
+    ``damped``), shape (n, m) for a J of shape (m, n); ``sigma_min``/``sigma_max`` are J's
+    extreme singular values (same units as J).
     """
 
     matrix: np.ndarray
@@ -28,7 +30,17 @@ def damped_pinv(J: np.ndarray, threshold: float = 1e-3) -> DampedInverse:
 
     Below the threshold the damped-least-squares inverse with damping ``mu = threshold`` is
     returned, whose gain is bounded by ``1 / (2 mu)``: near a singularity it trades a small
-    residual for bounded joint motion instead of a huge jump.
+    residual for bounded joint motion instead of a huge jump.  A ``J`` of less than full rank
+    (fewer singular values than ``min(J.shape)``) is damped as well.
+
+    Args:
+        J: the matrix, shape (m, n), e.g. a Jacobian in m/rad.
+        threshold: smallest singular value (units of ``J``) for the undamped pseudo-inverse;
+            also the damping ``mu`` below it.
+
+    Returns:
+        A :class:`DampedInverse`: the inverse, shape (n, m), whether it was damped and ``J``'s
+        extreme singular values.
     """
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     smin = float(s[-1]) if s.size else 0.0
@@ -41,18 +53,44 @@ def damped_pinv(J: np.ndarray, threshold: float = 1e-3) -> DampedInverse:
     return DampedInverse((Vt.T * gains) @ U.T, True, smin, smax)
 
 
-def wrap_angle(a):
-    """Wrap angles (rad) into (-pi, pi]."""
+def wrap_angle(a: ArrayLike) -> np.ndarray:
+    """Wrap angles (rad) into (-pi, pi].
+
+    Args:
+        a: angles, rad, any shape (a scalar gives a 0-d array).
+
+    Returns:
+        The wrapped angles, rad, same shape as ``a``.
+    """
     a = np.asarray(a, dtype=float)
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
 
 
-def checked_array(value, shape: tuple, name: str, expected: str, error: type) -> np.ndarray:
+def checked_array(
+    value: ArrayLike,
+    shape: tuple[int, ...],
+    name: str,
+    expected: str,
+    error: type[Exception],
+) -> np.ndarray:
     """``value`` as a float array of ``shape``; otherwise raise ``error`` naming ``name``.
 
     ``expected`` follows the expected shape in the message (what the entries are).  NaN and inf
     are refused, never passed on.
+
+    Args:
+        value: the array-like to check (units as the caller's quantity).
+        shape: the required shape, e.g. ``(n_joints,)``.
+        name: the argument's name, for the message.
+        expected: text appended to the expected shape in the message (what the entries are).
+        error: the exception class to raise (called with the message only).
+
+    Returns:
+        ``value`` as a float array of shape ``shape``.
+
+    Raises:
+        error: ``value`` has another shape or contains NaN or inf.
     """
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:

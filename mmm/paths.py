@@ -10,25 +10,65 @@ module is at the bottom of the layers: it knows an arm only through ``arm.worksp
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import PathError, UnreachableError
 
 __all__ = ["Path", "check_reachable", "circle", "line", "waypoints"]
 
 
+class _Reachable(Protocol):
+    """What :func:`check_reachable` uses of a workspace (:class:`mmm.kinematics.Workspace`)."""
+
+    @property
+    def base(self) -> np.ndarray: ...
+
+    @property
+    def r_min(self) -> float: ...
+
+    @property
+    def r_max(self) -> float: ...
+
+    def missing(self, points: ArrayLike) -> np.ndarray: ...
+
+
+class _ArmLike(Protocol):
+    """What :func:`check_reachable` uses of an arm (:class:`mmm.Arm`; this module may not
+    import it, it is in a higher layer)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def task_dim(self) -> int: ...
+
+    def workspace(self) -> _Reachable: ...
+
+
 @dataclass(frozen=True)
 class Path:
-    """A sampled tip path: ``points`` (N, d) m, ``t`` (N,) s, ``kind`` and its ``params``."""
+    """A sampled tip path: ``points`` (N, d) m, ``t`` (N,) s, ``kind`` and its ``params``.
+
+    Attributes:
+        points: tip positions, shape (N, d) with d = 2 (planar) or 3 (spatial), m.
+        t: one time per point, strictly increasing, shape (N,), s.
+        kind: how it was made: ``"circle"``, ``"line"`` or ``"waypoints"``.
+        params: the arguments it was made from (JSON-ready), e.g. ``center`` and ``radius``.
+
+    Raises:
+        PathError: ``points`` or ``t`` have the wrong shape, are not finite, or ``t`` is not
+            strictly increasing.
+    """
 
     points: np.ndarray
     t: np.ndarray
     kind: str = "waypoints"
-    params: dict = field(default_factory=dict)
+    params: dict[str, Any] = field(default_factory=dict)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=float)
         t = np.asarray(self.t, dtype=float)
         if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 1:
@@ -43,6 +83,7 @@ class Path:
         object.__setattr__(self, "t", t)
 
     def __len__(self) -> int:
+        """Number of samples N."""
         return len(self.points)
 
     @property
@@ -55,8 +96,12 @@ class Path:
         """Time from the first to the last sample, s."""
         return float(self.t[-1] - self.t[0])
 
-    def to_dict(self) -> dict:
-        """JSON-ready description (lists instead of arrays)."""
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (lists instead of arrays).
+
+        Returns:
+            ``{"points": (N, d) list (m), "t": (N,) list (s), "kind": str, "params": dict}``.
+        """
         return {
             "points": self.points.tolist(),
             "t": self.t.tolist(),
@@ -65,7 +110,20 @@ class Path:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> Path:
+    def from_dict(cls, d: dict[str, Any]) -> Path:
+        """Inverse of :meth:`to_dict`.
+
+        Args:
+            d: a dict with ``points`` (N, d) m, ``t`` (N,) s, ``params`` and optionally
+                ``kind`` (default ``"waypoints"``).
+
+        Returns:
+            The :class:`Path`.
+
+        Raises:
+            KeyError: ``points``, ``t`` or ``params`` is missing.
+            PathError: the points or times are malformed.
+        """
         return cls(np.array(d["points"]), np.array(d["t"]), d.get("kind", "waypoints"), d["params"])
 
 
@@ -77,7 +135,7 @@ def _times(samples: int, duration: float) -> np.ndarray:
     return np.linspace(0.0, float(duration), int(samples))
 
 
-def _vec(v, name: str) -> np.ndarray:
+def _vec(v: ArrayLike, name: str) -> np.ndarray:
     arr = np.asarray(v, dtype=float)
     if arr.shape not in ((2,), (3,)) or not np.all(np.isfinite(arr)):
         raise PathError(
@@ -87,13 +145,33 @@ def _vec(v, name: str) -> np.ndarray:
 
 
 def circle(
-    center, start, samples: int = 120, duration: float = 4.0, turns: float = 1.0, normal=None
-):
+    center: ArrayLike,
+    start: ArrayLike,
+    samples: int = 120,
+    duration: float = 4.0,
+    turns: float = 1.0,
+    normal: ArrayLike | None = None,
+) -> Path:
     """Circle through ``start`` about ``center`` (m), ``turns`` revolutions in ``duration`` s.
 
     Planar: counter-clockwise for ``turns > 0``.  Spatial: right-handed about ``normal``
     (default +z), which must be perpendicular to ``start - center``.  The last sample returns
     to the start when ``turns`` is an integer.
+
+    Args:
+        center: the circle's centre, shape (2,) or (3,), m.
+        start: the first sample, same shape as ``center``, m.
+        samples: number of samples (>= 2), uniform in time.
+        duration: time from the first to the last sample, s.
+        turns: revolutions (non-zero; negative: clockwise / left-handed).
+        normal: spatial circles only: the axis, shape (3,) (any length; default +z).
+
+    Returns:
+        A :class:`Path` of kind ``"circle"`` with ``samples`` points.
+
+    Raises:
+        PathError: malformed or inconsistent arguments (zero radius, ``normal`` for a planar
+            circle or not perpendicular to ``start - center``, bad ``samples``/``duration``).
     """
     c, s = _vec(center, "center"), _vec(start, "start")
     if c.shape != s.shape:
@@ -132,8 +210,21 @@ def circle(
     return Path(pts, t, "circle", params)
 
 
-def line(start, end, samples: int = 50, duration: float = 2.0) -> Path:
-    """Straight line from ``start`` to ``end`` (m) at constant speed over ``duration`` s."""
+def line(start: ArrayLike, end: ArrayLike, samples: int = 50, duration: float = 2.0) -> Path:
+    """Straight line from ``start`` to ``end`` (m) at constant speed over ``duration`` s.
+
+    Args:
+        start: first point, shape (2,) or (3,), m.
+        end: last point, same shape, m.
+        samples: number of samples (>= 2), uniform in time.
+        duration: time from the first to the last sample, s.
+
+    Returns:
+        A :class:`Path` of kind ``"line"`` with ``samples`` points.
+
+    Raises:
+        PathError: malformed or inconsistent arguments.
+    """
     a, b = _vec(start, "start"), _vec(end, "end")
     if a.shape != b.shape:
         raise PathError(f"start has {a.size} coordinates but end has {b.size}")
@@ -144,9 +235,22 @@ def line(start, end, samples: int = 50, duration: float = 2.0) -> Path:
     return Path(pts, t, "line", params)
 
 
-def waypoints(points, samples: int | None = None, duration: float = 2.0) -> Path:
+def waypoints(points: ArrayLike, samples: int | None = None, duration: float = 2.0) -> Path:
     """Polyline through ``points`` (K, d) m; ``samples=None`` keeps the points as they are,
-    otherwise they are resampled at constant speed (uniform arc length)."""
+    otherwise they are resampled at constant speed (uniform arc length).
+
+    Args:
+        points: the waypoints, shape (K, 2) or (K, 3), K >= 2, m.
+        samples: number of resampled points (>= 2), or ``None`` to keep the K points (then
+            uniform in time, not in arc length).
+        duration: time from the first to the last sample, s.
+
+    Returns:
+        A :class:`Path` of kind ``"waypoints"``.
+
+    Raises:
+        PathError: malformed points, or a resampled path of zero length.
+    """
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 2:
         raise PathError(f"points has shape {pts.shape}; expected (K, 2) or (K, 3), K >= 2")
@@ -165,7 +269,7 @@ def waypoints(points, samples: int | None = None, duration: float = 2.0) -> Path
     return Path(out, t, "waypoints", params)
 
 
-def check_reachable(arm: Any, path: Path) -> None:
+def check_reachable(arm: _ArmLike, path: Path) -> None:
     """Raise :class:`UnreachableError` for the first sample of ``path`` out of ``arm``'s reach.
 
     Args:

@@ -377,3 +377,21 @@ def test_user_error_from_the_console_script(tmp_path):
     assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
     r = run("info", str(tmp_path / "nope.urdf"), "--debug")
     assert r.returncode != 0 and "Traceback" in r.stderr
+
+
+@pytest.mark.parametrize("exc", [mmm.InternalError("invariant broken"), ZeroDivisionError("x")])
+def test_a_bug_exits_1_with_one_line_asking_for_a_report(monkeypatch, capsys, exc):
+    """A broken invariant (or any unexpected exception) is mmm's bug, not the user's: exit
+    status 1 (not 2) and one line that says so; --debug re-raises it."""
+    import mmm.cli as cli
+
+    def broken(args):
+        raise exc
+
+    monkeypatch.setattr(cli, "cmd_info", broken)
+    assert main(["info", PAPER]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error" in err[0] and "report" in err[0]
+    assert type(exc).__name__ in err[0]
+    with pytest.raises(type(exc)):
+        main(["info", PAPER, "--debug"])

@@ -38,8 +38,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
 from lxml import etree
 
@@ -109,7 +111,17 @@ class Annotations:
     sources: tuple[str, ...] = ()
 
     def merged(self, other: Annotations) -> Annotations:
-        """These annotations with ``other``'s entries taking precedence."""
+        """These annotations with ``other``'s entries taking precedence.
+
+        ``<mmm:arm>`` attributes are replaced one by one (those ``other`` leaves ``None`` are
+        kept); flexible-link and joint entries are replaced by name.
+
+        Args:
+            other: the annotations that win (e.g. a sidecar's).
+
+        Returns:
+            The merged :class:`Annotations` (``sources``: these then ``other``'s).
+        """
         arm = replace(
             self.arm,
             **{
@@ -139,7 +151,7 @@ _JOINT_FLOATS = {"cost": "positive", "weight": "nonneg"}
 _ARM_KEYS = ("macro", "micro", "division_frame", "tip_frame")
 
 
-def _number(element: str, attribute: str, raw, kind: str) -> float:
+def _number(element: str, attribute: str, raw: Any, kind: str) -> float:
     try:
         value = float(raw)
     except (TypeError, ValueError):
@@ -169,7 +181,7 @@ def _number(element: str, attribute: str, raw, kind: str) -> float:
     return value
 
 
-def _check_keys(element: str, keys, valid) -> None:
+def _check_keys(element: str, keys: Iterable[str], valid: Collection[str]) -> None:
     for key in keys:
         if key not in valid:
             raise AnnotationError(
@@ -180,7 +192,7 @@ def _check_keys(element: str, keys, valid) -> None:
             )
 
 
-def _flexible(link: str, attrs: dict, element: str) -> FlexibleSpec:
+def _flexible(link: str, attrs: Mapping[str, Any], element: str) -> FlexibleSpec:
     valid = {*_FLEX_FLOATS, "modes"}
     _check_keys(element, attrs, valid)
     if "EI" not in attrs:
@@ -189,7 +201,9 @@ def _flexible(link: str, attrs: dict, element: str) -> FlexibleSpec:
             element=element,
             attribute="EI",
         )
-    kw = {k: _number(element, k, v, _FLEX_FLOATS[k]) for k, v in attrs.items() if k != "modes"}
+    kw: dict[str, Any] = {
+        k: _number(element, k, v, _FLEX_FLOATS[k]) for k, v in attrs.items() if k != "modes"
+    }
     if "modes" in attrs:
         raw = attrs["modes"]
         try:
@@ -214,13 +228,13 @@ def _flexible(link: str, attrs: dict, element: str) -> FlexibleSpec:
     return FlexibleSpec(link=link, **kw)
 
 
-def _joint(name: str, attrs: dict, element: str) -> JointSpec:
+def _joint(name: str, attrs: Mapping[str, Any], element: str) -> JointSpec:
     _check_keys(element, attrs, set(_JOINT_FLOATS))
     kw = {k: _number(element, k, v, _JOINT_FLOATS[k]) for k, v in attrs.items()}
     return JointSpec(name=name, **kw)
 
 
-def _names(element: str, attribute: str, raw) -> tuple[str, ...]:
+def _names(element: str, attribute: str, raw: object) -> tuple[str, ...]:
     if isinstance(raw, str):
         names = tuple(raw.split())
     elif isinstance(raw, list | tuple) and all(isinstance(n, str) for n in raw):
@@ -241,9 +255,9 @@ def _names(element: str, attribute: str, raw) -> tuple[str, ...]:
     return names
 
 
-def _arm(attrs: dict, element: str) -> ArmSpec:
+def _arm(attrs: Mapping[str, Any], element: str) -> ArmSpec:
     _check_keys(element, attrs, set(_ARM_KEYS))
-    kw = {}
+    kw: dict[str, Any] = {}
     for key in ("macro", "micro"):
         if key in attrs:
             kw[key] = _names(element, key, attrs[key])
@@ -260,7 +274,19 @@ def _arm(attrs: dict, element: str) -> ArmSpec:
 
 
 def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Annotations:
-    """Read the ``urn:mmm:1`` elements of a URDF document."""
+    """Read the ``urn:mmm:1`` elements of a URDF document.
+
+    Args:
+        urdf_xml: the URDF text (or its bytes).
+        source: where it came from (file name), for messages and ``Annotations.sources``.
+
+    Returns:
+        The :class:`Annotations` as written (defaults not yet resolved against a model).
+
+    Raises:
+        AnnotationError: not well-formed XML, an unknown or misplaced ``<mmm:*>`` element, or
+            a malformed attribute (unknown name, non-numeric, out of range).
+    """
     data = urdf_xml.encode() if isinstance(urdf_xml, str) else urdf_xml
     try:
         root = etree.fromstring(data, parser=etree.XMLParser(remove_comments=True))
@@ -317,7 +343,20 @@ def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Ann
 
 
 def parse_sidecar(path: str | Path) -> Annotations:
-    """Read a TOML sidecar file with tables ``[arm]``, ``[flexible.LINK]``, ``[joint.NAME]``."""
+    """Read a TOML sidecar file with tables ``[arm]``, ``[flexible.LINK]``, ``[joint.NAME]``.
+
+    Args:
+        path: the ``.toml`` file (same fields and units as the URDF form, see the module
+            docstring and docs/annotations.md).
+
+    Returns:
+        The :class:`Annotations` of the file.
+
+    Raises:
+        MissingFileError: the file does not exist.
+        AnnotationError: not a ``.toml`` file, invalid TOML, an unknown table or a malformed
+            entry.
+    """
     path = Path(path)
     if not path.is_file():
         raise MissingFileError(f"annotation file {str(path)!r} does not exist")

@@ -2,7 +2,7 @@
 
 The micro's Pinocchio model is appended to the macro's at a frame of the macro
 (``pinocchio.appendModel``), so a user can mount a small rigid arm on a large one without writing
-a combined URDF.  The result is an ordinary :class:`~mmm.arm.Arm`; its ``urdf_xml`` is the
+a combined URDF.  The result is an ordinary :class:`~mmm.Arm`; its ``urdf_xml`` is the
 equivalent combined URDF (the micro's root link attached to the mount link by a fixed joint
 ``mmm_mount``, with the resolved annotations written as ``<mmm:*>`` elements), so that plans,
 the viewer and ``mmm.load(arm.urdf_xml)`` see the same arm.  :func:`mmm.compose` wraps
@@ -11,23 +11,32 @@ the viewer and ``mmm.load(arm.urdf_xml)`` see the same arm.  :func:`mmm.compose`
 Defaults: the division frame is the micro's root link (the micro base is the division point,
 eq. 14); the tip frame is the micro's ``<mmm:arm tip_frame=...>`` or else its only leaf link.
 Flexible-link and joint annotations come from both URDFs and from ``annotations`` (a TOML
-sidecar path or an :class:`~mmm.annotations.Annotations`), which take precedence.
+sidecar path or an :class:`~mmm.description.Annotations`), which take precedence.
 """
 
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
 
 from ..errors import ComposeError, UrdfError
-from .annotations import NAMESPACE, Annotations, ArmSpec, parse_sidecar, parse_urdf_annotations
+from .annotations import (
+    NAMESPACE,
+    Annotations,
+    ArmSpec,
+    FlexibleSpec,
+    parse_sidecar,
+    parse_urdf_annotations,
+)
 from .describe import build_description
 from .model import ArmDescription
-from .urdf import link_inertials, read_source, urdf_tree
+from .urdf import UrdfTree, link_inertials, read_source, urdf_tree
 
 __all__ = ["MOUNT_JOINT", "compose_description"]
 
@@ -35,14 +44,14 @@ _NS = "{" + NAMESPACE + "}"
 MOUNT_JOINT = "mmm_mount"
 
 
-def _origin(joint) -> pin.SE3:
+def _origin(joint: etree._Element) -> pin.SE3:
     o = joint.find("origin")
     xyz = np.zeros(3) if o is None else np.array([float(v) for v in o.get("xyz", "0 0 0").split()])
     rpy = np.zeros(3) if o is None else np.array([float(v) for v in o.get("rpy", "0 0 0").split()])
     return pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
 
 
-def _se3(placement) -> pin.SE3:
+def _se3(placement: Any) -> pin.SE3:
     if placement is None:
         return pin.SE3.Identity()
     if isinstance(placement, pin.SE3):
@@ -58,13 +67,13 @@ def _se3(placement) -> pin.SE3:
     )
 
 
-def _rename(root, prefix: str) -> None:
+def _rename(root: etree._Element, prefix: str) -> None:
     """Prefix every link, joint and material name of a URDF tree (and the references to them)."""
     links = {link.get("name") for link in root.findall("link")}
     joints = {j.get("name") for j in root.findall("joint")}
     mats = {m.get("name") for m in root.findall("material")}
 
-    def ren(name, pool):
+    def ren(name: str, pool: set[str]) -> str:
         return prefix + name if name in pool else name
 
     for el in root.iter():
@@ -94,7 +103,7 @@ def _rename(root, prefix: str) -> None:
                     el.set(key, " ".join(ren(n, joints) for n in el.get(key).split()))
 
 
-def _prune(root, joint_name: str) -> tuple[str, pin.SE3, list[str]]:
+def _prune(root: etree._Element, joint_name: str) -> tuple[str, pin.SE3, list[str]]:
     """Remove ``joint_name`` and everything outboard; return (parent link, origin, removed)."""
     joints = {j.get("name"): j for j in root.findall("joint")}
     if joint_name not in joints:
@@ -129,11 +138,11 @@ def _prune(root, joint_name: str) -> tuple[str, pin.SE3, list[str]]:
     return parent, origin, sorted(removed_links | removed_joints)
 
 
-def _merge_materials(mroot, uroot) -> None:
+def _merge_materials(mroot: etree._Element, uroot: etree._Element) -> None:
     """Drop the micro's top-level materials identical to the macro's; rename differing ones."""
     macro = {m.get("name"): m for m in mroot.findall("material")}
 
-    def text(el):
+    def text(el: etree._Element) -> str:
         return etree.tostring(el, method="c14n").decode().replace(" ", "").replace("\n", "")
 
     for m in uroot.findall("material"):
@@ -150,7 +159,7 @@ def _merge_materials(mroot, uroot) -> None:
                 ref.set("name", new)
 
 
-def _mount_link(root, mount_frame: str) -> str:
+def _mount_link(root: etree._Element, mount_frame: str) -> str:
     links = [link.get("name") for link in root.findall("link")]
     if mount_frame in links:
         return mount_frame
@@ -162,11 +171,11 @@ def _mount_link(root, mount_frame: str) -> str:
     )
 
 
-def _annotation_elements(ann: Annotations) -> list:
+def _annotation_elements(ann: Annotations) -> list[etree._Element]:
     """``<mmm:*>`` elements equivalent to ``ann`` (arm, joints); flexible ones are per link."""
     out = []
     a = ann.arm
-    attrs = {}
+    attrs: dict[str, str] = {}
     for key in ("macro", "micro"):
         if getattr(a, key) is not None:
             attrs[key] = " ".join(getattr(a, key))
@@ -183,8 +192,8 @@ def _annotation_elements(ann: Annotations) -> list:
     return out
 
 
-def _flexible_element(spec) -> etree._Element:
-    attrs = {}
+def _flexible_element(spec: FlexibleSpec) -> etree._Element:
+    attrs: dict[str, str] = {}
     for key in ("EI", "EI_z", "length", "rho_A", "damping", "eps_max", "alpha_max"):
         val = getattr(spec, key)
         if val is not None:
@@ -193,12 +202,12 @@ def _flexible_element(spec) -> etree._Element:
     return etree.Element(_NS + "flexible", attrs)
 
 
-def _tip_leaves(root, tree) -> list[str]:
+def _tip_leaves(root: etree._Element, tree: UrdfTree) -> list[str]:
     """Leaf links with the most movable joints between them and the root."""
     parents = {j.find("parent").get("link") for j in root.findall("joint")}
     leaves = [link.get("name") for link in root.findall("link") if link.get("name") not in parents]
 
-    def movable(link):
+    def movable(link: str) -> int:
         return sum(
             tree.joints[tree.parent_joint[x]][0] not in ("fixed", "floating", "planar")
             for x in tree.path_to(link)[1:]
@@ -215,24 +224,43 @@ def compose_description(
     mount_frame: str,
     annotations: str | Path | Annotations | None = None,
     *,
-    placement=None,
+    placement: Any = None,
     replace: bool = False,
     prefix: str = "",
-    package_dirs=None,
+    package_dirs: Sequence[str | Path] | None = None,
     name: str | None = None,
 ) -> ArmDescription:
     """Mount the micro arm of ``micro_urdf`` on the macro arm of ``macro_urdf``.
 
-    mount_frame: a link (or joint: its child link) of the macro on which the micro's root link
-    is placed, at ``placement`` (``pinocchio.SE3``, 4x4 matrix or translation in m; default
-    identity) relative to that link's frame.  ``replace=True``: ``mount_frame`` names a macro
-    joint that is removed with everything outboard of it, and the micro's root takes its place
-    (its origin, times ``placement``), e.g. the UR5's wrist replaced by a micro arm.
-    prefix: prepended to every link/joint name of the micro (to resolve name clashes).
-    annotations: TOML sidecar (path) or :class:`~mmm.annotations.Annotations` overriding both
-    URDFs' ``<mmm:*>`` elements.  package_dirs: folders for ``package://`` meshes.
-    Returns the :class:`~mmm.description.model.ArmDescription` whose model is
-    ``pinocchio.appendModel(macro, micro, ...)``.
+    The model of the result is ``pinocchio.appendModel(macro, micro, ...)``.
+
+    Args:
+        macro_urdf: the macro's URDF path or XML string.
+        micro_urdf: the micro's URDF path or XML string.
+        mount_frame: a link (or joint: its child link) of the macro on which the micro's root
+            link is placed, at ``placement`` relative to that link's frame.  With
+            ``replace=True``: a macro joint that is removed with everything outboard of it,
+            and the micro's root takes its place (its origin, times ``placement``), e.g. the
+            UR5's wrist replaced by a micro arm.
+        annotations: TOML sidecar (path) or :class:`~mmm.description.Annotations` overriding
+            both URDFs' ``<mmm:*>`` elements.
+        placement: the micro root's placement relative to the mount: ``pinocchio.SE3``, a 4x4
+            homogeneous matrix or a translation, shape (3,), m; ``None``: identity.
+        replace: see ``mount_frame``.
+        prefix: prepended to every link/joint name of the micro (to resolve name clashes).
+        package_dirs: folders for ``package://`` meshes (the URDFs' own folders are added).
+        name: the composed model's name (default ``"<macro name>+<micro name>"``).
+
+    Returns:
+        The composed :class:`~mmm.description.model.ArmDescription`; its ``urdf_xml`` is the
+        equivalent combined URDF (fixed joint ``mmm_mount``, annotations inlined).
+
+    Raises:
+        MissingFileError: a URDF file does not exist.
+        UrdfError: a URDF is not well-formed, not a tree or not parsed by Pinocchio.
+        ComposeError: unknown mount frame, link/joint name clashes, a bad ``placement`` or an
+            ambiguous micro tip.
+        AnnotationError: malformed or inconsistent annotations of the composed arm.
     """
     macro_xml, macro_path = read_source(macro_urdf)
     micro_xml, micro_path = read_source(micro_urdf)
@@ -255,7 +283,7 @@ def compose_description(
     M = origin * _se3(placement)
 
     # name clashes (Pinocchio refuses conflicting frame names)
-    def names(root):
+    def names(root: etree._Element) -> set[str]:
         return {el.get("name") for el in root if el.tag in ("link", "joint")}
 
     clash = sorted(names(mroot) & (names(uroot) | {MOUNT_JOINT}))
@@ -287,7 +315,7 @@ def compose_description(
         ann = ann.merged(Annotations(arm=ArmSpec(tip_frame=leaves[0])))
 
     # Pinocchio models, appended
-    def build(root, src):
+    def build(root: etree._Element, src: str) -> pin.Model:
         try:
             return pin.buildModelFromXML(etree.tostring(root).decode())
         except Exception as exc:

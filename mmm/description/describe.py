@@ -15,16 +15,16 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from ..errors import AnnotationError, UrdfError
-from .annotations import Annotations, parse_sidecar, parse_urdf_annotations
-from .model import ArmDescription, JointInfo, joint_kind, perp_basis, resolve_flexible
-from .urdf import UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
+from ..errors import AnnotationError, InternalError, UrdfError
+from .annotations import Annotations, ArmSpec, parse_sidecar, parse_urdf_annotations
+from .model import ArmDescription, FlexibleLink, JointInfo, joint_kind, perp_basis, resolve_flexible
+from .urdf import LinkInertial, UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
 
 __all__ = ["build_description", "describe"]
 
 
 def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
-    chain = []
+    chain: list[int] = []
     while joint_id > 0:
         chain.append(joint_id)
         joint_id = model.parents[joint_id]
@@ -89,6 +89,8 @@ def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str]) -> Non
     """Structural checks on the URDF tree: division frame on the tip's path, flexible links on
     the macro's path with a child joint towards the tip, no mimic joint on the chain."""
     spec = ann.arm
+    if spec.tip_frame is None or spec.division_frame is None:
+        raise InternalError("_check_tree needs resolved tip and division frames")
     tip_link = tree.link_of(spec.tip_frame)
     div_link = tree.link_of(spec.division_frame)
     if tip_link is None or div_link is None:
@@ -135,7 +137,7 @@ def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str]) -> Non
             )
 
 
-def _check_square(names: list[str], n_macro: int, task_dim: int, spec) -> None:
+def _check_square(names: list[str], n_macro: int, task_dim: int, spec: ArmSpec) -> None:
     """Each sub-arm must have exactly ``task_dim`` joints (paper, section 2: the sub-arms are
     not redundant, the whole arm is)."""
     kind = "planar" if task_dim == 2 else "spatial"
@@ -158,14 +160,35 @@ def _check_square(names: list[str], n_macro: int, task_dim: int, spec) -> None:
 def build_description(
     model: pin.Model,
     ann: Annotations,
-    inertials: dict,
+    inertials: dict[str, LinkInertial | None],
     xml: str,
     path: str | None,
     package_dirs: Sequence[str | Path] | None,
     annotation_text: str,
     tree: UrdfTree | None = None,
 ) -> ArmDescription:
-    """Resolve ``ann`` against the Pinocchio ``model`` (partition, joints, flexible links)."""
+    """Resolve ``ann`` against the Pinocchio ``model`` (partition, joints, flexible links).
+
+    Args:
+        model: the Pinocchio model of the URDF.
+        ann: the annotations (URDF and sidecar merged).
+        inertials: link name -> URDF inertial (:func:`~mmm.description.urdf.link_inertials`).
+        xml: the URDF text (stored in the description).
+        path: the URDF file, or ``None`` for a string.
+        package_dirs: mesh folders (stored in the description).
+        annotation_text: the sidecar's text (empty without a sidecar).
+        tree: the URDF link tree as written, for structural checks (``None`` skips them, e.g.
+            for frames added by composition).
+
+    Returns:
+        The :class:`~mmm.description.model.ArmDescription`.
+
+    Raises:
+        AnnotationError: missing or unknown frames, a partition that does not match the
+            chain, sub-arms that are not square (as many joints as task dimensions, paper
+            section 2), or malformed flexible links.
+        UrdfError: an unsupported joint type or a mimic joint on the chain.
+    """
     spec = ann.arm
     if spec.tip_frame is None or spec.division_frame is None:
         missing = "tip_frame" if spec.tip_frame is None else "division_frame"
@@ -250,8 +273,8 @@ def build_description(
     q0 = pin.neutral(model)
     pin.forwardKinematics(model, data, q0)
     chain: list[JointInfo] = []
-    world_axes = []
-    kinds = []
+    world_axes: list[np.ndarray] = []
+    kinds: list[str] = []
     for jid in chain_ids:
         jm = model.joints[jid]
         kind = joint_kind(jm)
@@ -301,7 +324,7 @@ def build_description(
         plane = perp_basis(planar_axis)
         normal = np.cross(plane[:, 0], plane[:, 1])
     _check_square(names, n_macro, 2 if planar_axis is not None else 3, spec)
-    flexible = []
+    flexible: list[FlexibleLink] = []
     links_in_urdf = dict(inertials)
     local_axis = None
     for fspec in ann.flexible.values():

@@ -10,12 +10,18 @@ docs/design.md, section "Deflection coordinates".
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import AnnotationError
+
+if TYPE_CHECKING:
+    from .annotations import FlexibleSpec
+    from .urdf import LinkInertial
 
 __all__ = [
     "ArmDescription",
@@ -84,11 +90,21 @@ class FlexibleLink:
 
     @property
     def beam_frame(self) -> pin.SE3:
-        """Placement of the beam frame ``B_i`` in the joint frame."""
+        """Placement of the beam frame ``B_i`` in the joint frame (origin at the tip, m; axes
+        ``u, n1, n2``: docs/design.md, "Deflection coordinates")."""
         return pin.SE3(self.beam_rotation, self.tip_point)
 
 
-def joint_kind(jmodel) -> str | None:
+def joint_kind(jmodel: pin.JointModel) -> str | None:
+    """The mmm kind of a Pinocchio joint model.
+
+    Args:
+        jmodel: a Pinocchio joint model (``model.joints[i]``).
+
+    Returns:
+        ``"revolute"``, ``"continuous"`` (unbounded revolute) or ``"prismatic"``; ``None`` for
+        any other joint type (spherical, free flyer, planar, ...).
+    """
     name = jmodel.shortname()
     if name.startswith("JointModelRUB") or name == "JointModelRevoluteUnboundedUnaligned":
         return "continuous"
@@ -100,7 +116,15 @@ def joint_kind(jmodel) -> str | None:
 
 
 def perp_basis(normal: np.ndarray) -> np.ndarray:
-    """Columns e1, e2 spanning the plane normal to ``normal``; x, y when normal is +-z."""
+    """Columns e1, e2 spanning the plane normal to ``normal``; x, y when normal is +-z.
+
+    Args:
+        normal: the plane's normal, shape (3,) (any non-zero length; its sign does not matter).
+
+    Returns:
+        Orthonormal basis of the plane, shape (3, 2): ``e1``, ``e2`` with ``e1 x e2`` along
+        the normal flipped so that its largest component is positive.
+    """
     n = normal / np.linalg.norm(normal)
     if n[int(np.argmax(np.abs(n)))] < 0:
         n = -n
@@ -139,8 +163,37 @@ class ArmDescription:
     annotation_text: str = ""
 
 
-def resolve_flexible(model, chain, n_macro, spec, urdf_links, planar_axis) -> FlexibleLink:
-    """Resolve one ``FlexibleSpec`` against the model (defaults for length and rho_A)."""
+def resolve_flexible(
+    model: pin.Model,
+    chain: Sequence[JointInfo],
+    n_macro: int,
+    spec: FlexibleSpec,
+    urdf_links: Mapping[str, LinkInertial | None],
+    planar_axis: np.ndarray | None,
+) -> FlexibleLink:
+    """Resolve one ``FlexibleSpec`` against the model (defaults for length and rho_A).
+
+    The beam frame's axes ``u, n1, n2`` follow docs/design.md, "Deflection coordinates".
+
+    Args:
+        model: the Pinocchio model.
+        chain: the actuated base-to-tip chain, macro first.
+        n_macro: number of macro joints in ``chain``.
+        spec: the link's annotation as written.
+        urdf_links: link name -> URDF inertial (``None`` without ``<inertial>``), every link.
+        planar_axis: for a planar arm the plane normal in the link's joint frame, shape (3,)
+            (the bending axis of a link driven by a prismatic joint); ``None`` otherwise (then
+            +z is used for prismatic drivers).
+
+    Returns:
+        The :class:`FlexibleLink`: length (m) defaults to the distance to the next chain joint,
+        rho_A (kg/m) to the URDF link mass / length, EI_z (N m^2) to EI.
+
+    Raises:
+        AnnotationError: unknown link, not a macro link, no child joint on the chain, zero
+            length, length or rho_A inconsistent with the URDF (1 %), or a link along its
+            joint axis.
+    """
     element = f'<mmm:flexible> of link "{spec.link}"'
     macro_ids = [j.joint_id for j in chain[:n_macro]]
     all_ids = [j.joint_id for j in chain]

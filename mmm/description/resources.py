@@ -23,12 +23,26 @@ def _folder() -> Path:
 
 
 def bundled_names() -> list[str]:
-    """Names of the bundled arm description files."""
+    """Names of the bundled arm description files.
+
+    Returns:
+        The sorted file names (``.urdf`` and ``.toml``) of the bundled ``urdf/`` folder.
+    """
     return sorted(p.name for p in _folder().iterdir() if p.suffix in (".urdf", ".toml"))
 
 
 def bundled(name: str) -> Path:
-    """Path of a bundled file, e.g. ``bundled("paper_4dof.urdf")``."""
+    """Path of a bundled file, e.g. ``bundled("paper_4dof.urdf")``.
+
+    Args:
+        name: the file name (one of :func:`bundled_names`).
+
+    Returns:
+        The file's path.
+
+    Raises:
+        MissingFileError: no bundled file has that name.
+    """
     path = _folder() / name
     if not path.is_file():
         raise MissingFileError(f"no bundled file {name!r}; bundled: {bundled_names()}")

@@ -8,11 +8,13 @@ resolve.  :func:`example_robot_data_dir` finds the robots of the ``example-robot
 from __future__ import annotations
 
 import importlib.metadata
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from lxml import etree
 
 from ..errors import MissingFileError, MmmError, UrdfError
 
@@ -37,12 +39,25 @@ class LinkInertial:
     inertia: np.ndarray
 
     def to_pin(self) -> pin.Inertia:
+        """The inertial as a ``pinocchio.Inertia`` about ``com``, axes of the link frame.
+
+        Returns:
+            ``pinocchio.Inertia(mass, com, R I R^T)``: kg, m, kg m^2.
+        """
         rotated = self.rotation @ self.inertia @ self.rotation.T
         return pin.Inertia(self.mass, self.com, rotated)
 
 
 def example_robot_data_dir() -> Path:
-    """The folder that holds ``example-robot-data``'s robots (for ``package_dirs``)."""
+    """The folder that holds ``example-robot-data``'s robots (for ``package_dirs``).
+
+    Returns:
+        The folder that contains the ``example-robot-data`` package folder.
+
+    Raises:
+        importlib.metadata.PackageNotFoundError: ``example-robot-data`` is not installed.
+        MmmError: it is installed but its ``robots/`` folder was not found.
+    """
     dist = importlib.metadata.distribution("example-robot-data")
     for f in dist.files or []:
         parts = Path(str(f)).parts
@@ -60,7 +75,16 @@ def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
     return np.array([float(x) for x in text.split()])
 
 
-def link_inertials(root) -> dict[str, LinkInertial | None]:
+def link_inertials(root: etree._Element) -> dict[str, LinkInertial | None]:
+    """The ``<inertial>`` of every top-level ``<link>`` of a URDF.
+
+    Args:
+        root: the parsed ``<robot>`` element.
+
+    Returns:
+        Link name -> its :class:`LinkInertial` (missing ``<mass>``: 0 kg, missing
+        ``<inertia>``: zero), or ``None`` for a link without ``<inertial>``.
+    """
     out: dict[str, LinkInertial | None] = {}
     for link in root.findall("link"):
         iner = link.find("inertial")
@@ -88,7 +112,19 @@ def link_inertials(root) -> dict[str, LinkInertial | None]:
     return out
 
 
-def read_source(source) -> tuple[str, str | None]:
+def read_source(source: str | Path) -> tuple[str, str | None]:
+    """The URDF text of a path or an XML string (a string starting with ``<`` is XML).
+
+    Args:
+        source: a URDF file path, or the URDF's XML text.
+
+    Returns:
+        ``(xml, path)``: the text and the file it was read from (``None`` for a string).
+
+    Raises:
+        MissingFileError: the file does not exist.
+        UrdfError: ``source`` is neither a path nor a string.
+    """
     if isinstance(source, Path) or (
         isinstance(source, str) and not source.lstrip().startswith("<")
     ):
@@ -115,7 +151,14 @@ class UrdfTree:
     mimic: dict[str, str]
 
     def link_of(self, frame: str) -> str | None:
-        """The URDF link whose frame a Pinocchio frame named ``frame`` is (joint -> child link)."""
+        """The URDF link whose frame a Pinocchio frame named ``frame`` is (joint -> child link).
+
+        Args:
+            frame: a link or joint name.
+
+        Returns:
+            The link name, or ``None`` when ``frame`` is neither a link nor a joint of the tree.
+        """
         if frame in self.joints:
             return self.joints[frame][2]
         if frame == self.root or frame in self.parent_joint:
@@ -123,18 +166,45 @@ class UrdfTree:
         return None
 
     def path_to(self, link: str) -> list[str]:
-        """Links from the root to ``link`` (inclusive)."""
+        """Links from the root to ``link`` (inclusive).
+
+        Args:
+            link: a link of the tree.
+
+        Returns:
+            The link names, root first, ``link`` last.
+        """
         out = [link]
         while out[-1] in self.parent_joint:
             out.append(self.joints[self.parent_joint[out[-1]]][1])
         return out[::-1]
 
     def children(self, link: str) -> list[str]:
+        """The joints whose parent link is ``link``.
+
+        Args:
+            link: a link of the tree.
+
+        Returns:
+            Their names (joint names, not child links), in URDF order.
+        """
         return [j for j, (_, parent, _) in self.joints.items() if parent == link]
 
 
-def urdf_tree(root, source: str) -> UrdfTree:
-    """Check the URDF is one tree (one root, one parent per link) and return it."""
+def urdf_tree(root: etree._Element, source: str) -> UrdfTree:
+    """Check the URDF is one tree (one root, one parent per link) and return it.
+
+    Args:
+        root: the parsed ``<robot>`` element.
+        source: where the URDF came from, for messages.
+
+    Returns:
+        The :class:`UrdfTree`.
+
+    Raises:
+        UrdfError: a joint without parent or child, an unknown link, a link with two parents
+            (a closed loop) or not exactly one root link.
+    """
     links = [link.get("name") for link in root.findall("link")]
     joints: dict[str, tuple[str, str, str]] = {}
     parent_joint: dict[str, str] = {}
@@ -172,8 +242,19 @@ def urdf_tree(root, source: str) -> UrdfTree:
     return UrdfTree(root=roots[0], parent_joint=parent_joint, joints=joints, mimic=mimic)
 
 
-def check_package_uris(root, package_dirs, source: str) -> None:
-    """Every ``package://`` mesh must resolve in one of ``package_dirs`` (when given)."""
+def check_package_uris(
+    root: etree._Element, package_dirs: Sequence[str | Path], source: str
+) -> None:
+    """Every ``package://`` mesh must resolve in one of ``package_dirs`` (when given).
+
+    Args:
+        root: the parsed ``<robot>`` element.
+        package_dirs: folders that contain the package folders.
+        source: where the URDF came from, for messages.
+
+    Raises:
+        UrdfError: some ``package://`` mesh is in none of ``package_dirs``.
+    """
     missing = []
     for mesh in root.iter("mesh"):
         uri = mesh.get("filename", "")

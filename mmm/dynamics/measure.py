@@ -15,6 +15,7 @@ linear map at zero deflection, used for rates.  :class:`PlanarMeasure` and
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -51,7 +52,11 @@ class TipDeflection:
     alpha: np.ndarray
 
     def vector(self) -> np.ndarray:
-        """``[eps; alpha]`` flattened as :meth:`mmm.Arm.stack_deflection` stacks it."""
+        """``[eps; alpha]`` flattened as :meth:`mmm.Arm.stack_deflection` stacks it.
+
+        Returns:
+            ``delta = [eps; alpha]`` (n_deflection,): m, then rad.
+        """
         return np.concatenate([self.eps.reshape(-1), self.alpha.reshape(-1)])
 
 
@@ -70,14 +75,20 @@ class DeflectionTrack:
     source: str
 
 
-def measure_deflection(fm: FlexibleModel, x, forward: bool = True) -> TipDeflection:
+def measure_deflection(fm: FlexibleModel, x: np.ndarray, forward: bool = True) -> TipDeflection:
     """Exact tip deflection of every flexible link for the state ``x`` of ``fm``.
+
+    Conventions of ``eps`` and ``alpha``: docs/design.md, "Deflection coordinates".
 
     Args:
         fm: the flexible model.
-        x: its state ``[q; delta]`` (nx,).
+        x: its state ``[q; delta]`` (nx,), rad and m (unchecked).
         forward: run the forward kinematics (``False`` reuses what is already in
             ``fm.segments.data``).
+
+    Returns:
+        The tip deflections: ``eps`` (m) and ``alpha`` (rad), each (F,) for planar arms and
+        (F, 2) for spatial ones.
     """
     vec = measured_deflection(fm, x, forward)
     nf, k = len(fm.arm.flexible), fm.arm.planes_per_link
@@ -86,10 +97,22 @@ def measure_deflection(fm: FlexibleModel, x, forward: bool = True) -> TipDeflect
     return TipDeflection(vec[: nf * k].reshape(nf, k), vec[nf * k :].reshape(nf, k))
 
 
-def measured_deflection(fm: FlexibleModel, x, forward: bool = True) -> np.ndarray:
-    """:func:`measure_deflection` as the stacked vector ``[eps; alpha]`` (the hot path)."""
-    if fm.arm.planes_per_link == 1 and fm.planar_layout is not None:
-        return _planar(fm, x)
+def measured_deflection(fm: FlexibleModel, x: np.ndarray, forward: bool = True) -> np.ndarray:
+    """:func:`measure_deflection` as the stacked vector ``[eps; alpha]`` (the hot path).
+
+    Args:
+        fm: the flexible model.
+        x: its state ``[q; delta]`` (nx,), rad and m (unchecked).
+        forward: run the forward kinematics (spatial arms; ``False`` reuses
+            ``fm.segments.data``).
+
+    Returns:
+        ``[eps; alpha]`` (n_deflection,): m, then rad (stacked as
+        :meth:`mmm.Arm.stack_deflection`).
+    """
+    layout = fm.planar_layout
+    if fm.arm.planes_per_link == 1 and layout is not None:
+        return _planar(fm, x, layout)
     seg = fm.segments
     data = seg.data
     if forward:
@@ -112,11 +135,11 @@ def measured_deflection(fm: FlexibleModel, x, forward: bool = True) -> np.ndarra
     return out
 
 
-def _planar(fm: FlexibleModel, x) -> np.ndarray:
+def _planar(fm: FlexibleModel, x: np.ndarray, layout: tuple[int, int, np.ndarray]) -> np.ndarray:
     """Planar arms, exact and without kinematics: each bending joint turns the rest of the link
     about the plane normal, so with ``phi`` the running sum of the bending angles the tip slope
     is ``phi`` at the tip and the lateral tip displacement ``sum_k dx sin(phi_k)``."""
-    nf, n1, dx = fm.planar_layout
+    nf, n1, dx = layout
     phi = np.cumsum((fm.basis.bend @ x[fm.n_joints :]).reshape(nf, n1), axis=1)
     return np.concatenate((dx * np.sin(phi[:, :-1]).sum(axis=1), phi[:, -1]))
 
@@ -126,6 +149,12 @@ def deflection_map(fm: FlexibleModel) -> np.ndarray:
 
     Every mode is scaled to a unit tip deflection, so the ``eps`` rows are 0/1; the ``alpha``
     rows are each mode's tip slope (rad/m): the sum of its bending angles.
+
+    Args:
+        fm: the flexible model.
+
+    Returns:
+        The map (n_deflection, n_modes): m/m on the ``eps`` rows, rad/m on the ``alpha`` rows.
     """
     nf, k = len(fm.arm.flexible), fm.arm.planes_per_link
     C = np.zeros((2 * nf * k, fm.n_modes))
@@ -141,7 +170,15 @@ class PlanarMeasure:
     running sum of the bending angles, ``eps = sum_k dx sin(phi_k)`` (stations before the tip)
     and ``alpha = phi`` at the tip."""
 
-    def __init__(self, fm: FlexibleModel):
+    def __init__(self, fm: FlexibleModel) -> None:
+        """Precompute the three matrices of the closed form for ``fm``.
+
+        Args:
+            fm: the flexible model of a planar arm with flexible links.
+
+        Raises:
+            InputError: ``fm`` has no planar layout.
+        """
         if fm.planar_layout is None:
             raise InputError("PlanarMeasure needs a planar arm with flexible links")
         nf, n1, dx = fm.planar_layout
@@ -153,22 +190,50 @@ class PlanarMeasure:
             S[nf + i, (i + 1) * n1 - 1] = 1.0
         self.P, self.W, self.SP = P, W, S @ P
 
-    def __call__(self, delta) -> np.ndarray:
+    def __call__(self, delta: np.ndarray) -> np.ndarray:
+        """``[eps; alpha]`` for modal coordinates ``delta``.
+
+        Args:
+            delta: modal coordinates (n_modes,), m.
+
+        Returns:
+            ``[eps; alpha]`` (n_deflection,): m, then rad.
+        """
         return self.W.dot(np.sin(self.P.dot(delta))) + self.SP.dot(delta)
 
-    def batch(self, deltas) -> np.ndarray:
-        """The same for modal coordinates ``deltas`` (T, n_modes) -> (T, n_deflection)."""
+    def batch(self, deltas: np.ndarray) -> np.ndarray:
+        """The same for modal coordinates ``deltas`` (T, n_modes) -> (T, n_deflection).
+
+        Args:
+            deltas: modal coordinates (T, n_modes), m.
+
+        Returns:
+            ``[eps; alpha]`` per row (T, n_deflection): m, then rad.
+        """
         return np.sin(deltas @ self.P.T) @ self.W.T + deltas @ self.SP.T
 
 
-def planar_tip_map(fm: FlexibleModel, plane, atol: float = 1e-10):
+def planar_tip_map(
+    fm: FlexibleModel, plane: np.ndarray | None, atol: float = 1e-10
+) -> Callable[[np.ndarray], np.ndarray] | None:
     """Batched tip position of the segment model for planar arms, or ``None`` when the closed
     form does not apply: a function ``X (T, nx) -> tip (T, 2)`` (task coordinates, m).
 
     Every joint from the root to the tip frame turns about the plane normal, so the tip is
     ``p_0 + sum_k R(theta_k) r_k`` with ``theta_k`` the running sum of the joint angles and
     ``r_k`` the joint-to-joint offsets at zero angles.  Checked against Pinocchio's forward
-    kinematics at three random states (``atol`` m) before it is returned."""
+    kinematics at three random states (``atol`` m) before it is returned.
+
+    Args:
+        fm: the flexible model.
+        plane: the arm's plane basis (3, 2) (:attr:`mmm.Arm.plane`; ``None`` for spatial arms).
+        atol: tolerance of the check against Pinocchio, m.
+
+    Returns:
+        The map from states (T, nx) to tip positions (T, 2) m, or ``None`` (spatial arm,
+        nonlinear segment configuration, a joint with more than one coordinate, or the check
+        failed).
+    """
     seg = fm.segments
     model = seg.model
     if plane is None or not fm.linear_configuration:
@@ -189,14 +254,14 @@ def planar_tip_map(fm: FlexibleModel, plane, atol: float = 1e-10):
     Tq = np.ascontiguousarray(fm.T[cols].T)
     rng = np.random.default_rng(0)
     X = rng.uniform(-1, 1, (3, fm.nx)) * np.r_[np.full(fm.n_joints, 2.0), np.full(fm.n_modes, 0.05)]
-    ref = []
+    ref_rows = []
     for x in X:
         pin.forwardKinematics(model, data, fm.segment_q(x))
-        ref.append(pin.updateFramePlacement(model, data, fid).translation @ plane)
-    ref = np.array(ref)
+        ref_rows.append(pin.updateFramePlacement(model, data, fid).translation @ plane)
+    ref = np.array(ref_rows)
     for sign in (1.0, -1.0):
 
-        def tips(Xs, sign=sign):
+        def tips(Xs: np.ndarray, sign: float = sign) -> np.ndarray:
             w = base + np.exp(1j * sign * np.cumsum(Xs @ Tq, axis=1)) @ z
             return np.stack((w.real, w.imag), axis=-1)
 
@@ -205,10 +270,18 @@ def planar_tip_map(fm: FlexibleModel, plane, atol: float = 1e-10):
     return None
 
 
-def segment_tips(fm: FlexibleModel, states) -> np.ndarray:
+def segment_tips(fm: FlexibleModel, states: np.ndarray) -> np.ndarray:
     """Tip positions (T, task_dim) m of the segment model for states ``states`` (T, nx):
     the batched closed form of :func:`planar_tip_map` for planar arms, Pinocchio's forward
-    kinematics otherwise."""
+    kinematics otherwise.
+
+    Args:
+        fm: the flexible model.
+        states: states ``[q; delta]`` (T, nx), rad and m.
+
+    Returns:
+        Tip positions (T, task_dim), m (plane coordinates for planar arms).
+    """
     plane = fm.arm.plane
     tips = planar_tip_map(fm, plane)
     if tips is not None:

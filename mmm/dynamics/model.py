@@ -37,6 +37,9 @@ from .modes import ModeBasis, clamped_modes
 from .segments import SegmentModel, build_segment_model
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..description import FlexibleLink
     from ..kinematics import Arm
 
 __all__ = ["Energy", "FlexibleModel"]
@@ -53,6 +56,7 @@ class Energy:
 
     @property
     def total(self) -> float:
+        """``kinetic + elastic + gravity``, J."""
         return self.kinetic + self.elastic + self.gravity
 
 
@@ -78,11 +82,29 @@ class FlexibleModel:
         self,
         arm: Arm,
         n_segments: int = 10,
-        q_basis=None,
+        q_basis: ArrayLike | None = None,
         tip_load: str = "body",
-        gravity=None,
-        rotor_inertia=None,
-    ):
+        gravity: ArrayLike | None = None,
+        rotor_inertia: ArrayLike | None = None,
+    ) -> None:
+        """Build the segment model, the clamped modes and the reduced matrices of ``arm``.
+
+        Args:
+            arm: the arm.
+            n_segments: rigid segments per flexible link.
+            q_basis: joint angles (n_joints,) rad at which the clamped modes are computed
+                (default ``arm.neutral()``).
+            tip_load: ``"body"`` or ``"lumped"`` (:func:`~mmm.dynamics.modes.clamped_modes`).
+            gravity: world gravity vector (3,), m/s^2 (default none).
+            rotor_inertia: motor rotor inertia about each joint axis, kg m^2: a scalar or
+                (n_joints,) (default none).
+
+        Raises:
+            ModelError: ``gravity`` is not a finite (3,) vector.
+            SegmentModelError: ``n_segments`` or ``rotor_inertia`` is invalid.
+            ModesError: ``tip_load`` is invalid, or a link has more modes than segments.
+            InputError: ``q_basis`` is not a valid joint vector.
+        """
         self.arm = arm
         self.rotor_inertia = rotor_inertia
         self.segments: SegmentModel = build_segment_model(arm, n_segments, rotor_inertia)
@@ -160,25 +182,56 @@ class FlexibleModel:
             for f, lk in zip(arm.flexible, seg.links, strict=True)
         ]
 
-    def _link_of_blocks(self):
+    def _link_of_blocks(self) -> list[FlexibleLink]:
         k = self.arm.planes_per_link
         return [f for f in self.arm.flexible for _ in range(k)]
 
     # ------------------------------------------------------------------ state conversion
-    def check_state(self, x, name: str = "x") -> np.ndarray:
+    def check_state(self, x: ArrayLike, name: str = "x") -> np.ndarray:
+        """``x`` as a float state vector, or a clear :class:`~mmm.errors.ModelError`.
+
+        Args:
+            x: a state ``[q; delta]`` (or its rate) (nx,): rad and m (rad/s and m/s).
+            name: the argument's name, for the message.
+
+        Returns:
+            ``x`` as a float array (nx,).
+
+        Raises:
+            ModelError: ``x`` has another shape or contains NaN or inf.
+        """
         what = f" = {self.n_joints} joint angles + {self.n_modes} modal coordinates"
         return checked_array(x, (self.nx,), name, what, ModelError)
 
-    def state(self, q, delta=None) -> np.ndarray:
-        """``x = [q; delta]`` from joint angles (rad) and modal coordinates (m, default 0)."""
+    def state(self, q: ArrayLike, delta: ArrayLike | None = None) -> np.ndarray:
+        """``x = [q; delta]`` from joint angles (rad) and modal coordinates (m, default 0).
+
+        Args:
+            q: joint angles (n_joints,), rad.
+            delta: modal coordinates (n_modes,), m (``None``: zero).
+
+        Returns:
+            The state (nx,).
+
+        Raises:
+            InputError: ``q`` is not a valid joint vector.
+            ModelError: ``delta`` has the wrong shape.
+        """
         q = self.arm.check_q(q)
         d = np.zeros(self.n_modes) if delta is None else np.asarray(delta, dtype=float)
         if d.shape != (self.n_modes,):
             raise ModelError(f"delta has shape {d.shape}; expected ({self.n_modes},)")
         return np.concatenate([q, d])
 
-    def segment_configuration(self, x) -> np.ndarray:
-        """Pinocchio configuration of the segment model for the state ``x``."""
+    def segment_configuration(self, x: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration of the segment model for the state ``x``.
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m (unchecked).
+
+        Returns:
+            The segment model's configuration (nq_seg,) (cos/sin pairs for unbounded joints).
+        """
         qp = self._q0.copy()
         q = x[: self.n_joints]
         if self._lin.size:
@@ -189,22 +242,50 @@ class FlexibleModel:
         qp[self._bend_q] = self._bend @ x[self.n_joints :]
         return qp
 
-    def segment_velocity(self, xd) -> np.ndarray:
-        """Segment-model velocity ``T xd``."""
+    def segment_velocity(self, xd: np.ndarray) -> np.ndarray:
+        """Segment-model velocity ``T xd``.
+
+        Args:
+            xd: state rate ``[qd; delta_d]`` (nx,), rad/s and m/s.
+
+        Returns:
+            The segment model's velocity (nv_seg,), rad/s (and m/s for prismatic joints).
+        """
         return self.T @ xd
 
     # ------------------------------------------------------------------ dynamics terms
-    def mass(self, x) -> np.ndarray:
-        """``M(x)`` (nx, nx), kg m^2 / kg m / kg blocks."""
+    def mass(self, x: ArrayLike) -> np.ndarray:
+        """``M(x)`` (nx, nx), kg m^2 / kg m / kg blocks.
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m.
+
+        Returns:
+            The reduced mass matrix ``T^T M_seg T`` (nx, nx).
+
+        Raises:
+            ModelError: ``x`` is not a valid state.
+        """
         x = self.check_state(x)
         return self._mass(self.segment_configuration(x))
 
-    def _mass(self, qp) -> np.ndarray:
+    def _mass(self, qp: np.ndarray) -> np.ndarray:
         Ms = pin.crba(self.segments.model, self.segments.data, qp)
         return self.TT @ Ms @ self.T
 
-    def bias(self, x, xd) -> np.ndarray:
-        """``h(x, xd)``: centrifugal, Coriolis and gravity generalized forces (N m, N)."""
+    def bias(self, x: ArrayLike, xd: ArrayLike) -> np.ndarray:
+        """``h(x, xd)``: centrifugal, Coriolis and gravity generalized forces (N m, N).
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m.
+            xd: its rate (nx,), rad/s and m/s.
+
+        Returns:
+            ``h = T^T h_seg`` (nx,): N m on the joints, N on the modal coordinates.
+
+        Raises:
+            ModelError: ``x`` or ``xd`` is not a valid state.
+        """
         x = self.check_state(x)
         xd = self.check_state(xd, "xd")
         qp = self.segment_configuration(x)
@@ -213,9 +294,25 @@ class FlexibleModel:
         )
         return self.TT @ hs
 
-    def forward_dynamics(self, x, xd, tau, f_ext=None) -> np.ndarray:
+    def forward_dynamics(
+        self, x: ArrayLike, xd: ArrayLike, tau: ArrayLike, f_ext: ArrayLike | None = None
+    ) -> np.ndarray:
         """``xdd`` for joint torques ``tau`` (nq,) N m and extra generalized forces ``f_ext``
-        (nx,)."""
+        (nx,).
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m.
+            xd: its rate (nx,), rad/s and m/s.
+            tau: joint torques (n_joints,), N m (N for prismatic joints).
+            f_ext: extra generalized forces (nx,), N m / N (``None``: none).
+
+        Returns:
+            ``xdd`` (nx,), rad/s^2 and m/s^2.
+
+        Raises:
+            ModelError: a state or ``tau`` has the wrong shape, or ``M(x)`` is not positive
+                definite.
+        """
         x = self.check_state(x)
         xd = self.check_state(xd, "xd")
         tau = np.asarray(tau, dtype=float)
@@ -227,15 +324,34 @@ class FlexibleModel:
             f = f + np.asarray(f_ext, dtype=float)
         return self.rhs(x, xd, f)
 
-    def segment_q(self, x) -> np.ndarray:
-        """Unchecked hot path of :meth:`segment_configuration` (one product)."""
+    def segment_q(self, x: np.ndarray) -> np.ndarray:
+        """Unchecked hot path of :meth:`segment_configuration` (one product).
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m.
+
+        Returns:
+            The segment model's configuration (nq_seg,).
+        """
         if self.linear_configuration:
             return self.T @ x
         return self._qp0 + self._Pall @ np.concatenate((np.cos(x), np.sin(x), x))
 
-    def rhs(self, x, xd, f) -> np.ndarray:
+    def rhs(self, x: np.ndarray, xd: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Unchecked hot path: ``xdd`` for generalized forces ``f`` (nx,) (torques + external):
-        one CRBA and one RNEA on the segment model, one Cholesky solve (LAPACK ``dposv``)."""
+        one CRBA and one RNEA on the segment model, one Cholesky solve (LAPACK ``dposv``).
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m.
+            xd: its rate (nx,), rad/s and m/s.
+            f: generalized forces (nx,), N m / N.
+
+        Returns:
+            ``xdd`` (nx,), rad/s^2 and m/s^2.
+
+        Raises:
+            ModelError: ``M(x)`` is not positive definite.
+        """
         model, data = self.segments.model, self.segments.data
         qp = self.segment_q(x)
         T, TT = self.T, self.TT
@@ -247,8 +363,19 @@ class FlexibleModel:
             raise not_positive_definite(x)
         return sol
 
-    def energy(self, x, xd) -> Energy:
-        """Kinetic, elastic and gravity energy (J) of the state."""
+    def energy(self, x: ArrayLike, xd: ArrayLike) -> Energy:
+        """Kinetic, elastic and gravity energy (J) of the state.
+
+        Args:
+            x: state ``[q; delta]`` (nx,), rad and m.
+            xd: its rate (nx,), rad/s and m/s.
+
+        Returns:
+            The :class:`Energy`, J.
+
+        Raises:
+            ModelError: ``x`` or ``xd`` is not a valid state.
+        """
         x = self.check_state(x)
         xd = self.check_state(xd, "xd")
         M = self.mass(x)
@@ -260,9 +387,19 @@ class FlexibleModel:
             gravity=float(pot),
         )
 
-    def natural_frequencies(self, q) -> np.ndarray:
+    def natural_frequencies(self, q: ArrayLike) -> np.ndarray:
         """Flexural natural frequencies (rad/s, ascending) of the whole arm at joint angles
-        ``q`` with every joint locked: eigenvalues of ``K_dd w^2 = M_dd(q)`` over the modes."""
+        ``q`` with every joint locked: eigenvalues of ``K_dd w^2 = M_dd(q)`` over the modes.
+
+        Args:
+            q: joint angles (n_joints,), rad.
+
+        Returns:
+            Frequencies (n_modes,), rad/s, ascending (empty without modes).
+
+        Raises:
+            InputError: ``q`` is not a valid joint vector.
+        """
         x = self.state(q)
         if self.n_modes == 0:
             return np.zeros(0)

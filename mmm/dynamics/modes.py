@@ -20,13 +20,19 @@ displacement (m) that mode contributes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
 from ..errors import ModesError
-from .segments import SegmentModel
+from .segments import SegmentLink, SegmentModel
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..kinematics import Arm
 
 __all__ = ["LinkModes", "ModeBasis", "clamped_modes", "shape_from_angles"]
 
@@ -49,6 +55,7 @@ class LinkModes:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """The clamped-with-load frequencies (n_modes,), Hz."""
         return self.omega / (2 * np.pi)
 
 
@@ -68,17 +75,27 @@ class ModeBasis:
 
     @property
     def n_modes(self) -> int:
+        """Number of modal coordinates (all links and planes)."""
         return self.bend.shape[1]
 
 
 def shape_from_angles(angles: np.ndarray, dx: float) -> np.ndarray:
     """Lateral deflection (m) at the stations ``x_1 .. x_n_s`` for bending angles ``angles``
     (n_s + 1, ...) rad at stations 0 .. n_s, to first order: ``w_{k+1} = w_k + dx * phi_k``
-    (``phi_k`` the slope of segment k; the tip joint's angle moves no station)."""
+    (``phi_k`` the slope of segment k; the tip joint's angle moves no station).
+
+    Args:
+        angles: bending angles (n_s + 1, ...) at stations 0 .. n_s, rad (or rad per unit of
+            a modal coordinate).
+        dx: segment length, m.
+
+    Returns:
+        Lateral deflections (n_s, ...) at stations 1 .. n_s, m (per unit likewise).
+    """
     return dx * np.cumsum(np.cumsum(angles[:-1], axis=0), axis=0)
 
 
-def _lumped_correction(seg: SegmentModel, lk, qp) -> np.ndarray:
+def _lumped_correction(seg: SegmentModel, lk: SegmentLink, qp: np.ndarray) -> np.ndarray:
     """``J^T (Y_lumped - Y) J`` over all bending joints: what changes in the mass matrix when the
     bodies outboard of link ``lk``'s tip joint are replaced by a point mass and an inertia about
     the tip (same mass and same inertia about the tip point, no first moment), De Luca &
@@ -103,12 +120,30 @@ def _lumped_correction(seg: SegmentModel, lk, qp) -> np.ndarray:
     return J.T @ (Yl.matrix() - Y.matrix()) @ J
 
 
-def clamped_modes(arm, seg: SegmentModel, q_basis=None, tip_load: str = "body") -> ModeBasis:
+def clamped_modes(
+    arm: Arm, seg: SegmentModel, q_basis: ArrayLike | None = None, tip_load: str = "body"
+) -> ModeBasis:
     """Compute the clamped-with-load modes of every flexible link and the basis ``T``.
 
     ``tip_load="body"`` (default): the outboard bodies as they are (mass, first moment,
     inertia); ``"lumped"``: De Luca & Siciliano's clamped-mass load, the outboard bodies of the
     next chain joint replaced by their mass and inertia about the link tip.
+
+    Args:
+        arm: the arm.
+        seg: its segment model (:func:`~mmm.dynamics.segments.build_segment_model`).
+        q_basis: joint angles (n_joints,) rad at which the modes are computed (default
+            ``arm.neutral()``).
+        tip_load: ``"body"`` or ``"lumped"``.
+
+    Returns:
+        The :class:`ModeBasis`: ``T`` (nv_seg, n_joints + n_modes) and the link modes, each
+        scaled to a tip deflection of +1 m.
+
+    Raises:
+        ModesError: ``tip_load`` is invalid, a link has more modes than segments, or a mode
+            has no tip deflection.
+        InputError: ``q_basis`` is not a valid joint vector.
     """
     if tip_load not in ("body", "lumped"):
         raise ModesError(f"tip_load = {tip_load!r}; valid: ['body', 'lumped']")
@@ -162,7 +197,7 @@ def clamped_modes(arm, seg: SegmentModel, q_basis=None, tip_load: str = "body") 
     for lk in seg.links:
         for plane in range(lk.v_idx.shape[1]):
             b = next(it)
-            rows = [row_of[v] for v in lk.v_idx[:, plane]]
+            rows = np.array([row_of[v] for v in lk.v_idx[:, plane]], dtype=int)
             bend[np.ix_(rows, b.columns)] = b.angles
     T[bend_rows, nq:] = bend
     return ModeBasis(T=T, bend=bend, links=tuple(blocks), q_basis=q_basis)

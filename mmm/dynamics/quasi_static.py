@@ -17,6 +17,9 @@ import pinocchio as pin
 from .measure import DeflectionTrack
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..description import FlexibleLink
     from ..kinematics import Arm
 
 __all__ = ["quasi_static_deflection"]
@@ -27,7 +30,7 @@ _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
 
 
-def _derivatives(t: np.ndarray, q: np.ndarray):
+def _derivatives(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(t) < 3:
         zero = np.zeros_like(q)
         return zero, zero
@@ -36,7 +39,7 @@ def _derivatives(t: np.ndarray, q: np.ndarray):
     return v, a
 
 
-def _lumped(model, flex):
+def _lumped(model: pin.Model, flex: FlexibleLink) -> tuple[np.ndarray | None, float]:
     """Spatial inertia (6x6, joint frame) of what Pinocchio merged into the link body besides
     the beam (bodies on fixed joints), and the beam coordinate ``s`` (m) of its centre of mass;
     ``(None, 0)`` when there is nothing."""
@@ -51,7 +54,7 @@ def _lumped(model, flex):
     return extra, s
 
 
-def quasi_static_deflection(arm: Arm, t, q) -> DeflectionTrack:
+def quasi_static_deflection(arm: Arm, t: ArrayLike, q: ArrayLike) -> DeflectionTrack:
     """Quasi-static tip deflections along a joint trajectory ``q`` (T, nq) rad at times ``t`` (s).
 
     Velocities and accelerations are finite differences of ``q``.  For each flexible link the
@@ -62,7 +65,17 @@ def quasi_static_deflection(arm: Arm, t, q) -> DeflectionTrack:
     tip force ``P``: ``eps = P L^3 / 3EI``, ``alpha = P L^2 / 2EI``; tip moment ``M``:
     ``M L^2 / 2EI``, ``M L / EI``; a point load at ``s``: ``P s^2 (3L - s) / 6EI``,
     ``P s^2 / 2EI`` (integrated over the distributed load); a point moment at ``s``:
-    ``M s (2L - s) / 2EI``, ``M s / EI``.
+    ``M s (2L - s) / 2EI``, ``M s / EI``.  Sign conventions of ``eps`` and ``alpha``:
+    docs/design.md, "Deflection coordinates".
+
+    Args:
+        arm: the arm.
+        t: sample times (T,), s, increasing.
+        q: joint angles (T, nq), rad.
+
+    Returns:
+        A :class:`~mmm.dynamics.measure.DeflectionTrack` (source ``"quasi-static"``): ``eps``
+        (m) and ``alpha`` (rad), each (T, F) for planar arms and (T, F, 2) for spatial ones.
     """
     t = np.asarray(t, dtype=float)
     q = np.asarray(q, dtype=float)

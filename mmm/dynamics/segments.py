@@ -27,11 +27,18 @@ and the foreshortening term of large deflections beyond what the rigid segments 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import SegmentModelError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..description import FlexibleLink
+    from ..kinematics import Arm
 
 __all__ = ["SegmentLink", "SegmentModel", "build_segment_model", "rotor_inertias"]
 
@@ -60,7 +67,8 @@ class SegmentModel:
     model/data: the Pinocchio model; joint_v: (nq,) velocity index of each chain joint of the arm
     (mmm order); joint_q: (nq,) configuration index; continuous: (nq,) bool (cos/sin pairs);
     links: one :class:`SegmentLink` per flexible link; tip_frame/division_frame: frame ids;
-    n_segments: segments per flexible link.
+    n_segments: segments per flexible link; joint_map: arm model joint id -> segment model
+    joint id.
     """
 
     model: pin.Model
@@ -75,16 +83,32 @@ class SegmentModel:
     joint_map: dict
 
     def model_joint(self, arm_joint_id: int) -> int:
-        """Segment-model joint id of the arm model's joint ``arm_joint_id``."""
+        """Segment-model joint id of the arm model's joint ``arm_joint_id``.
+
+        Args:
+            arm_joint_id: a Pinocchio joint id of :attr:`mmm.Arm.model`.
+
+        Returns:
+            The id of the same joint in :attr:`model`.
+        """
         return self.joint_map[arm_joint_id]
 
     @property
     def nv(self) -> int:
+        """Velocity dimension of the segment model."""
         return self.model.nv
 
-    def configuration(self, q, bend=None) -> np.ndarray:
+    def configuration(self, q: np.ndarray, bend: ArrayLike | None = None) -> np.ndarray:
         """Pinocchio configuration for joint angles ``q`` (rad) and bending angles ``bend``
-        (rad, one per bending joint in velocity order of the bending joints; ``None`` = 0)."""
+        (rad, one per bending joint in velocity order of the bending joints; ``None`` = 0).
+
+        Args:
+            q: joint angles (n_joints,), rad (unchecked).
+            bend: bending angles (n_bend,), rad, in the order of :attr:`bend_v` (``None``: 0).
+
+        Returns:
+            The segment model's configuration (nq_seg,).
+        """
         qp = pin.neutral(self.model)
         c = self.continuous
         qi = self.joint_q
@@ -107,7 +131,7 @@ class SegmentModel:
         return np.array([self.model.idx_qs[int(j)] for j in ids], dtype=int)
 
 
-def _bounded(jm):
+def _bounded(jm: pin.JointModel) -> pin.JointModel | None:
     """The revolute joint (one angle) with the axis of an unbounded (cos, sin) joint, or None.
 
     Every joint of the segment model then has ``nq == nv``, so its configuration is the linear
@@ -134,10 +158,23 @@ def _station(x: float, dx: float, n_s: int) -> int:
     return int(np.clip(np.floor(x / dx + 1e-9), 0, n_s - 1))
 
 
-def rotor_inertias(arm, rotor_inertia) -> np.ndarray:
+def rotor_inertias(arm: Arm, rotor_inertia: ArrayLike | None) -> np.ndarray:
     """Per chain joint, the reflected rotor inertia ``J_r N^2`` (kg m^2) of a geared motor:
     Pinocchio's ``armature``, a kinetic energy ``J q_dot^2 / 2`` on the *relative* joint rate
-    (the rotor spins N times faster than the joint).  ``None`` = none."""
+    (the rotor spins N times faster than the joint).  ``None`` = none.
+
+    Args:
+        arm: the arm.
+        rotor_inertia: one value for all joints or one per chain joint (n_joints,), kg m^2,
+            finite and >= 0; ``None``: none.
+
+    Returns:
+        Rotor inertias (n_joints,), kg m^2.
+
+    Raises:
+        SegmentModelError: a value is negative or not finite, or the shape does not broadcast
+            to (n_joints,).
+    """
     if rotor_inertia is None:
         return np.zeros(arm.n_joints)
     J = np.broadcast_to(np.asarray(rotor_inertia, dtype=float), (arm.n_joints,)).copy()
@@ -149,9 +186,27 @@ def rotor_inertias(arm, rotor_inertia) -> np.ndarray:
     return J
 
 
-def build_segment_model(arm, n_segments: int = 10, rotor_inertia=None) -> SegmentModel:
+def build_segment_model(
+    arm: Arm, n_segments: int = 10, rotor_inertia: ArrayLike | None = None
+) -> SegmentModel:
     """Build the :class:`SegmentModel` of ``arm`` with ``n_segments`` segments per flexible link
-    (and optional motor rotor inertias, :func:`rotor_inertias`)."""
+    (and optional motor rotor inertias, :func:`rotor_inertias`).
+
+    Spring stiffnesses and masses as in the module docstring (conventions: docs/design.md,
+    "Flexible dynamics").
+
+    Args:
+        arm: the arm.
+        n_segments: rigid segments per flexible link, an integer >= 1.
+        rotor_inertia: motor rotor inertias, kg m^2 (:func:`rotor_inertias`; ``None``: none).
+
+    Returns:
+        The :class:`SegmentModel`.
+
+    Raises:
+        SegmentModelError: ``n_segments`` or ``rotor_inertia`` is invalid, or the inertias
+            merged on a flexible link do not add up.
+    """
     if int(n_segments) != n_segments or n_segments < 1:
         raise SegmentModelError(f"n_segments = {n_segments!r}; expected an integer >= 1")
     n_s = int(n_segments)
@@ -245,7 +300,9 @@ def build_segment_model(arm, n_segments: int = 10, rotor_inertia=None) -> Segmen
     )
 
 
-def _add_link_chain(model: pin.Model, jid: int, f, n_s: int, planes: int):
+def _add_link_chain(
+    model: pin.Model, jid: int, f: FlexibleLink, n_s: int, planes: int
+) -> tuple[list[tuple[int, pin.SE3]], SegmentLink]:
     """Add the bending joints and segment bodies of flexible link ``f`` under joint ``jid``.
 
     Stations 0 .. n_s: station k at ``x = k dx``; segment k (a rigid rod) spans stations k and
@@ -299,7 +356,7 @@ def _add_link_chain(model: pin.Model, jid: int, f, n_s: int, planes: int):
     return frames, link
 
 
-def _body_pieces(src: pin.Model, j: int, f) -> list:
+def _body_pieces(src: pin.Model, j: int, f: FlexibleLink | None) -> list:
     """The inertias merged on joint ``j``: the whole body for rigid links; for a flexible link the
     bodies merged on it by fixed joints, one per fixed joint (its own URDF inertial dropped)."""
     total = src.inertias[j]

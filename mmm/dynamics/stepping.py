@@ -19,13 +19,14 @@ spring, damping and torque terms, which carry the fast flexural dynamics, are in
 the RK4 polynomial of the resulting constant-coefficient system
 ``y' = A y + b`` (``A = [[0, I], [-M^-1 K, -M^-1 D]]``).  One CRBA, one RNEA and one solve
 per step instead of four; second order in ``h`` with a small constant because ``M`` and ``h``
-change slowly compared with the elastic terms (tests/test_simulate.py measures it against a
+change slowly compared with the elastic terms (tests/simulation/test_simulate.py measures it against a
 DOP853 reference at ``rtol = 1e-12``).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 import pinocchio as pin
@@ -43,9 +44,26 @@ METHODS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
 
 class Stepper:
     """One integration step ``y -> y(t + h)`` under a generalized force ``f`` (nx,) held over
-    the step (N m / N): ``step(y, f)`` returns a new array.  ``method`` in :data:`METHODS`."""
+    the step (N m / N): ``step(y, f)`` returns a new array.  ``method`` in :data:`METHODS`.
 
-    def __init__(self, fm: FlexibleModel, h: float, method: str = "rk4"):
+    Attributes:
+        step: ``step(y, f) -> y_next``: stacked state ``y = [x; xd]`` (2 nx,) (rad, m, rad/s,
+            m/s) and generalized force ``f`` (nx,) N m / N to the state ``h`` s later (2 nx,),
+            a new array (unchecked; raises :class:`~mmm.errors.ModelError` where the mass
+            matrix is not positive definite).
+    """
+
+    def __init__(self, fm: FlexibleModel, h: float, method: str = "rk4") -> None:
+        """A stepper of ``fm`` with step ``h``.
+
+        Args:
+            fm: the flexible model.
+            h: step, s.
+            method: one of :data:`METHODS`.
+
+        Raises:
+            ModelError: ``method`` is not one of :data:`METHODS`.
+        """
         if method not in METHODS:
             raise ModelError(f"method = {method!r}; valid: {list(METHODS)}")
         self.fm, self.h, self.method = fm, float(h), method
@@ -72,8 +90,8 @@ class Stepper:
         self._R[:, 1:] = -fm.KD
         self._h1, self._h2, self._h3, self._h4 = (np.float64(h / i) for i in (1, 2, 3, 4))
         self._X = np.zeros((N, N + 1))
-        self._prev = None
-        self.step = {
+        self._prev: np.ndarray | None = None
+        self.step: Callable[[np.ndarray, np.ndarray], np.ndarray] = {
             "rk4": self._rk4,
             "rk4-extrapolated": self._extrapolated,
             "rk4-frozen-mass": self._frozen_mass,
@@ -83,17 +101,28 @@ class Stepper:
         """Forget the previous step (``rk4-extrapolated`` restarts with start values)."""
         self._prev = None
 
-    def _qv(self, y):
+    def _qv(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._linear:
             Y = self._T2.dot(y)
             return Y[: self._N], Y[self._N :]
         return self.fm.segment_q(y[: self.n]), self._T @ y[self.n :]
 
-    def _fail(self, y):
+    def _fail(self, y: np.ndarray) -> NoReturn:
         raise not_positive_definite(y[: self.n])
 
-    def acceleration(self, y, f) -> np.ndarray:
-        """``xdd`` at ``y`` (one RNEA, one CRBA, one Cholesky solve)."""
+    def acceleration(self, y: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """``xdd`` at ``y`` (one RNEA, one CRBA, one Cholesky solve).
+
+        Args:
+            y: stacked state ``[x; xd]`` (2 nx,), rad, m, rad/s, m/s (unchecked).
+            f: generalized force (nx,), N m / N.
+
+        Returns:
+            ``xdd`` (nx,), rad/s^2 and m/s^2.
+
+        Raises:
+            ModelError: the mass matrix is not positive definite.
+        """
         qp, v = self._qv(y)
         hs = pin.nonLinearEffects(self._model, self._data, qp, v)
         Ms = pin.crba(self._model, self._data, qp)
@@ -103,7 +132,7 @@ class Stepper:
             self._fail(y)
         return sol
 
-    def _rk4(self, y, f):
+    def _rk4(self, y: np.ndarray, f: np.ndarray) -> np.ndarray:
         n, k, hh = self.n, self._k, 0.5 * self.h
         acc = self.acceleration
         k[0, :n] = y[n:]
@@ -119,7 +148,7 @@ class Stepper:
         k[3, n:] = acc(y4, f)
         return y + self._w.dot(k)
 
-    def _frozen_mass(self, y, f):
+    def _frozen_mass(self, y: np.ndarray, f: np.ndarray) -> np.ndarray:
         """RK4 with ``M`` factored once at the start of the step (one CRBA, four RNEA), as
         the reference of tests/reference_integrators.py with ``frozen_mass=True``."""
         n, k, hh = self.n, self._k, 0.5 * self.h
@@ -130,7 +159,7 @@ class Stepper:
             self._fail(y)
         model, data, KDT = self._model, self._data, self._KDT
 
-        def acc(yi):
+        def acc(yi):  # not annotated: annotations would cost an operation per step
             qi, vi = self._qv(yi)
             hs = pin.nonLinearEffects(model, data, qi, vi)
             return dpotrs(chol, f - KDT.dot(np.concatenate((yi, hs))))[0]
@@ -148,7 +177,7 @@ class Stepper:
         k[3, n:] = acc(y4)
         return y + self._w.dot(k)
 
-    def _extrapolated(self, y, f):
+    def _extrapolated(self, y: np.ndarray, f: np.ndarray) -> np.ndarray:
         n, N = self.n, self._N
         if self._linear:
             Y = self._T2.dot(y)

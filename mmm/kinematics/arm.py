@@ -24,14 +24,16 @@ from __future__ import annotations
 
 import hashlib
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..description.model import ArmDescription, FlexibleLink, JointInfo
-from ..errors import ArmMismatchError, InputError, SingularityWarning
+from ..errors import ArmMismatchError, InputError, InternalError, SingularityWarning
 from ..linalg import checked_array, damped_pinv, wrap_angle
 from .compensability import compensability_from_jacobians
 from .planar import PlanarChain
@@ -100,6 +102,9 @@ class Arm:
             (``None`` for spatial arms); normal: its unit normal.
         lower, upper: joint limits (rad or m, +-inf when unbounded); costs: eq. (30) joint
             costs; weights: eq. (33) joint weights.
+
+    Args:
+        description: the resolved description (:func:`mmm.description.describe`).
     """
 
     def __init__(self, description: ArmDescription) -> None:
@@ -164,7 +169,11 @@ class Arm:
         return reach_geometry(self)
 
     def reach(self) -> Reach:
-        """Reach annuli of the sub-arms (eqs. 19-20), see :func:`mmm.kinematics.reach`."""
+        """Reach annuli of the sub-arms (eqs. 19-20), see :func:`mmm.kinematics.reach`.
+
+        Returns:
+            The :class:`~mmm.kinematics.Reach` (radii in m), computed once.
+        """
         return self._reach
 
     @cached_property
@@ -172,7 +181,11 @@ class Arm:
         return reach(self)
 
     def workspace(self) -> Workspace:
-        """The tip's reachable set (the sub-arms' reach combined)."""
+        """The tip's reachable set (the sub-arms' reach combined).
+
+        Returns:
+            The :class:`~mmm.kinematics.Workspace`: an annulus (shell) about the macro base, m.
+        """
         return workspace(self)
 
     # ------------------------------------------------------------------ naming / conversion
@@ -216,6 +229,9 @@ class Arm:
         Args:
             arm_hash: the :attr:`hash` recorded in a plan, simulation or model.
             what: what it was recorded in (for the message).
+
+        Raises:
+            ArmMismatchError: ``arm_hash`` is not this arm's :attr:`hash`.
         """
         if arm_hash != self.hash:
             raise ArmMismatchError(
@@ -231,13 +247,35 @@ class Arm:
             f"flexible=[{flex}])"
         )
 
-    def check_q(self, q, name: str = "q") -> np.ndarray:
-        """``q`` as a float array of shape (n_joints,), or a clear :class:`InputError`."""
+    def check_q(self, q: ArrayLike, name: str = "q") -> np.ndarray:
+        """``q`` as a float array of shape (n_joints,), or a clear :class:`InputError`.
+
+        Args:
+            q: joint vector, one coordinate per chain joint (rad, m for prismatic joints).
+            name: the argument's name, for the message.
+
+        Returns:
+            ``q`` as a float array of shape (n_joints,).
+
+        Raises:
+            InputError: another shape, or NaN or inf entries.
+        """
         what = f": one coordinate per joint {list(self.joint_names)}"
         return checked_array(q, (self.n_joints,), name, what, InputError)
 
-    def to_pin(self, q) -> np.ndarray:
-        """Pinocchio configuration for mmm's ``q`` (other joints at neutral)."""
+    def to_pin(self, q: ArrayLike) -> np.ndarray:
+        """Pinocchio configuration for mmm's ``q`` (other joints at neutral).
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+
+        Returns:
+            Pinocchio's configuration vector, shape (model.nq,) (cos, sin for continuous
+            joints).
+
+        Raises:
+            InputError: ``q`` is malformed (:meth:`check_q`).
+        """
         q = self.check_q(q)
         qp = self._q_neutral_pin.copy()
         for j, val in zip(self.joints, q, strict=True):
@@ -248,8 +286,18 @@ class Arm:
                 qp[j.idx_q] = val
         return qp
 
-    def from_pin(self, q_pin) -> np.ndarray:
-        """mmm's ``q`` (one coordinate per chain joint) from a Pinocchio configuration."""
+    def from_pin(self, q_pin: ArrayLike) -> np.ndarray:
+        """mmm's ``q`` (one coordinate per chain joint) from a Pinocchio configuration.
+
+        Args:
+            q_pin: Pinocchio configuration vector, shape (model.nq,).
+
+        Returns:
+            ``q``, shape (n_joints,), rad or m (continuous joints: ``atan2(sin, cos)``).
+
+        Raises:
+            InputError: ``q_pin`` has another shape.
+        """
         q_pin = np.asarray(q_pin, dtype=float)
         if q_pin.shape != (self.model.nq,):
             raise InputError(f"q_pin has shape {q_pin.shape}; expected ({self.model.nq},)")
@@ -262,37 +310,80 @@ class Arm:
         return out
 
     def neutral(self) -> np.ndarray:
-        """All joint coordinates zero."""
+        """All joint coordinates zero.
+
+        Returns:
+            Zeros, shape (n_joints,).
+        """
         return np.zeros(self.n_joints)
 
-    def to_task(self, p_world) -> np.ndarray:
-        """Task coordinates of a world point (plane coordinates for planar arms)."""
+    def to_task(self, p_world: ArrayLike) -> np.ndarray:
+        """Task coordinates of a world point (plane coordinates for planar arms).
+
+        Args:
+            p_world: world points, shape (..., 3), m.
+
+        Returns:
+            Task coordinates, shape (..., task_dim), m (a copy for spatial arms).
+        """
         p_world = np.asarray(p_world, dtype=float)
         return p_world @ self.plane if self.plane is not None else p_world.copy()
 
-    def from_task(self, p_task, offset: float = 0.0) -> np.ndarray:
-        """World point of task coordinates (``offset`` m along the plane normal, planar arms)."""
+    def from_task(self, p_task: ArrayLike, offset: float = 0.0) -> np.ndarray:
+        """World point of task coordinates (``offset`` m along the plane normal, planar arms).
+
+        Args:
+            p_task: a task-space point, shape (task_dim,), m.
+            offset: planar arms: distance along the plane normal, m (ignored for spatial
+                arms).
+
+        Returns:
+            The world point, shape (3,), m (a copy for spatial arms).
+        """
         p_task = np.asarray(p_task, dtype=float)
         if self.plane is None:
             return p_task.copy()
+        if self.normal is None:
+            raise InternalError(f"planar arm {self.name!r} has a plane but no plane normal")
         return self.plane @ p_task + offset * self.normal
 
-    def check_point(self, p, name: str = "p") -> np.ndarray:
-        """``p`` as a task-space point (task_dim,), or a clear :class:`InputError`."""
+    def check_point(self, p: ArrayLike, name: str = "p") -> np.ndarray:
+        """``p`` as a task-space point (task_dim,), or a clear :class:`InputError`.
+
+        Args:
+            p: a task-space point, m.
+            name: the argument's name, for the message.
+
+        Returns:
+            ``p`` as a float array of shape (task_dim,).
+
+        Raises:
+            InputError: another shape, or NaN or inf entries.
+        """
         what = f" (task space of {'a planar' if self.task_dim == 2 else 'a spatial'} arm)"
         return checked_array(p, (self.task_dim,), name, what, InputError)
 
     # ------------------------------------------------------------------ deflection vectors
-    def stack_deflection(self, eps=None, alpha=None) -> np.ndarray:
+    def stack_deflection(
+        self, eps: ArrayLike | None = None, alpha: ArrayLike | None = None
+    ) -> np.ndarray:
         """Stack ``eps`` and ``alpha`` into ``delta = [eps; alpha]`` (eq. 26), validated.
+
+        Conventions of the deflection coordinates: docs/design.md, "Deflection coordinates"
+        (and the module docstring).
 
         Args:
             eps: tip displacements, m: shape (n_flexible,) for planar arms, (n_flexible, 2)
-                for spatial ones (columns: bending planes 1 and 2); ``None`` means zero.
+                for spatial ones (columns: bending planes 1 and 2; a flat (2 n_flexible,) is
+                accepted too); ``None`` means zero.
             alpha: tip slopes, rad, same shape.
 
         Returns:
-            ``delta``, shape (n_deflection,).
+            ``delta``, shape (n_deflection,): all ``eps`` entries, then all ``alpha`` entries
+            (link by link, plane 1 before plane 2).
+
+        Raises:
+            InputError: a wrong shape, or NaN or inf entries.
         """
         nf, k = len(self.flexible), self.planes_per_link
         shape = (nf,) if k == 1 else (nf, k)
@@ -314,14 +405,22 @@ class Arm:
             parts.append(arr.reshape(-1))
         return np.concatenate(parts)
 
-    def split_deflection(self, delta) -> tuple[np.ndarray, np.ndarray]:
-        """Inverse of :meth:`stack_deflection`: ``(eps, alpha)`` of ``delta``."""
+    def split_deflection(self, delta: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`stack_deflection`: ``(eps, alpha)`` of ``delta``.
+
+        Args:
+            delta: ``[eps; alpha]``, n_deflection entries (any shape, read flat).
+
+        Returns:
+            ``(eps, alpha)`` (m, rad), each of shape (n_flexible,) for planar arms and
+            (n_flexible, 2) for spatial ones.
+        """
         nf, k = len(self.flexible), self.planes_per_link
         delta = np.asarray(delta, dtype=float).reshape(-1)
         shape = (nf,) if k == 1 else (nf, k)
         return delta[: nf * k].reshape(shape), delta[nf * k :].reshape(shape)
 
-    def _link_deflections(self, delta: np.ndarray):
+    def _link_deflections(self, delta: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per flexible link: (translation, rotation vector) in its beam frame."""
         nf, k = len(self.flexible), self.planes_per_link
         eps = delta[: nf * k].reshape(nf, k)
@@ -338,7 +437,7 @@ class Arm:
             out.append((v, w))
         return out
 
-    def _find_tip_children(self):
+    def _find_tip_children(self) -> list[list[int]]:
         """For each flexible link: frame ids (on the link body) located at its tip."""
         result = []
         for f in self.flexible:
@@ -350,7 +449,7 @@ class Arm:
             result.append(frames)
         return result
 
-    def _deflected_forward(self, q, delta) -> None:
+    def _deflected_forward(self, q: ArrayLike, delta: np.ndarray) -> None:
         """Forward kinematics of the deflected arm in ``self._ddata``."""
         dm = self._dmodel
         for f, frames, (v, w) in zip(
@@ -363,25 +462,69 @@ class Arm:
                 dm.frames[fid].placement = X * self.model.frames[fid].placement
         pin.framesForwardKinematics(dm, self._ddata, self.to_pin(q))
 
-    def deflected_joint_placements(self, q, eps=None, alpha=None) -> list[pin.SE3]:
+    def deflected_joint_placements(
+        self, q: ArrayLike, eps: ArrayLike | None = None, alpha: ArrayLike | None = None
+    ) -> list[pin.SE3]:
         """World placements of every joint of the model (``model.njoints`` entries, universe
-        first) for the arm deflected by ``eps`` (m) / ``alpha`` (rad) at ``q``."""
+        first) for the arm deflected by ``eps`` (m) / ``alpha`` (rad) at ``q``.
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+            eps: tip displacements, m (shapes of :meth:`stack_deflection`); ``None``: zero.
+            alpha: tip slopes, rad; ``None``: zero.
+
+        Returns:
+            ``model.njoints`` ``pinocchio.SE3`` placements (copies), translations in m.
+
+        Raises:
+            InputError: malformed ``q``, ``eps`` or ``alpha``.
+        """
         self._deflected_forward(q, self.stack_deflection(eps, alpha))
         return [pin.SE3(M) for M in self._ddata.oMi]
 
     # ------------------------------------------------------------------ kinematics
-    def _forward(self, q) -> None:
+    def _forward(self, q: ArrayLike) -> None:
         pin.framesForwardKinematics(self.model, self.data, self.to_pin(q))
 
-    def tip(self, q, eps=None, alpha=None) -> np.ndarray:
-        """Tip position in task space (m), of the deflected arm when ``eps``/``alpha`` given."""
+    def tip(
+        self, q: ArrayLike, eps: ArrayLike | None = None, alpha: ArrayLike | None = None
+    ) -> np.ndarray:
+        """Tip position in task space (m), of the deflected arm when ``eps``/``alpha`` given.
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+            eps: tip displacements, m (shapes of :meth:`stack_deflection`); ``None``: zero.
+            alpha: tip slopes, rad; ``None``: zero.
+
+        Returns:
+            The tip, shape (task_dim,), m.
+
+        Raises:
+            InputError: malformed ``q``, ``eps`` or ``alpha``.
+        """
         return self._frame_position(self.tip_frame_id, q, eps, alpha)
 
-    def division_point(self, q, eps=None, alpha=None) -> np.ndarray:
-        """Division point ``p_M`` (the macro tip, eq. 14) in task space (m)."""
+    def division_point(
+        self, q: ArrayLike, eps: ArrayLike | None = None, alpha: ArrayLike | None = None
+    ) -> np.ndarray:
+        """Division point ``p_M`` (the macro tip, eq. 14) in task space (m).
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+            eps: tip displacements, m (shapes of :meth:`stack_deflection`); ``None``: zero.
+            alpha: tip slopes, rad; ``None``: zero.
+
+        Returns:
+            ``p_M``, shape (task_dim,), m (of the deflected arm when ``eps``/``alpha`` given).
+
+        Raises:
+            InputError: malformed ``q``, ``eps`` or ``alpha``.
+        """
         return self._frame_position(self.division_frame_id, q, eps, alpha)
 
-    def _frame_position(self, fid, q, eps, alpha) -> np.ndarray:
+    def _frame_position(
+        self, fid: int, q: ArrayLike, eps: ArrayLike | None, alpha: ArrayLike | None
+    ) -> np.ndarray:
         if eps is None and alpha is None:
             self._forward(q)
             return self.to_task(self.data.oMf[fid].translation)
@@ -389,8 +532,19 @@ class Arm:
         self._deflected_forward(q, delta)
         return self.to_task(self._ddata.oMf[fid].translation)
 
-    def frame_position(self, frame: str, q) -> np.ndarray:
-        """World position (m) of any frame of the model at ``q``."""
+    def frame_position(self, frame: str, q: ArrayLike) -> np.ndarray:
+        """World position (m) of any frame of the model at ``q``.
+
+        Args:
+            frame: a frame name of the Pinocchio model.
+            q: joint vector, shape (n_joints,), rad or m.
+
+        Returns:
+            The frame's origin in the world, shape (3,), m.
+
+        Raises:
+            InputError: no frame of that name, or malformed ``q``.
+        """
         if not self.model.existFrame(frame):
             raise InputError(
                 f'Frame "{frame}" not in model; available: {[f.name for f in self.model.frames]}'
@@ -398,24 +552,47 @@ class Arm:
         self._forward(q)
         return self.data.oMf[self.model.getFrameId(frame)].translation.copy()
 
-    def _task_jacobian(self, model, data, fid, q_pin) -> np.ndarray:
+    def _task_jacobian(
+        self, model: pin.Model, data: pin.Data, fid: int, q_pin: np.ndarray
+    ) -> np.ndarray:
         J = pin.computeFrameJacobian(model, data, q_pin, fid, _LWA)[:3, self._idx_v]
         return self.plane.T @ J if self.plane is not None else J
 
-    def jacobians(self, q) -> Jacobians:
-        """Tip and division-point Jacobians (eq. 2) from Pinocchio frame Jacobians."""
+    def jacobians(self, q: ArrayLike) -> Jacobians:
+        """Tip and division-point Jacobians (eq. 2) from Pinocchio frame Jacobians.
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+
+        Returns:
+            The :class:`Jacobians` at ``q`` (task coordinates, m/rad).
+
+        Raises:
+            InputError: malformed ``q``.
+        """
         qp = self.to_pin(q)
         Jt = self._task_jacobian(self.model, self.data, self.tip_frame_id, qp)
         Jd = self._task_jacobian(self.model, self.data, self.division_frame_id, qp)
         M = self.n_macro
         return Jacobians(tip_macro=Jt[:, :M], tip_micro=Jt[:, M:], division_macro=Jd[:, :M])
 
-    def deflection_jacobian(self, q) -> np.ndarray:
+    def deflection_jacobian(self, q: ArrayLike) -> np.ndarray:
         """First-order tip error per unit deflection: d tip / d [eps; alpha] at zero deflection.
 
         Shape (task_dim, n_deflection).  For a planar arm column ``eps_i`` is the link normal
         ``n_i`` and column ``alpha_i`` is ``a x (p - r_i)`` (``r_i`` the tip of link i), the
-        corrected form of eqs. (4)-(6) (docs/design.md, erratum of eq. 4).
+        corrected form of eqs. (4)-(6) (docs/design.md, erratum of eq. 4 in "Where the paper is
+        wrong or loose"; "Compensation").
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+
+        Returns:
+            ``J_defl``, shape (task_dim, n_deflection): eps columns (m/m) then alpha columns
+            (m/rad), in the order of :meth:`stack_deflection`.
+
+        Raises:
+            InputError: malformed ``q``.
         """
         self._forward(q)
         p = self.data.oMf[self.tip_frame_id].translation
@@ -432,23 +609,38 @@ class Arm:
                 J[:, nf * k + col] = np.cross(axis, r)
         return self.plane.T @ J if self.plane is not None else J
 
-    def micro_deflection_map(self, q) -> np.ndarray:
+    def micro_deflection_map(self, q: ArrayLike) -> np.ndarray:
         """``J_delta`` of eq. (26), corrected: micro joint motion per unit deflection.
 
         ``dq_micro = -J_m^+ J_defl delta`` cancels the first-order tip error (eqs. 11 and 22
-        with the sign of docs/design.md).  Shape (n_micro, n_deflection).
+        with the sign of docs/design.md, "Compensation").  Shape (n_micro, n_deflection).
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+
+        Returns:
+            ``J_delta = -J_m^+ J_defl``, shape (n_micro, n_deflection): rad/m (eps columns)
+            and rad/rad (alpha columns).
+
+        Raises:
+            InputError: malformed ``q``.
         """
         Jm = self.jacobians(q).tip_micro
         return -np.linalg.pinv(Jm) @ self.deflection_jacobian(q)
 
     def deflection_scale(self) -> np.ndarray:
-        """``T_delta^-1`` of eq. (28) as a vector: eps_max then alpha_max per deflection entry."""
+        """``T_delta^-1`` of eq. (28) as a vector: eps_max then alpha_max per deflection entry.
+
+        Returns:
+            Shape (n_deflection,): ``eps_max`` (m) then ``alpha_max`` (rad) of each link, once
+            per bending plane, in the order of :meth:`stack_deflection`.
+        """
         k = self.planes_per_link
         eps = np.repeat([f.eps_max for f in self.flexible], k)
         alpha = np.repeat([f.alpha_max for f in self.flexible], k)
         return np.concatenate([eps, alpha])
 
-    def compensability(self, q) -> float:
+    def compensability(self, q: ArrayLike) -> float:
         """Compensability ``Ic = 1 / ||Jt Jt^T||_2`` (eq. 32), ``Jt = T_m J_delta T_delta^-1``.
 
         Larger is better: less (cost-weighted) micro motion per unit (normalised) deflection.
@@ -456,6 +648,15 @@ class Arm:
         the singular direction cannot be compensated) and ``inf`` for an arm with no flexible
         link.  Units: 1 / (normalised micro motion)^2.  The one implementation is
         :func:`~mmm.kinematics.compensability.compensability_from_jacobians`.
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+
+        Returns:
+            ``Ic`` at ``q``, 1 / (normalised micro motion)^2 (0.0 or ``inf`` as above).
+
+        Raises:
+            InputError: malformed ``q``.
         """
         if not self.flexible:
             return float("inf")
@@ -466,31 +667,50 @@ class Arm:
         )  # fmt: skip
         return float(ic[0])
 
-    def energy(self, q, q_prev, lam: float = 2.5) -> float:
+    def energy(self, q: ArrayLike, q_prev: ArrayLike, lam: float = 2.5) -> float:
         """Energy index ``Ie = lam * sum k_i (q_i - q_prev_i)^2`` (eq. 33).
 
         Differences of continuous joints are wrapped into (-pi, pi]; ``k_i`` are the joint
         weights.  Units: rad^2 (times lam).
+
+        Args:
+            q: joint vector, shape (n_joints,), rad or m.
+            q_prev: the previous joint vector, shape (n_joints,).
+            lam: the factor ``lambda`` of eq. (33).
+
+        Returns:
+            ``Ie``, rad^2 (m^2 for prismatic joints), times ``lam``.
+
+        Raises:
+            InputError: malformed ``q`` or ``q_prev``.
         """
         d = self.check_q(q) - self.check_q(q_prev, "q_prev")
         d = np.where(self._wrapped, wrap_angle(d), d)
         return float(lam * np.sum(self.weights * d**2))
 
-    def joint_difference(self, q, q_prev) -> np.ndarray:
-        """``q - q_prev`` with continuous joints wrapped into (-pi, pi] (broadcasts)."""
+    def joint_difference(self, q: ArrayLike, q_prev: ArrayLike) -> np.ndarray:
+        """``q - q_prev`` with continuous joints wrapped into (-pi, pi] (broadcasts).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+            q_prev: joint vectors, broadcastable against ``q``.
+
+        Returns:
+            The differences, broadcast shape (..., n_joints), rad or m.
+        """
         d = np.asarray(q, dtype=float) - np.asarray(q_prev, dtype=float)
         return np.where(self._wrapped, wrap_angle(d), d)
 
     # ------------------------------------------------------------------ compensation
     def compensate(
         self,
-        q,
-        eps=None,
-        alpha=None,
+        q: ArrayLike,
+        eps: ArrayLike | None = None,
+        alpha: ArrayLike | None = None,
         iterations: int = 1,
         tol: float = 1e-12,
         singular_threshold: float = 1e-3,
-        micro_start=None,
+        micro_start: ArrayLike | None = None,
         warn: bool = True,
     ) -> Compensation:
         """Correct the micro joints so that the deflected arm's tip returns to ``tip(q)``.
@@ -499,10 +719,10 @@ class Arm:
             q: the planned joint vector (n_joints,), rad.
             eps, alpha: the measured deflection (see :meth:`stack_deflection`), m and rad.
             iterations: 1 is the paper's one-step correction, eq. (11) with the sign of
-                docs/design.md: ``dq_m = -J_m^+ J_defl delta`` (first order; the residual is
-                second order in the deflection).  More continue with Newton steps (halved
-                while they do not reduce the residual) on the exact deflected kinematics
-                until the tip residual is below ``tol``.
+                docs/design.md, "Compensation": ``dq_m = -J_m^+ J_defl delta`` (first order;
+                the residual is second order in the deflection).  More continue with Newton
+                steps (halved while they do not reduce the residual) on the exact deflected
+                kinematics until the tip residual is below ``tol``.
             tol: residual at which the iteration stops, m.
             singular_threshold: smallest singular value of the micro Jacobian (m/rad) below
                 which a damped inverse is used (the result's ``damped`` flag is then set).
@@ -512,6 +732,10 @@ class Arm:
 
         Returns:
             A :class:`Compensation`; only micro entries of ``q`` change.
+
+        Raises:
+            InputError: malformed ``q``, ``eps``, ``alpha`` or ``micro_start``, ``iterations``
+                not an integer >= 1, or ``singular_threshold`` not positive.
         """
         q = self.check_q(q)
         if isinstance(iterations, bool) or int(iterations) != iterations or iterations < 1:
@@ -575,11 +799,34 @@ class Arm:
             sigma_min=float(smin),
         )
 
-    def _deflected_tip(self, q, delta) -> np.ndarray:
+    def _deflected_tip(self, q: ArrayLike, delta: np.ndarray) -> np.ndarray:
         self._deflected_forward(q, delta)
         return self.to_task(self._ddata.oMf[self.tip_frame_id].translation)
 
     # ------------------------------------------------------------------ inverse kinematics
-    def ik(self, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
-        """Split inverse kinematics (eqs. 14-18): see :func:`mmm.split_ik`."""
+    def ik(
+        self,
+        p: ArrayLike,
+        p_M: ArrayLike,
+        branch: Sequence[int] = (1, 1),
+        q_seed: ArrayLike | None = None,
+    ) -> IKSolution:
+        """Split inverse kinematics (eqs. 14-18): see :func:`mmm.split_ik`.
+
+        Args:
+            p: the task point (tip), shape (task_dim,), m.
+            p_M: the division point, shape (task_dim,), m.
+            branch: ``(macro, micro)``, each +1 or -1 (elbow of a closed-form planar 2R
+                sub-arm, aspect of a numeric one).
+            q_seed: start and reference of the numeric solves, shape (n_joints,); default
+                zeros.
+
+        Returns:
+            The :class:`~mmm.kinematics.IKSolution`.
+
+        Raises:
+            InputError: malformed arguments.
+            UnreachableError: ``p_M`` or ``p`` out of reach, or no solution in the branch
+                within the joint limits.
+        """
         return split_ik(self, p, p_M, branch=branch, q_seed=q_seed)

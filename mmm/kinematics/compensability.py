@@ -1,10 +1,12 @@
 """Compensability ``Ic`` (paper eqs. 27-32) from the Jacobians, batched: the one reference.
 
 ``Jt = T_m J_delta T_delta^-1`` with ``J_delta = -J_m^+ J_defl`` (the micro motion that cancels
-the first-order tip error of a unit deflection; eq. 22 with the sign of docs/design.md),
-``T_m = diag(cost)^-1`` over the micro joints (eq. 30) and ``T_delta^-1 = diag(eps_max...,
-alpha_max...)`` (eq. 28); ``Ic = 1 / ||Jt Jt^T||_2 = 1 / sigma_max(Jt)^2``.  Larger is better:
-less cost-weighted micro motion per unit of normalised deflection.
+the first-order tip error of a unit deflection; eq. 22 with the sign of docs/design.md,
+"Compensation"), ``T_m = diag(cost)^-1`` over the micro joints (eq. 30) and
+``T_delta^-1 = diag(eps_max..., alpha_max...)`` (eq. 28);
+``Ic = 1 / ||Jt Jt^T||_2 = 1 / sigma_max(Jt)^2``.  Larger is better: less cost-weighted micro
+motion per unit of normalised deflection (docs/design.md, "Compensability, energy,
+objective").
 
 :meth:`mmm.Arm.compensability` and both batched chains (:mod:`mmm.kinematics.planar`,
 :mod:`mmm.kinematics.serial`) call :func:`compensability_from_jacobians`; the planner's
@@ -14,6 +16,7 @@ closed-form planar hot path (:mod:`mmm.planner.planar_evaluator`) is tested agai
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["compensability_from_jacobians"]
 
@@ -22,10 +25,10 @@ RANK_TOLERANCE = 1e-10
 
 
 def compensability_from_jacobians(
-    J_micro: np.ndarray,
-    J_deflection: np.ndarray,
-    micro_costs: np.ndarray,
-    deflection_scale: np.ndarray,
+    J_micro: ArrayLike,
+    J_deflection: ArrayLike,
+    micro_costs: ArrayLike,
+    deflection_scale: ArrayLike,
 ) -> np.ndarray:
     """``Ic`` for a batch of configurations.
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError, UnreachableError
 from ..linalg import wrap_angle
@@ -51,19 +52,31 @@ _DISTINCT = 1e-6  # rad: two solutions closer than this are the same
 _MAX_STEP = 0.5  # rad (or m): largest joint change of one Levenberg-Marquardt step
 
 
-def _indices(arm, which: str) -> np.ndarray:
+def _indices(arm: Arm, which: str) -> np.ndarray:
     if which not in ("macro", "micro"):
         raise InputError(f"which = {which!r}; valid: ['macro', 'micro']")
     return arm.macro_idx if which == "macro" else arm.micro_idx
 
 
-def default_seeds(arm, which: str, per_joint: int | None = None) -> np.ndarray:
+def default_seeds(arm: Arm, which: str, per_joint: int | None = None) -> np.ndarray:
     """The fixed seed set of a sub-arm, shape (S, n_sub) (rad or m).
 
     A grid of ``g`` values per joint (``g = per_joint``, default 5 for up to 3 joints and 4 for
     4 joints): the centres of ``g`` equal parts of the joint range, ``[-pi, pi]`` for unbounded
     revolute joints and ``[-0.2, 0.2]`` m for unbounded prismatic ones.  Larger sub-arms use 128
     Halton points.
+
+    Args:
+        arm: the arm.
+        which: ``"macro"`` or ``"micro"``.
+        per_joint: grid values per joint (sub-arms of up to 4 joints); ``None``: the default.
+
+    Returns:
+        The seeds, shape (S, n_sub): ``S = g ** n_sub`` for a grid, 128 otherwise; rad (m for
+        prismatic joints).
+
+    Raises:
+        InputError: ``which`` is neither ``"macro"`` nor ``"micro"``.
     """
     idx = _indices(arm, which)
     g = per_joint if per_joint is not None else (5 if len(idx) <= 3 else 4)
@@ -90,7 +103,7 @@ def default_seeds(arm, which: str, per_joint: int | None = None) -> np.ndarray:
     return out
 
 
-def _project(arm, q: np.ndarray, idx) -> np.ndarray:
+def _project(arm: Arm, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
     lo, hi = arm.lower[idx], arm.upper[idx]
     sub = np.clip(q[..., idx], lo, hi)
     q = q.copy()
@@ -98,7 +111,9 @@ def _project(arm, q: np.ndarray, idx) -> np.ndarray:
     return q
 
 
-def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters: int = 60):
+def _solve_batch(
+    arm: Arm, q: np.ndarray, idx: np.ndarray, which: str, target: ArrayLike, iters: int = 60
+) -> tuple[np.ndarray, np.ndarray]:
     """Projected Levenberg-Marquardt on rows of ``q`` (B, nq); returns (q, error norm).
 
     Each iteration only touches the rows still active (not converged to ``_CONVERGED``, not stalled).
@@ -145,10 +160,17 @@ def _solve_batch(arm, q: np.ndarray, idx, which: str, target: np.ndarray, iters:
     return q, np.sqrt(e2)
 
 
-def aspect(arm, q) -> np.ndarray:
+def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     """Branch labels ``(..., 2)``: sign of det of the macro and micro task Jacobians (+1 at 0).
 
     Only meaningful for square sub-arms (as many joints as task dimensions).
+
+    Args:
+        arm: the arm.
+        q: joint vectors, shape (..., n_joints), rad or m.
+
+    Returns:
+        Integer array of shape (..., 2): the (macro, micro) aspects, each +1 or -1.
     """
     ch = arm.serial_chain
     q = np.asarray(q, dtype=float)
@@ -160,7 +182,9 @@ def aspect(arm, q) -> np.ndarray:
     return np.stack(out, axis=-1)
 
 
-def _canonical(arm, q: np.ndarray, idx, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _canonical(
+    arm: Arm, q: np.ndarray, idx: np.ndarray, ref: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Shift revolute/continuous angles by multiples of 2 pi as close to ``ref`` as the limits
     allow; returns (q, within_limits)."""
     q = q.copy()
@@ -182,7 +206,7 @@ def _canonical(arm, q: np.ndarray, idx, ref: np.ndarray) -> tuple[np.ndarray, np
     return q, ok
 
 
-def _distance(arm, q, ref, idx) -> np.ndarray:
+def _distance(arm: Arm, q: np.ndarray, ref: np.ndarray, idx: np.ndarray) -> np.ndarray:
     d = q[..., idx] - ref[..., idx]
     wrapped = np.array([arm.joints[k].kind == "continuous" for k in idx])
     d = np.where(wrapped, wrap_angle(d), d)
@@ -205,16 +229,38 @@ class SubArmSolutions:
     distance: np.ndarray
 
     def __len__(self) -> int:
+        """Number of solutions S."""
         return len(self.q)
 
 
-def sub_arm_solutions(arm, which: str, target, q, q_seed=None, seeds=None) -> SubArmSolutions:
+def sub_arm_solutions(
+    arm: Arm,
+    which: str,
+    target: ArrayLike,
+    q: ArrayLike,
+    q_seed: ArrayLike | None = None,
+    seeds: ArrayLike | None = None,
+) -> SubArmSolutions:
     """Every distinct solution the seed set finds for sub-arm ``which`` ("macro": division point
     on ``target``; "micro": tip on ``target`` with the macro of ``q`` fixed).
 
-    ``q``: (nq,) context (the macro configuration for the micro problem); ``q_seed``: extra seed
-    and reference for sorting (default ``q``); ``seeds``: (S, n_sub) seed set (default
-    :func:`default_seeds`).  Solutions outside the joint limits are dropped.
+    Solutions outside the joint limits are dropped.
+
+    Args:
+        arm: the arm.
+        which: ``"macro"`` or ``"micro"``.
+        target: the division point (macro) or the tip (micro), task space, shape (task_dim,),
+            m.
+        q: (nq,) context (the macro configuration for the micro problem), rad or m.
+        q_seed: extra seed and reference for sorting, shape (nq,) (default ``q``).
+        seeds: (S, n_sub) seed set (default :func:`default_seeds`), rad or m.
+
+    Returns:
+        The :class:`SubArmSolutions`, closest to ``q_seed`` first (eq. 33 metric); empty when
+        no seed converges within the limits.
+
+    Raises:
+        InputError: bad ``which``, or ``q``/``q_seed`` of the wrong shape or not finite.
     """
     idx = _indices(arm, which)
     q = arm.check_q(q)
@@ -240,10 +286,34 @@ def sub_arm_solutions(arm, which: str, target, q, q_seed=None, seeds=None) -> Su
     return SubArmSolutions(which=which, q=sol, branch=br, residual=err, distance=dist)
 
 
-def solve_sub_arm(arm, which: str, target, q, branch: int, q_seed=None) -> np.ndarray:
+def solve_sub_arm(
+    arm: Arm,
+    which: str,
+    target: ArrayLike,
+    q: ArrayLike,
+    branch: int,
+    q_seed: ArrayLike | None = None,
+) -> np.ndarray:
     """``q`` with sub-arm ``which`` solved for ``target`` in aspect ``branch`` (+1/-1), the
     solution closest to ``q_seed`` (default ``q``).  Raises :class:`UnreachableError` when no
-    solution of that branch exists (the message lists the branches that do)."""
+    solution of that branch exists (the message lists the branches that do).
+
+    Args:
+        arm: the arm.
+        which: ``"macro"`` (division point on ``target``) or ``"micro"`` (tip on ``target``,
+            the macro of ``q`` fixed).
+        target: task-space point, shape (task_dim,), m.
+        q: (nq,) context, rad or m.
+        branch: the aspect, +1 or -1 (sign of det of the sub-arm's task Jacobian).
+        q_seed: reference (and extra seed), shape (nq,); default ``q``.
+
+    Returns:
+        The joint vector, shape (nq,): ``q`` with the sub-arm's entries solved.
+
+    Raises:
+        UnreachableError: no solution of that branch within the joint limits.
+        InputError: bad ``which``, ``q`` or ``q_seed``.
+    """
     sols = sub_arm_solutions(arm, which, target, q, q_seed=q_seed)
     pick = np.flatnonzero(sols.branch == branch)
     end = "division point" if which == "macro" else "tip"
@@ -269,10 +339,16 @@ class BatchIK:
     residual: np.ndarray
 
 
-def batch_split_ik(arm: Arm, p, p_M, branch, q_seed, search: str = "fast") -> BatchIK:
+def batch_split_ik(
+    arm: Arm,
+    p: ArrayLike,
+    p_M: ArrayLike,
+    branch: ArrayLike,
+    q_seed: ArrayLike,
+    search: str = "fast",
+) -> BatchIK:
     """Split IK for a batch of (task point, division point, branch) rows, numerically.
 
-    ``p``, ``p_M``: (B, task_dim) m; ``branch``: (B, 2) aspects; ``q_seed``: (nq,) or (B, nq).
     ``search="fast"`` (default): each sub-arm is solved from ``q_seed`` and from ``q_seed`` with
     the sub-arm's joints mirrored (2 seeds per row: for warm starts, e.g. the previous sample of
     a path); a row whose solutions miss the requested branch is marked not ok.
@@ -280,6 +356,20 @@ def batch_split_ik(arm: Arm, p, p_M, branch, q_seed, search: str = "fast") -> Ba
     sample without a good seed).  ``search="full"``: ``q_seed`` plus
     :func:`default_seeds`, the closest-to-seed solution of the branch, exactly like
     :func:`solve_sub_arm`.
+
+    Args:
+        arm: the arm.
+        p: task points (the tip), shape (B, task_dim) (or (task_dim,) for B = 1), m.
+        p_M: division points, shape (B, task_dim) (or (task_dim,)), m.
+        branch: (macro, micro) aspects, +1 or -1, shape (B, 2) (or (2,), broadcast).
+        q_seed: seeds and references, shape (nq,) or (B, nq), rad or m.
+        search: ``"fast"``, ``"coarse"`` or ``"full"`` (above).
+
+    Returns:
+        The :class:`BatchIK` of the B rows.
+
+    Raises:
+        InputError: unknown ``search``.
     """
     if search not in ("fast", "coarse", "full"):
         raise InputError(f"search = {search!r}; valid: ['fast', 'coarse', 'full']")

@@ -21,8 +21,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
-from ..errors import InputError
+from ..errors import InputError, InternalError
 from .compensability import compensability_from_jacobians
 
 if TYPE_CHECKING:
@@ -32,7 +33,15 @@ __all__ = ["PlanarChain", "PlanarPoints", "rot2"]
 
 
 def rot2(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate 2-D vectors ``v`` (..., 2) by angles ``theta`` (...) (rad)."""
+    """Rotate 2-D vectors ``v`` (..., 2) by angles ``theta`` (...) (rad).
+
+    Args:
+        theta: angles, shape (...), rad (broadcast against ``v[..., 0]``).
+        v: vectors, shape (..., 2).
+
+    Returns:
+        The rotated vectors, shape (..., 2) (broadcast shape), units of ``v``.
+    """
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
 
@@ -72,13 +81,28 @@ class PlanarChain:
 
     @classmethod
     def from_arm(cls, arm: Arm) -> PlanarChain:
-        """The chain of a planar ``arm`` (its geometry at ``q = 0``)."""
+        """The chain of a planar ``arm`` (its geometry at ``q = 0``).
+
+        Args:
+            arm: a planar arm.
+
+        Returns:
+            Its :class:`PlanarChain`.
+
+        Raises:
+            InputError: ``arm`` is spatial.
+        """
         if arm.plane is None:
             raise InputError(f"PlanarChain needs a planar arm; {arm.name!r} is spatial")
+        if arm.normal is None:
+            raise InternalError(f"planar arm {arm.name!r} has a plane but no plane normal")
         model, data = arm.model, arm.model.createData()
         pin.framesForwardKinematics(model, data, arm.to_pin(arm.neutral()))
         E, n = arm.plane, arm.normal
-        r0, signs, d0, pris = [], [], [], []
+        r0: list[np.ndarray] = []
+        signs: list[float] = []
+        d0: list[np.ndarray] = []
+        pris: list[bool] = []
         for j in arm.joints:
             oMi = data.oMi[j.joint_id]
             r0.append(oMi.translation @ E)
@@ -92,7 +116,9 @@ class PlanarChain:
                 signs.append(float(np.sign(axis_w @ n)))
                 d0.append(np.zeros(2))
         index = {j.joint_id: k for k, j in enumerate(arm.joints)}
-        flex_joint, flex_n0, flex_sigma = [], [], []
+        flex_joint: list[int] = []
+        flex_n0: list[np.ndarray] = []
+        flex_sigma: list[float] = []
         for f in arm.flexible:
             R = data.oMi[f.joint_id].rotation @ f.beam_rotation
             flex_joint.append(index[f.joint_id])
@@ -125,8 +151,16 @@ class PlanarChain:
             off = off + q[..., k, None] * self.d0[k]
         return off
 
-    def points(self, q) -> PlanarPoints:
-        """Joint origins, division point and tip for joint vectors ``q`` (..., K)."""
+    def points(self, q: ArrayLike) -> PlanarPoints:
+        """Joint origins, division point and tip for joint vectors ``q`` (..., K).
+
+        Args:
+            q: joint vectors, shape (..., K), rad or m.
+
+        Returns:
+            The :class:`PlanarPoints` in plane coordinates, m (absolute link angles ``theta``,
+            rad).
+        """
         q = np.asarray(q, dtype=float)
         K = self.n_joints
         theta = np.cumsum(np.where(self.prismatic, 0.0, self.signs * q), axis=-1)
@@ -141,8 +175,16 @@ class PlanarChain:
         tip = joints[..., K - 1, :] + rot2(theta[..., K - 1], self._offset(K - 1, self.tip0, q))
         return PlanarPoints(joints=joints, division=div, tip=tip, theta=theta)
 
-    def tip_jacobian(self, q, pts: PlanarPoints | None = None) -> np.ndarray:
-        """d tip / d q, shape (..., 2, K)."""
+    def tip_jacobian(self, q: ArrayLike, pts: PlanarPoints | None = None) -> np.ndarray:
+        """d tip / d q, shape (..., 2, K).
+
+        Args:
+            q: joint vectors, shape (..., K), rad or m.
+            pts: :meth:`points` of ``q`` when already computed (then ``q`` is not read).
+
+        Returns:
+            The tip Jacobians (eq. 2), shape (..., 2, K), m/rad (or m/m).
+        """
         pts = pts or self.points(q)
         rel = pts.tip[..., None, :] - pts.joints  # (..., K, 2)
         cols = self.signs[:, None] * _perp(rel)
@@ -151,8 +193,18 @@ class PlanarChain:
             cols = np.where(self.prismatic[:, None], dirs, cols)
         return np.swapaxes(cols, -1, -2)
 
-    def deflection_jacobian(self, q, pts: PlanarPoints | None = None) -> np.ndarray:
-        """d tip / d [eps; alpha] at zero deflection, shape (..., 2, 2F)."""
+    def deflection_jacobian(self, q: ArrayLike, pts: PlanarPoints | None = None) -> np.ndarray:
+        """d tip / d [eps; alpha] at zero deflection, shape (..., 2, 2F).
+
+        Args:
+            q: joint vectors, shape (..., K), rad or m.
+            pts: :meth:`points` of ``q`` when already computed (then ``q`` is not read).
+
+        Returns:
+            Shape (..., 2, 2F): eps columns (the link normals, m/m) then alpha columns
+            (m/rad), as :meth:`mmm.Arm.deflection_jacobian` (docs/design.md, "Deflection
+            coordinates").
+        """
         pts = pts or self.points(q)
         k = self.flex_joint
         th = pts.theta[..., k]  # (..., F)
@@ -161,17 +213,39 @@ class PlanarChain:
         a = self.flex_sigma[:, None] * _perp(pts.tip[..., None, :] - r_tip)
         return np.swapaxes(np.concatenate([n, a], axis=-2), -1, -2)
 
-    def tip(self, q) -> np.ndarray:
-        """Tip positions (..., 2) m."""
+    def tip(self, q: ArrayLike) -> np.ndarray:
+        """Tip positions (..., 2) m.
+
+        Args:
+            q: joint vectors, shape (..., K), rad or m.
+
+        Returns:
+            Shape (..., 2), m.
+        """
         return self.points(q).tip
 
-    def division_point(self, q) -> np.ndarray:
-        """Division points (..., 2) m."""
+    def division_point(self, q: ArrayLike) -> np.ndarray:
+        """Division points (..., 2) m.
+
+        Args:
+            q: joint vectors, shape (..., K), rad or m.
+
+        Returns:
+            Division points ``p_M`` (eq. 14), shape (..., 2), m.
+        """
         return self.points(q).division
 
-    def compensability(self, q, pts: PlanarPoints | None = None) -> np.ndarray:
+    def compensability(self, q: ArrayLike, pts: PlanarPoints | None = None) -> np.ndarray:
         """``Ic`` of eq. (32) for a batch of configurations, shape (...); 0 where the micro
-        Jacobian is singular (:func:`~mmm.kinematics.compensability.compensability_from_jacobians`)."""
+        Jacobian is singular (:func:`~mmm.kinematics.compensability.compensability_from_jacobians`).
+
+        Args:
+            q: joint vectors, shape (..., K), rad or m.
+            pts: :meth:`points` of ``q`` when already computed.
+
+        Returns:
+            ``Ic``, shape (...), 1 / (normalised micro motion)^2.
+        """
         q = np.asarray(q, dtype=float)
         pts = pts or self.points(q)
         Jm = self.tip_jacobian(q, pts)[..., self.n_macro :]

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -41,13 +42,21 @@ class Reach:
 
 
 def reach(arm: Arm) -> Reach:
-    """Reach annuli of the macro and micro (eqs. 19-20); cached as :meth:`mmm.Arm.reach`."""
+    """Reach annuli of the macro and micro (eqs. 19-20); cached as :meth:`mmm.Arm.reach`.
+
+    Args:
+        arm: the arm.
+
+    Returns:
+        The :class:`Reach`: exact for planar 2R sub-arms, else ``[0, sum of the link lengths
+        (+ the largest prismatic strokes)]``, m.
+    """
     macro, micro = arm.two_link
     data = arm.model.createData()
     pin.framesForwardKinematics(arm.model, data, arm.to_pin(arm.neutral()))
     pts = [data.oMi[j.joint_id].translation for j in arm.joints]
 
-    def bound(idx, end):
+    def bound(idx: np.ndarray, end: np.ndarray) -> tuple[float, float]:
         chain = [pts[k] for k in idx] + [end]
         lengths = [np.linalg.norm(chain[i + 1] - chain[i]) for i in range(len(chain) - 1)]
         prism = sum(
@@ -85,7 +94,14 @@ class ReachGeometry:
 
 
 def reach_geometry(arm: Arm) -> ReachGeometry:
-    """The :class:`ReachGeometry` of ``arm``; cached as :attr:`mmm.Arm.reach_geometry`."""
+    """The :class:`ReachGeometry` of ``arm``; cached as :attr:`mmm.Arm.reach_geometry`.
+
+    Args:
+        arm: the arm.
+
+    Returns:
+        Its :class:`ReachGeometry` (base in task coordinates, m; radii of :func:`reach`, m).
+    """
     r = arm.reach()
     data = arm.model.createData()
     pin.framesForwardKinematics(arm.model, data, arm.to_pin(arm.neutral()))
@@ -109,14 +125,29 @@ class Workspace:
     r_min: float
     r_max: float
 
-    def missing(self, points) -> np.ndarray:
-        """Distance (m) by which each point (..., task_dim) misses the workspace (0 inside)."""
+    def missing(self, points: ArrayLike) -> np.ndarray:
+        """Distance (m) by which each point (..., task_dim) misses the workspace (0 inside).
+
+        Args:
+            points: task-space points, shape (..., task_dim), m.
+
+        Returns:
+            The distances, shape (...), m (>= 0).
+        """
         r = np.linalg.norm(np.asarray(points, dtype=float) - self.base, axis=-1)
         return np.maximum(np.maximum(r - self.r_max, self.r_min - r), 0.0)
 
 
 def workspace(arm: Arm) -> Workspace:
-    """The tip workspace of ``arm`` from its sub-arm reach; :meth:`mmm.Arm.workspace`."""
+    """The tip workspace of ``arm`` from its sub-arm reach; :meth:`mmm.Arm.workspace`.
+
+    Args:
+        arm: the arm.
+
+    Returns:
+        The :class:`Workspace`: ``r_max = macro_max + micro_max``, ``r_min = max(0,
+        macro_min - micro_max, micro_min - macro_max)``, m.
+    """
     g = arm.reach_geometry
     r_max = g.macro_max + g.micro_max
     r_min = max(0.0, g.macro_min - g.micro_max, g.micro_min - g.macro_max)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InternalError
 from .compensability import compensability_from_jacobians
@@ -28,26 +29,67 @@ class BatchKinematics(Protocol):
     """Batched kinematics of an arm: every method takes joint vectors ``q`` (..., n_joints)
     (rad, or m for prismatic joints) and broadcasts over the leading axes."""
 
-    n_joints: int
-
-    def tip(self, q) -> np.ndarray:
-        """Tip positions (..., task_dim), m."""
+    @property
+    def n_joints(self) -> int:
+        """Number of joint coordinates."""
         ...
 
-    def division_point(self, q) -> np.ndarray:
-        """Division points (..., task_dim), m."""
+    def tip(self, q: ArrayLike) -> np.ndarray:
+        """Tip positions (..., task_dim), m.
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            Tip positions in task coordinates, shape (..., task_dim), m.
+        """
         ...
 
-    def tip_jacobian(self, q) -> np.ndarray:
-        """d tip / d q, (..., task_dim, n_joints)."""
+    def division_point(self, q: ArrayLike) -> np.ndarray:
+        """Division points (..., task_dim), m.
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            Division points ``p_M`` (eq. 14) in task coordinates, shape (..., task_dim), m.
+        """
         ...
 
-    def deflection_jacobian(self, q) -> np.ndarray:
-        """d tip / d [eps; alpha] at zero deflection, (..., task_dim, n_deflection)."""
+    def tip_jacobian(self, q: ArrayLike) -> np.ndarray:
+        """d tip / d q, (..., task_dim, n_joints).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            The tip Jacobians (eq. 2), shape (..., task_dim, n_joints), m/rad (or m/m).
+        """
         ...
 
-    def compensability(self, q) -> np.ndarray:
-        """``Ic`` of eq. (32), (...)."""
+    def deflection_jacobian(self, q: ArrayLike) -> np.ndarray:
+        """d tip / d [eps; alpha] at zero deflection, (..., task_dim, n_deflection).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            The first-order tip error per unit deflection (:meth:`mmm.Arm.deflection_jacobian`,
+            conventions of docs/design.md, "Deflection coordinates"), shape
+            (..., task_dim, n_deflection), m/m and m/rad.
+        """
+        ...
+
+    def compensability(self, q: ArrayLike) -> np.ndarray:
+        """``Ic`` of eq. (32), (...).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            ``Ic``, shape (...), 1 / (normalised micro motion)^2; 0 where the micro Jacobian
+            is singular.
+        """
         ...
 
 
@@ -71,9 +113,16 @@ class SerialChain:
 
     ``oMi_k = oMi_(k-1) * X_k * exp(axis_k q_k)`` with ``X_k`` Pinocchio's joint placement (fixed
     joints are already merged into it) and Rodrigues' formula for the joint motion.
+
+    Args:
+        arm: the arm whose chain to walk.
+
+    Raises:
+        InternalError: the chain, division frame or tip frame is not where :class:`mmm.Arm`
+            guarantees it (a bug of mmm).
     """
 
-    def __init__(self, arm: Arm):
+    def __init__(self, arm: Arm) -> None:
         model = arm.model
         ids = [j.joint_id for j in arm.joints]
         for k, jid in enumerate(ids):
@@ -107,7 +156,15 @@ class SerialChain:
         self.plane = arm.plane
         self.task_dim = arm.task_dim
 
-    def _walk(self, q, k0: int, k1: int, R, o, rotations=None):
+    def _walk(
+        self,
+        q: np.ndarray,
+        k0: int,
+        k1: int,
+        R: np.ndarray,
+        o: np.ndarray,
+        rotations: list[np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Joints ``k0..k1-1`` from the frame (R, o) of joint ``k0 - 1``: their world origins and
         axes (..., k1 - k0, 3) and the frame of joint ``k1 - 1`` (``rotations``: a list that
         collects each joint's world rotation)."""
@@ -128,8 +185,15 @@ class SerialChain:
                 rotations.append(R)
         return np.stack(origins, axis=-2), np.stack(axes, axis=-2), R, o
 
-    def points(self, q) -> ChainPoints:
-        """World joint origins, axes, division point and tip for ``q`` of shape (..., nq)."""
+    def points(self, q: ArrayLike) -> ChainPoints:
+        """World joint origins, axes, division point and tip for ``q`` of shape (..., nq).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            The :class:`ChainPoints` (world coordinates, m).
+        """
         q = np.asarray(q, dtype=float)
         batch = q.shape[:-1]
         R0 = np.broadcast_to(np.eye(3), (*batch, 3, 3))
@@ -143,8 +207,17 @@ class SerialChain:
         axes = np.concatenate([am, au], axis=-2)
         return ChainPoints(origins=origins, axes=axes, division=div, tip=tip)
 
-    def base(self, q, which: str):
-        """Frame (R, o) from which sub-arm ``which`` starts (identity for the macro)."""
+    def base(self, q: ArrayLike, which: str) -> tuple[np.ndarray, np.ndarray]:
+        """Frame (R, o) from which sub-arm ``which`` starts (identity for the macro).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+            which: ``"macro"`` or ``"micro"`` (any other value is taken as the macro).
+
+        Returns:
+            ``(R, o)``: rotation (..., 3, 3) and origin (..., 3), m, in the world: identity and
+            zero for the macro, the last macro joint's frame for the micro.
+        """
         q = np.asarray(q, dtype=float)
         batch = q.shape[:-1]
         R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
@@ -153,9 +226,23 @@ class SerialChain:
             _, _, R, o = self._walk(q, 0, self.div_joint + 1, R, o)
         return R, o
 
-    def end_and_jacobian(self, q, which: str, base):
+    def end_and_jacobian(
+        self, q: np.ndarray, which: str, base: tuple[np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Task position of the sub-arm's end and its Jacobian w.r.t. the sub-arm's joints,
-        (..., d) and (..., d, n), from the sub-arm's base frame (see :meth:`base`)."""
+        (..., d) and (..., d, n), from the sub-arm's base frame (see :meth:`base`).
+
+        Args:
+            q: joint vectors, float array of shape (..., n_joints), rad or m (only the
+                sub-arm's entries are read).
+            which: ``"macro"`` (end: the division point) or ``"micro"`` (end: the tip).
+            base: the sub-arm's base frame ``(R, o)`` from :meth:`base`, shapes (..., 3, 3)
+                and (..., 3).
+
+        Returns:
+            ``(end, J)``: the end in task coordinates, shape (..., task_dim), m, and its
+            Jacobian w.r.t. the sub-arm's joints, shape (..., task_dim, n_sub), m/rad.
+        """
         R, o = base
         if which == "macro":
             org, ax, R, o = self._walk(q, 0, self.div_joint + 1, R, o)
@@ -174,11 +261,27 @@ class SerialChain:
         return end, J
 
     def to_task(self, x: np.ndarray) -> np.ndarray:
+        """Task coordinates of world points (plane coordinates for planar arms).
+
+        Args:
+            x: world points, shape (..., 3), m.
+
+        Returns:
+            Shape (..., task_dim), m (``x`` itself for spatial arms).
+        """
         return x @ self.plane if self.plane is not None else x
 
     def sub_jacobian(self, pts: ChainPoints, which: str) -> np.ndarray:
         """Task Jacobian of the sub-arm's end (division point for ``"macro"``, tip for
-        ``"micro"``) w.r.t. its own joints, shape (..., task_dim, n_sub)."""
+        ``"micro"``) w.r.t. its own joints, shape (..., task_dim, n_sub).
+
+        Args:
+            pts: forward kinematics from :meth:`points`.
+            which: ``"macro"`` or ``"micro"`` (any other value is taken as the micro).
+
+        Returns:
+            The Jacobian, shape (..., task_dim, n_sub), m/rad (or m/m for prismatic joints).
+        """
         idx = self.arm.macro_idx if which == "macro" else self.arm.micro_idx
         end = pts.division if which == "macro" else pts.tip
         a = pts.axes[..., idx, :]
@@ -188,18 +291,49 @@ class SerialChain:
         return np.swapaxes(self.plane, 0, 1) @ J if self.plane is not None else J
 
     def sub_end(self, pts: ChainPoints, which: str) -> np.ndarray:
+        """The sub-arm's end in task coordinates: division point (``"macro"``) or tip.
+
+        Args:
+            pts: forward kinematics from :meth:`points`.
+            which: ``"macro"`` or ``"micro"`` (any other value is taken as the micro).
+
+        Returns:
+            Shape (..., task_dim), m.
+        """
         return self.to_task(pts.division if which == "macro" else pts.tip)
 
-    def tip(self, q) -> np.ndarray:
-        """Tip positions in task coordinates (..., task_dim), m."""
+    def tip(self, q: ArrayLike) -> np.ndarray:
+        """Tip positions in task coordinates (..., task_dim), m.
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            Shape (..., task_dim), m.
+        """
         return self.to_task(self.points(q).tip)
 
-    def division_point(self, q) -> np.ndarray:
-        """Division points in task coordinates (..., task_dim), m."""
+    def division_point(self, q: ArrayLike) -> np.ndarray:
+        """Division points in task coordinates (..., task_dim), m.
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            Division points ``p_M`` (eq. 14), shape (..., task_dim), m.
+        """
         return self.to_task(self.points(q).division)
 
-    def tip_jacobian(self, q, pts: ChainPoints | None = None) -> np.ndarray:
-        """d tip / d q in task coordinates, shape (..., task_dim, n_joints)."""
+    def tip_jacobian(self, q: ArrayLike, pts: ChainPoints | None = None) -> np.ndarray:
+        """d tip / d q in task coordinates, shape (..., task_dim, n_joints).
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+            pts: :meth:`points` of ``q`` when already computed (then ``q`` is not read).
+
+        Returns:
+            The tip Jacobians (eq. 2), shape (..., task_dim, n_joints), m/rad (or m/m).
+        """
         pts = pts or self.points(q)
         cols = np.cross(pts.axes, pts.tip[..., None, :] - pts.origins)
         if self.prismatic.any():
@@ -207,13 +341,21 @@ class SerialChain:
         J = np.swapaxes(cols, -1, -2)
         return np.swapaxes(self.plane, 0, 1) @ J if self.plane is not None else J
 
-    def deflection_jacobian(self, q) -> np.ndarray:
+    def deflection_jacobian(self, q: ArrayLike) -> np.ndarray:
         """d tip / d [eps; alpha] at zero deflection in task coordinates, shape
-        (..., task_dim, n_deflection): :meth:`mmm.Arm.deflection_jacobian`, batched."""
+        (..., task_dim, n_deflection): :meth:`mmm.Arm.deflection_jacobian`, batched.
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            Shape (..., task_dim, n_deflection): eps columns (m/m) then alpha columns (m/rad),
+            conventions of docs/design.md, "Deflection coordinates".
+        """
         arm = self.arm
         q = np.asarray(q, dtype=float)
         batch = q.shape[:-1]
-        rots: list = []
+        rots: list[np.ndarray] = []
         R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
         o = np.zeros((*batch, 3))
         org, _, R, o = self._walk(q, 0, self.n_joints, R, o, rotations=rots)
@@ -232,9 +374,16 @@ class SerialChain:
                 cols[..., nf * k + c] = np.cross(axis, r)
         return np.swapaxes(self.plane, 0, 1) @ cols if self.plane is not None else cols
 
-    def compensability(self, q) -> np.ndarray:
+    def compensability(self, q: ArrayLike) -> np.ndarray:
         """Batched :meth:`mmm.Arm.compensability` (eq. 32) for ``q`` (..., n_joints); 0 where
-        the micro Jacobian is singular, ``inf`` for an arm without flexible links."""
+        the micro Jacobian is singular, ``inf`` for an arm without flexible links.
+
+        Args:
+            q: joint vectors, shape (..., n_joints), rad or m.
+
+        Returns:
+            ``Ic``, shape (...), 1 / (normalised micro motion)^2.
+        """
         arm = self.arm
         q = np.asarray(q, dtype=float)
         if not arm.flexible:

@@ -12,38 +12,49 @@ checked first; an unreachable request raises :class:`~mmm.errors.UnreachableErro
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ..errors import InputError, UnreachableError
+from ..errors import InputError, InternalError, UnreachableError
 from .numeric_ik import solve_sub_arm
 from .two_link import solve_two_link
 
 if TYPE_CHECKING:
     from .arm import Arm
+    from .planar import PlanarChain
 
 __all__ = ["IKSolution", "split_ik"]
 
 
-def _angle(v) -> float:
+def _angle(v: np.ndarray) -> float:
     return float(np.arctan2(v[1], v[0]))
 
 
 @dataclass(frozen=True)
 class IKSolution:
     """Result of :func:`split_ik`: joint vector ``q`` (nq,), the branch used, the achieved
-    division point and tip (task space, m) and the tip residual ``|tip - p|`` (m)."""
+    division point and tip (task space, m) and the tip residual ``|tip - p|`` (m).
+
+    Attributes:
+        q: the joint vector, shape (nq,), rad (m for prismatic joints).
+        branch: the ``(macro, micro)`` branch used, as given (each +1 or -1).
+        division_point: the achieved division point ``p_M``, shape (task_dim,), m.
+        tip: the achieved tip, shape (task_dim,), m.
+        residual: ``|tip - p|``, m.
+    """
 
     q: np.ndarray
-    branch: tuple[int, int]
+    branch: tuple[int, ...]
     division_point: np.ndarray
     tip: np.ndarray
     residual: float
 
 
-def _fit_limits(arm: Arm, q: np.ndarray, idx) -> bool:
+def _fit_limits(arm: Arm, q: np.ndarray, idx: np.ndarray) -> bool:
     """Shift revolute angles by 2 pi into their limits; False if impossible."""
     for k in idx:
         j = arm.joints[k]
@@ -58,7 +69,21 @@ def _fit_limits(arm: Arm, q: np.ndarray, idx) -> bool:
     return True
 
 
-def split_ik(arm: Arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
+def _planar_chain(arm: Arm) -> PlanarChain:
+    """The planar chain of an arm with a closed-form sub-arm (closed forms are planar)."""
+    ch = arm.planar_chain
+    if ch is None:
+        raise InternalError(f"arm {arm.name!r} has a closed-form sub-arm but no planar chain")
+    return ch
+
+
+def split_ik(
+    arm: Arm,
+    p: ArrayLike,
+    p_M: ArrayLike,
+    branch: Sequence[int] = (1, 1),
+    q_seed: ArrayLike | None = None,
+) -> IKSolution:
     """Joint angles putting the division point on ``p_M`` and the tip on ``p`` (eqs. 14-18).
 
     ``branch = (macro, micro)``, each +1 or -1, selects the elbow of a closed-form planar 2R
@@ -66,6 +91,24 @@ def split_ik(arm: Arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
     solution closest to ``q_seed`` (default zeros) within that aspect is returned
     (:mod:`mmm.kinematics.numeric_ik`).
     Raises :class:`UnreachableError` naming the sub-arm, the point and the missing distance.
+
+    Args:
+        arm: the arm.
+        p: the task point (tip), shape (task_dim,), m.
+        p_M: the division point, shape (task_dim,), m.
+        branch: ``(macro, micro)``, each +1 or -1.
+        q_seed: joint vector, shape (nq,), rad or m: the start of the numeric solve and the
+            reference for choosing among a branch's solutions; default zeros.  Closed-form
+            sub-arms ignore it, other entries keep its values.
+
+    Returns:
+        The :class:`IKSolution`; angles of revolute joints shifted by 2 pi into their limits.
+
+    Raises:
+        InputError: malformed ``p``, ``p_M``, ``branch`` or ``q_seed``.
+        UnreachableError: ``p_M`` out of the macro's reach (eq. 19), ``p`` out of the micro's
+            reach from ``p_M`` (eq. 20), no solution of the branch (numeric sub-arms), joint
+            limits violated, or a numeric solve that did not converge (1e-6 m).
     """
     p = arm.check_point(p, "p")
     p_M = arm.check_point(p_M, "p_M")
@@ -75,7 +118,7 @@ def split_ik(arm: Arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
     macro, micro = arm.two_link
     q = np.zeros(arm.n_joints) if q_seed is None else arm.check_q(q_seed, "q_seed").copy()
     if macro is not None:
-        ch = arm.planar_chain
+        ch = _planar_chain(arm)
         k1, k2 = macro.joints
         base = ch.r0[k1]
         phi1 = _angle(ch.r0[k2] - ch.r0[k1])
@@ -93,7 +136,7 @@ def split_ik(arm: Arm, p, p_M, branch=(1, 1), q_seed=None) -> IKSolution:
     else:
         q = solve_sub_arm(arm, "macro", p_M, q, branch[0])
     if micro is not None:
-        ch = arm.planar_chain
+        ch = _planar_chain(arm)
         pts = ch.points(q)
         k1, k2 = micro.joints
         base = pts.joints[k1]

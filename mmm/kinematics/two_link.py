@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..linalg import wrap_angle
 
@@ -51,7 +52,13 @@ class TwoLink:
         return self.a + self.b
 
 
-def solve_two_link(link: TwoLink, base, phi1, target, branch):
+def solve_two_link(
+    link: TwoLink,
+    base: ArrayLike,
+    phi1: float | np.ndarray,
+    target: ArrayLike,
+    branch: ArrayLike,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Closed-form 2R IK, batched over leading axes.
 
     Args:
@@ -59,11 +66,13 @@ def solve_two_link(link: TwoLink, base, phi1, target, branch):
         base: position of joint 1 (..., 2), m.
         phi1: world angle of segment 1 at zero joint angles (...), rad.
         target: where the sub-arm's end must go (..., 2), m.
-        branch: +1 or -1 (arrays broadcast).
+        branch: +1 or -1 (arrays broadcast), shape (...).
 
     Returns:
-        ``(q1, q2, missing)``: the joint angles (rad, wrapped into (-pi, pi]) and the distance
-        (m, >= 0) by which the target misses the reach annulus (0 when reachable).
+        ``(q1, q2, missing)``, each of shape (...): the joint angles (rad, wrapped into
+        (-pi, pi]) and the distance (m, >= 0) by which the target misses the reach annulus
+        (0 when reachable; otherwise the angles point the stretched or folded sub-arm at the
+        target).
     """
     d = np.asarray(target, dtype=float) - np.asarray(base, dtype=float)
     r = np.linalg.norm(d, axis=-1)
@@ -78,7 +87,7 @@ def solve_two_link(link: TwoLink, base, phi1, target, branch):
     return q1, q2, missing
 
 
-def _angle(v) -> float:
+def _angle(v: np.ndarray) -> float:
     return float(np.arctan2(v[1], v[0]))
 
 
@@ -86,6 +95,13 @@ def two_link_models(arm: Arm) -> tuple[TwoLink | None, TwoLink | None]:
     """Closed-form models of (macro, micro), each ``None`` where not a planar 2R sub-arm.
 
     Use the cached :attr:`mmm.Arm.two_link` instead of calling this directly.
+
+    Args:
+        arm: the arm.
+
+    Returns:
+        ``(macro, micro)``: a :class:`TwoLink` for each sub-arm of a planar arm with two
+        revolute (or continuous) joints and non-zero segments, else ``None``.
     """
     ch = arm.planar_chain
     if ch is None:

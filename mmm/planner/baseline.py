@@ -12,16 +12,26 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import InternalError, UnreachableError
 from ..kinematics import TwoLink, solve_two_link
 from ..linalg import damped_pinv, wrap_angle
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..kinematics import Arm
+    from ..paths import Path
+
 __all__ = ["fixed_micro", "tip_division"]
 
 
-def _macro_newton(arm, q, p, iters: int = 60, tol: float = 1e-12) -> tuple[np.ndarray, float]:
+def _macro_newton(
+    arm: Arm, q: np.ndarray, p: np.ndarray, iters: int = 60, tol: float = 1e-12
+) -> tuple[np.ndarray, float]:
     """Move the macro joints of ``q`` to put the tip on ``p`` (micro frozen)."""
     q = q.copy()
     M = arm.macro_idx
@@ -35,11 +45,13 @@ def _macro_newton(arm, q, p, iters: int = 60, tol: float = 1e-12) -> tuple[np.nd
     return q, float(np.linalg.norm(err))
 
 
-def _fixed_two_link(arm, path, q0):
+def _fixed_two_link(arm: Arm, path: Path, q0: np.ndarray) -> np.ndarray:
     """Closed form for a planar 2R macro carrying a frozen micro: one effective 2R arm whose
     second link runs from the elbow joint to the tip."""
     macro, _ = arm.two_link
     ch = arm.planar_chain
+    if macro is None or ch is None:
+        raise InternalError(f"arm {arm.name!r}: the macro is not a closed-form planar 2R arm")
     k1, k2 = macro.joints
     qz = q0.copy()
     qz[[k1, k2]] = 0.0
@@ -78,8 +90,23 @@ def _fixed_two_link(arm, path, q0):
     return q
 
 
-def fixed_micro(arm, path, q0) -> tuple[np.ndarray, np.ndarray]:
-    """Joint trajectory (N, nq) with the micro at ``q0``'s micro angles; returns (q, branches)."""
+def fixed_micro(arm: Arm, path: Path, q0: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Joint trajectory (N, nq) with the micro at ``q0``'s micro angles; returns (q, branches).
+
+    A planar 2R macro is solved in closed form (the branch that reproduces ``q0``'s macro at
+    the first sample); any other macro by damped Newton steps from the previous sample.
+
+    Args:
+        arm: the arm.
+        path: the task path (N samples, m).
+        q0: joint angles (nq,) rad: the micro's are held, the macro's seed the first sample.
+
+    Returns:
+        ``(q, branches)``: joint angles (N, nq) rad and IK branches (N, 2), all +1.
+
+    Raises:
+        UnreachableError: the macro cannot put the tip on a path sample with the micro held.
+    """
     if arm.two_link[0] is not None:
         return _fixed_two_link(arm, path, np.asarray(q0, dtype=float)), np.ones(
             (len(path), 2), dtype=int
@@ -101,8 +128,23 @@ def fixed_micro(arm, path, q0) -> tuple[np.ndarray, np.ndarray]:
     return q, np.ones((len(path), 2), dtype=int)
 
 
-def tip_division(arm, path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Division point on the task point, micro folded; returns (q, branches)."""
+def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Division point on the task point, micro folded; returns (q, branches).
+
+    Where the micro's inner radius or the macro's reach forbid ``p_M = p``, the division point
+    is the nearest point they allow.
+
+    Args:
+        arm: the arm.
+        path: the task path (N samples, m).
+        branch: macro IK branch, +1 or -1.
+
+    Returns:
+        ``(q, branches)``: joint angles (N, nq) rad and IK branches (N, 2) ``(branch, 1)``.
+
+    Raises:
+        InternalError: a sample leaves the tip more than 1e-6 m off the path.
+    """
     g = arm.reach_geometry
     _, micro = arm.two_link
     q = np.empty((len(path), arm.n_joints))

@@ -28,6 +28,10 @@ def make_evaluator(arm: Arm, kind: str = "auto") -> Evaluator:
 
     Returns:
         A new :class:`~mmm.planner.objective.Evaluator`.
+
+    Raises:
+        InputError: ``kind`` is not one of the names above, or ``"planar"`` for an arm the
+            planar evaluator cannot handle.
     """
     if kind == "auto":
         kind = "planar" if PlanarEvaluator.unsupported(arm) is None else "general"

@@ -17,10 +17,15 @@ fixes the result.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InputError
+
+if TYPE_CHECKING:
+    from .objective import Fitness
+    from .region import Region
 
 __all__ = ["GAOptions", "GAResult", "default_mutation", "run_ga"]
 
@@ -32,7 +37,11 @@ class GAOptions:
     ``mutation`` bit-flip probability (``None``: :func:`default_mutation`),
     ``tournament`` size, ``warm_fraction`` of the initial population seeded from a warm start
     (the previous sample's best and its mutants) when one is given; ``islands``: one
-    sub-population per IK branch combination (see :func:`run_ga`)."""
+    sub-population per IK branch combination (see :func:`run_ga`).
+
+    Raises:
+        InputError: a setting is out of its range (on construction).
+    """
 
     population: int = 48
     generations: int = 100
@@ -43,7 +52,8 @@ class GAOptions:
     warm_fraction: float = 0.25
     islands: bool = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
+        """Check every setting (raises :class:`~mmm.errors.InputError` on the first bad one)."""
         checks = [
             ("population", self.population >= 4, "an integer >= 4"),
             ("generations", self.generations >= 1, "an integer >= 1"),
@@ -73,7 +83,9 @@ class GAResult:
     population: np.ndarray
 
 
-def _bit_masks(rng, shape, n_bits: int, p: float) -> np.ndarray:
+def _bit_masks(
+    rng: np.random.Generator, shape: tuple[int, ...], n_bits: int, p: float
+) -> np.ndarray:
     """Integers whose low ``n_bits`` bits are set independently with probability ``p``.
 
     For ``p = 2^-j`` this is the AND of ``j`` uniform random integers (cheap); otherwise one
@@ -94,11 +106,24 @@ def _bit_masks(rng, shape, n_bits: int, p: float) -> np.ndarray:
 
 def default_mutation(n_bits: int) -> float:
     """Default bit-flip probability: ``2^-ceil(log2 n_bits)`` (at most one flip per genome on
-    average; a power of two, so masks are cheap to draw)."""
+    average; a power of two, so masks are cheap to draw).
+
+    Args:
+        n_bits: genome length, bits.
+
+    Returns:
+        The probability, in (0, 1].
+    """
     return 2.0 ** -int(np.ceil(np.log2(max(n_bits, 1))))
 
 
-def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=None) -> GAResult:
+def run_ga(
+    fitness: Fitness,
+    region: Region,
+    options: GAOptions,
+    rng: np.random.Generator,
+    warm: int | None = None,
+) -> GAResult:
     """Minimise ``fitness`` over ``region``'s legal genomes.
 
     With ``options.islands`` (default) the population is split into one island per IK branch
@@ -107,6 +132,20 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
     population evolves all bits.  Either way all children of a generation are evaluated in one
     ``fitness`` call.  ``warm``: optional legal genome whose cell seeds ``warm_fraction`` of
     every island (itself plus mutants, repaired).
+
+    Args:
+        fitness: genomes (n,) int64 -> objective ``G`` (n,), minimised.
+        region: the division region (its genome layout, legality and repair).
+        options: GA settings.
+        rng: the random generator; every draw of the run is made from it up front.
+        warm: optional legal genome to seed every island from.
+
+    Returns:
+        The best genome, its fitness and the run's history.
+
+    Raises:
+        InputError: the population is too small for its islands (fewer than ``elite + 1``
+            individuals per island).
     """
     G, e = options.generations, options.elite
     L = region.genome_bits
@@ -121,7 +160,7 @@ def run_ga(fitness, region, options: GAOptions, rng: np.random.Generator, warm=N
         )
     n, k = I * m, m - e  # population, children per island and generation
     ri = np.arange(I)[:, None]
-    pop = region.random_genomes(n, rng).reshape(I, m)
+    pop: np.ndarray = region.random_genomes(n, rng).reshape(I, m)
     cell_bits = ~np.int64((1 << nb) - 1) if I > 1 else ~np.int64(0)
     if I > 1:
         pop = (pop & cell_bits) | ri  # island i holds branch code i

@@ -6,14 +6,24 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import InternalError
 from ..kinematics import batch_split_ik
 from .objective import Evaluation, Evaluator, Fitness, Previous
 
 if TYPE_CHECKING:
-    from ..kinematics import Arm
+    from numpy.typing import ArrayLike
+
+    from ..kinematics import Arm, BatchIK
     from .region import Region
 
 __all__ = ["GeneralEvaluator"]
+
+
+def _q_of(prev: Previous) -> np.ndarray:
+    """The configuration of a :class:`Previous` made by :meth:`GeneralEvaluator.previous`."""
+    if prev.q is None:
+        raise InternalError("GeneralEvaluator got a previous sample without its configuration")
+    return prev.q
 
 
 class GeneralEvaluator(Evaluator):
@@ -25,39 +35,122 @@ class GeneralEvaluator(Evaluator):
     wrapped differences.
     """
 
-    def __init__(self, arm: Arm):
+    def __init__(self, arm: Arm) -> None:
+        """The numeric evaluator of ``arm``.
+
+        Args:
+            arm: any macro-micro arm.
+        """
         self.arm = arm
 
-    def previous(self, q_prev) -> Previous:
+    def previous(self, q_prev: ArrayLike) -> Previous:
+        """The :class:`Previous` of a configuration (its checked joint vector).
+
+        Args:
+            q_prev: joint angles (n_joints,), rad.
+
+        Returns:
+            ``Previous(q_prev)``.
+
+        Raises:
+            InputError: ``q_prev`` is not a valid joint vector of the arm.
+        """
         return Previous(self.arm.check_q(q_prev, "q_prev"))
 
-    def _ik(self, p, points, branches, prev):
-        seed = prev.q if prev is not None else self.arm.neutral()
+    def _ik(
+        self, p: ArrayLike, points: np.ndarray, branches: np.ndarray, prev: Previous | None
+    ) -> BatchIK:
+        seed = _q_of(prev) if prev is not None else self.arm.neutral()
         P = np.repeat(np.asarray(p)[None], len(points), 0)
         # warm (previous sample) seed: the fast 2-seed search; cold first sample: coarse grid
         search = "fast" if prev is not None else "coarse"
         return batch_split_ik(self.arm, P, points, branches, seed, search=search)
 
-    def solve(self, p, point, branch, prev: Previous | None) -> np.ndarray:
-        """The configuration the objective was evaluated at (same IK as :meth:`evaluate_points`)."""
-        r = self._ik(p, np.asarray(point)[None], np.asarray(branch)[None], prev)
+    def solve(
+        self, p: ArrayLike, point: ArrayLike, branch: ArrayLike, prev: Previous | None
+    ) -> np.ndarray:
+        """The configuration the objective was evaluated at (same IK as :meth:`evaluate_points`).
+
+        Falls back to :meth:`mmm.Arm.ik` where the batched IK misses.
+
+        Args:
+            p: task point (task_dim,), m.
+            point: division point (task_dim,), m.
+            branch: IK branches (2,) (macro, micro), each +1 or -1.
+            prev: the previous sample (its ``q`` seeds the IK; ``None``: cold start).
+
+        Returns:
+            Joint angles (n_joints,), rad.
+        """
+        br = np.asarray(branch)
+        r = self._ik(p, np.asarray(point)[None], br[None], prev)
         if r.ok[0] and r.residual[0] < 1e-9:
             return r.q[0]
         seed = prev.q if prev is not None else None
-        return self.arm.ik(p, point, branch=tuple(int(b) for b in branch), q_seed=seed).q
+        return self.arm.ik(p, point, branch=tuple(int(b) for b in br), q_seed=seed).q
 
-    def commit(self, p, point, branch, prev: Previous | None) -> Previous:
+    def commit(
+        self, p: ArrayLike, point: ArrayLike, branch: ArrayLike, prev: Previous | None
+    ) -> Previous:
+        """Solve the candidate's split IK (:meth:`solve`) and return its :class:`Previous`.
+
+        Args:
+            p: task point (task_dim,), m.
+            point: the chosen division point (task_dim,), m.
+            branch: the chosen IK branches (2,) (macro, micro), each +1 or -1.
+            prev: the previous sample (``None`` for the first).
+
+        Returns:
+            The :class:`Previous` of the solved configuration (``q`` set).
+        """
         return self.previous(self.solve(p, point, branch, prev))
 
-    def configurations(self, points, division_points, branches) -> np.ndarray:
-        out = np.empty((len(points), self.arm.n_joints))
+    def configurations(
+        self, points: ArrayLike, division_points: ArrayLike, branches: ArrayLike
+    ) -> np.ndarray:
+        """Joint trajectory by :meth:`solve`, each sample seeded with the one before.
+
+        Args:
+            points: task points (N, task_dim), m.
+            division_points: division points (N, task_dim), m.
+            branches: IK branches (N, 2) (macro, micro), each +1 or -1.
+
+        Returns:
+            Joint angles (N, n_joints), rad.
+        """
+        P, PM, BR = np.asarray(points), np.asarray(division_points), np.asarray(branches)
+        out = np.empty((len(P), self.arm.n_joints))
         prev = None
-        for i, (p, pM, br) in enumerate(zip(points, division_points, branches, strict=True)):
+        for i, (p, pM, br) in enumerate(zip(P, PM, BR, strict=True)):
             out[i] = self.solve(p, pM, br, prev)
             prev = self.previous(out[i])
         return out
 
-    def evaluate_points(self, p, points, branches, prev, a1, a2, lam) -> Evaluation:
+    def evaluate_points(
+        self,
+        p: ArrayLike,
+        points: ArrayLike,
+        branches: ArrayLike,
+        prev: Previous | None,
+        a1: float,
+        a2: float,
+        lam: float,
+    ) -> Evaluation:
+        """Objective terms at arbitrary division points, by batched numeric split IK.
+
+        Args:
+            p: task point (task_dim,), m.
+            points: division points (n, task_dim), m.
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+            prev: the previous sample (``None``: no energy term, ``Ie = 0``).
+            a1: weight of ``Ic`` (eq. 32).
+            a2: weight of ``Ie`` (eq. 33).
+            lam: energy scale of ``Ie``.
+
+        Returns:
+            ``G = a2 Ie - a1 Ic`` (``+inf`` where the IK fails), ``Ic`` and ``Ie`` (lam
+            included, rad^2; both ``nan`` where the IK fails), each (n,).
+        """
         arm = self.arm
         points = np.atleast_2d(points)
         branches = np.atleast_2d(branches)
@@ -68,7 +161,7 @@ class GeneralEvaluator(Evaluator):
         ie = np.zeros(n)
         ic[ok] = arm.batch.compensability(r.q[ok])
         if prev is not None:
-            d = arm.joint_difference(r.q, prev.q)
+            d = arm.joint_difference(r.q, _q_of(prev))
             ie = lam * (d * d) @ arm.weights
         ie = np.where(ok, ie, np.nan)
         fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
@@ -77,10 +170,23 @@ class GeneralEvaluator(Evaluator):
     def fitness_function(
         self, region: Region, prev: Previous | None, a1: float, a2: float, lam: float
     ) -> Fitness:
+        """A callable genomes -> ``G`` over ``region``: :meth:`evaluate_points` on the unique
+        genomes of each batch.
+
+        Args:
+            region: the task point's discretised division region.
+            prev: the previous sample (``None`` for the first: no energy term).
+            a1: weight of ``Ic`` (eq. 32).
+            a2: weight of ``Ie`` (eq. 33).
+            lam: energy scale of ``Ie``.
+
+        Returns:
+            A function mapping genomes (n,) int64 to ``G`` (n,) (``+inf`` where infeasible).
+        """
         p = region.point
         a2 = a2 if prev is not None else 0.0
 
-        def fitness(genomes):
+        def fitness(genomes: np.ndarray) -> np.ndarray:
             g = np.asarray(genomes)
             uniq, inv = np.unique(g, return_inverse=True)
             ev = self.evaluate_points(

@@ -1,4 +1,5 @@
-"""The planner's objective (docs/design.md, "The objective"): minimise ``G = a2 * Ie - a1 * Ic``.
+"""The planner's objective: minimise ``G = a2 * Ie - a1 * Ic`` (docs/design.md, "Compensability,
+energy, objective").
 
 ``Ic`` is the compensability of eq. (32) (larger = less micro motion per unit deflection, so it
 is rewarded) and ``Ie`` the energy index of eq. (33) against the previous sample's
@@ -28,6 +29,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from ..kinematics import Arm
     from .region import Region
 
@@ -67,33 +70,109 @@ class Previous:
 
 
 class Evaluator(ABC):
-    """Computes the objective for one arm; one instance serves one planning run."""
+    """Computes the objective for one arm; one instance serves one planning run.
+
+    Conventions of ``G``, ``Ic`` and ``Ie``: docs/design.md, "Compensability, energy,
+    objective".
+    """
 
     arm: Arm
 
     @abstractmethod
-    def previous(self, q_prev) -> Previous:
-        """The :class:`Previous` of a configuration ``q_prev`` (n_joints,) rad."""
+    def __init__(self, arm: Arm) -> None:
+        """An evaluator for ``arm``.
+
+        Args:
+            arm: the macro-micro arm to plan for.
+
+        Raises:
+            InputError: where the evaluator cannot handle ``arm``.
+        """
+
+    @abstractmethod
+    def previous(self, q_prev: ArrayLike) -> Previous:
+        """The :class:`Previous` of a configuration.
+
+        Args:
+            q_prev: joint angles (n_joints,), rad.
+
+        Returns:
+            The state the energy term of the next sample is measured against.
+        """
 
     @abstractmethod
     def fitness_function(
         self, region: Region, prev: Previous | None, a1: float, a2: float, lam: float
     ) -> Fitness:
-        """A callable genomes -> ``G`` over ``region`` (the optimisers' hot path)."""
+        """A callable genomes -> ``G`` over ``region`` (the optimisers' hot path).
+
+        Args:
+            region: the task point's discretised division region.
+            prev: the previous sample (``None`` for the first: no energy term).
+            a1: weight of the compensability ``Ic`` (eq. 32), >= 0.
+            a2: weight of the energy index ``Ie`` (eq. 33), >= 0.
+            lam: energy scale ``lam`` of ``Ie``, > 0.
+
+        Returns:
+            A function mapping genomes (n,) int64 to ``G = a2 Ie - a1 Ic`` (n,) (``+inf``
+            where infeasible).
+        """
 
     @abstractmethod
     def evaluate_points(
-        self, p, points, branches, prev: Previous | None, a1: float, a2: float, lam: float
+        self,
+        p: ArrayLike,
+        points: ArrayLike,
+        branches: ArrayLike,
+        prev: Previous | None,
+        a1: float,
+        a2: float,
+        lam: float,
     ) -> Evaluation:
-        """Objective terms at arbitrary division points (n, task_dim) m and branches (n, 2)."""
+        """Objective terms at arbitrary division points and IK branches.
+
+        Args:
+            p: task point (task_dim,), m.
+            points: division points (n, task_dim), m.
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+            prev: the previous sample (``None``: no energy term, ``Ie = 0``).
+            a1: weight of ``Ic`` (eq. 32).
+            a2: weight of ``Ie`` (eq. 33).
+            lam: energy scale of ``Ie``.
+
+        Returns:
+            ``G``, ``Ic`` and ``Ie`` (each (n,)).
+        """
 
     @abstractmethod
-    def commit(self, p, point, branch, prev: Previous | None) -> Previous:
+    def commit(
+        self, p: ArrayLike, point: ArrayLike, branch: ArrayLike, prev: Previous | None
+    ) -> Previous:
         """Accept ``point``/``branch`` as the plan at task point ``p``: the next sample's
-        :class:`Previous` (with ``q`` when this evaluator solved it)."""
+        :class:`Previous` (with ``q`` when this evaluator solved it).
+
+        Args:
+            p: task point (task_dim,), m.
+            point: the chosen division point (task_dim,), m.
+            branch: the chosen IK branches (2,) (macro, micro), each +1 or -1.
+            prev: the previous sample's :class:`Previous` (``None`` for the first sample).
+
+        Returns:
+            The :class:`Previous` of the committed candidate.
+        """
 
     @abstractmethod
-    def configurations(self, points, division_points, branches) -> np.ndarray:
-        """Joint trajectory (N, n_joints) rad of committed candidates (task points and
-        division points (N, task_dim) m, branches (N, 2)), for samples whose ``q`` was not
-        solved during planning."""
+    def configurations(
+        self, points: ArrayLike, division_points: ArrayLike, branches: ArrayLike
+    ) -> np.ndarray:
+        """Joint trajectory of committed candidates, for samples whose ``q`` was not solved
+        during planning.
+
+        Args:
+            points: task points (N, task_dim), m.
+            division_points: division points (N, task_dim), m.
+            branches: IK branches (N, 2) (macro, micro), each +1 or -1.
+
+        Returns:
+            Joint angles (N, n_joints), rad.
+        """

@@ -16,10 +16,13 @@ import numpy as np
 
 from ..errors import InputError, InternalError
 from ..kinematics import solve_two_link
-from .objective import Evaluation, Evaluator, Previous
+from .objective import Evaluation, Evaluator, Fitness, Previous
 
 if TYPE_CHECKING:
-    from ..kinematics import Arm
+    from numpy.typing import ArrayLike
+
+    from ..kinematics import Arm, PlanarChain, TwoLink
+    from .region import Region
 
 __all__ = ["PlanarEvaluator"]
 
@@ -31,20 +34,41 @@ def _genome_table_cache(arm: Arm) -> dict:
     return _TABLES.setdefault(arm, {})
 
 
-def _c(v) -> complex:
+def _c(v: np.ndarray) -> complex:
     return complex(v[0], v[1])
 
 
-def _angle(z):
+def _angle(z: np.ndarray) -> np.ndarray:
     return np.arctan2(z.imag, z.real)
 
 
 class PlanarEvaluator(Evaluator):
-    """Closed-form batched objective for a planar 2R macro + 2R micro (the paper's arm)."""
+    """Closed-form batched objective for a planar 2R macro + 2R micro (the paper's arm).
+
+    Vectors of the plane are complex numbers ``x + i y`` in the plane coordinates of
+    :attr:`mmm.Arm.plane`; branches are the elbow signs (docs/design.md, "Joints and task
+    space").
+
+    Attributes:
+        arm: the arm.
+        chain: its :class:`~mmm.kinematics.PlanarChain` (geometry at ``q = 0``).
+        macro: closed-form model of the macro (joints 0, 1).
+        micro: closed-form model of the micro (joints 2, 3).
+    """
 
     @staticmethod
     def unsupported(arm: Arm) -> str | None:
-        """Why this evaluator cannot handle ``arm`` (``None`` when it can)."""
+        """Why this evaluator cannot handle ``arm``.
+
+        Args:
+            arm: the arm.
+
+        Returns:
+            A short reason, or ``None`` when the evaluator handles ``arm``: a planar arm with
+            at least one flexible link, a planar 2R macro on joints 0, 1 and a planar 2R micro
+            on joints 2, 3 starting at the division point, and no revolute joint limits
+            narrower than ``2 pi`` rad.
+        """
         if arm.plane is None:
             return "the arm is spatial"
         if not arm.flexible:
@@ -53,6 +77,8 @@ class PlanarEvaluator(Evaluator):
         if macro is None or micro is None:
             return "a sub-arm is not a planar 2R arm"
         ch = arm.planar_chain
+        if ch is None:
+            return "the arm is spatial"
         if np.linalg.norm(ch.r0[micro.joints[0]] - ch.div0) > 1e-9:
             return "the micro's first joint is not at the division point"
         if macro.joints != (0, 1) or micro.joints != (2, 3) or arm.n_joints != 4:
@@ -62,13 +88,30 @@ class PlanarEvaluator(Evaluator):
                 return f"joint {j.name!r} has limits (closed form ignores them)"
         return None
 
-    def __init__(self, arm: Arm):
+    def __init__(self, arm: Arm) -> None:
+        """The closed-form evaluator of ``arm``.
+
+        Args:
+            arm: a planar 2R + 2R arm (see :meth:`unsupported`).
+
+        Raises:
+            InputError: ``arm`` is not one this evaluator handles (:meth:`unsupported`).
+            InternalError: the closed form's assumptions on ``S`` and ``P`` do not hold.
+        """
         why = self.unsupported(arm)
         if why:
             raise InputError(f"PlanarEvaluator cannot handle arm {arm.name!r}: {why}")
         self.arm = arm
         macro, micro = arm.two_link
         ch = arm.planar_chain
+        if macro is None or micro is None or ch is None:
+            raise InternalError(
+                f"PlanarEvaluator: arm {arm.name!r} passed unsupported() without a planar "
+                "chain and two closed-form 2R sub-arms"
+            )
+        self.chain: PlanarChain = ch
+        self.macro: TwoLink = macro
+        self.micro: TwoLink = micro
         self.base = _c(ch.r0[0])
         self.a, self.b = macro.a, macro.b
         self.am, self.bm = micro.a, micro.b
@@ -107,25 +150,56 @@ class PlanarEvaluator(Evaluator):
             raise InternalError("S depends on the base -> division point row")
 
     @staticmethod
-    def sides(branches) -> np.ndarray:
-        """Complex elbow sides for IK branches (+-1): ``-1j * branch``."""
+    def sides(branches: ArrayLike) -> np.ndarray:
+        """Complex elbow sides for IK branches (+-1): ``-1j * branch``.
+
+        Args:
+            branches: IK branches, each +1 or -1 (any shape).
+
+        Returns:
+            Complex sides ``s = -1j * branch`` (same shape).
+        """
         return -1j * np.asarray(branches, dtype=float)
 
-    def previous(self, q_prev) -> Previous:
+    def previous(self, q_prev: ArrayLike) -> Previous:
+        """The :class:`Previous` of a configuration: its four relative link orientations.
+
+        Args:
+            q_prev: joint angles (4,), rad.
+
+        Returns:
+            ``Previous(q_prev, cache)`` with ``cache`` (4, 1) complex: the conjugates of the
+            unit relative link orientations, for the wrapped joint differences of eq. (33).
+
+        Raises:
+            InputError: ``q_prev`` is not a valid joint vector of the arm.
+        """
         q_prev = self.arm.check_q(q_prev, "q_prev")
-        pts = self.arm.planar_chain.points(q_prev)
+        pts = self.chain.points(q_prev)
         P = [_c(x) for x in pts.joints] + [_c(pts.tip)]
         v = [P[k + 1] - P[k] for k in range(4)]
         z = [v[0]] + [v[k] * np.conj(v[k - 1]) for k in (1, 2, 3)]
         return Previous(q_prev, np.array([np.conj(x) / abs(x) for x in z])[:, None])
 
-    def terms(self, p: complex, pM, sides, prev: Previous | None):
+    def terms(
+        self, p: complex, pM: np.ndarray, sides: np.ndarray, prev: Previous | None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """(Ic, Ie / lam) for complex division points ``pM`` (n,) and complex elbow sides
         ``sides`` (2, n) (macro, micro; see :meth:`sides`).
 
         Both sub-arm IKs (eqs. 17-18) in one pass on (2, n) arrays: for a 2R arm from ``o``
         to ``t`` with links ``a``, ``b``, ``d = t - o`` and the elbow at ``o + d (u + s h)``,
         ``u = 1/2 + (a^2 - b^2) / (2 |d|^2)``, ``h = sqrt(a^2 / |d|^2 - u^2)``, ``s = +-i``.
+
+        Args:
+            p: task point as a complex number, m.
+            pM: division points (n,) complex, m.
+            sides: complex elbow sides (2, n) (macro, micro), from :meth:`sides`.
+            prev: the previous sample (``None``: no energy term).
+
+        Returns:
+            ``(ic, ie)``: ``Ic`` of eq. (32) (n,) and ``Ie / lam`` of eq. (33) (n,) rad^2
+            (``None`` when ``prev`` is ``None``).
         """
         B = self._geometry(p, pM, sides)
         ic = self._ic(B)
@@ -137,7 +211,7 @@ class PlanarEvaluator(Evaluator):
         dq = np.arctan2(Z.imag, Z.real)
         return ic, self.kweights @ (dq * dq)
 
-    def _geometry(self, p, pM, sides):
+    def _geometry(self, p: complex, pM: np.ndarray, sides: np.ndarray) -> np.ndarray:
         """Rows 1, v1 (base->e), v2 (e->pM), v3 (pM->w), v4 (w->p), d (base->pM), dm (pM->p),
         x (e->p) of both sub-arm IKs (complex, (8, n))."""
         n = pM.shape[0]
@@ -154,7 +228,7 @@ class PlanarEvaluator(Evaluator):
         np.add(B[6], B[2], out=B[7])
         return B
 
-    def _ic(self, B):
+    def _ic(self, B: np.ndarray) -> np.ndarray:
         """Ic of eq. (32) in closed form.
 
         With ``Jt = T_m Jm^-1 Jd T_delta^-1``, the eigenvalues of ``Jt Jt^T`` are those of
@@ -173,7 +247,7 @@ class PlanarEvaluator(Evaluator):
         d_p = det[1]
         return d_p / (tau + np.sqrt(np.maximum(tau * tau - det[0] * d_p, 0.0)) + 1e-300)
 
-    def _genome_tables(self, region) -> dict:
+    def _genome_tables(self, region: Region) -> dict:
         """Per-genome constants of ``region``'s encoding (cached per cell layout): everything
         that depends only on the cell's offset ``p_M - p`` and the branch bits, not on ``p``.
 
@@ -218,20 +292,25 @@ class PlanarEvaluator(Evaluator):
     #: largest number of genomes (2^genome_bits) given per-genome lookup tables (~150 B each)
     TABLE_LIMIT = 1 << 18
 
-    def _plain_fitness(self, region, prev, a1, a2, lam):
+    def _plain_fitness(
+        self, region: Region, prev: Previous | None, a1: float, a2: float, lam: float
+    ) -> Fitness:
         """:meth:`fitness_function` without lookup tables (for very fine grids)."""
         p = complex(region.point[0], region.point[1])
         use_e = prev is not None and a2 != 0
 
-        def fitness(genomes):
+        def fitness(genomes: np.ndarray) -> np.ndarray:
             pts = region.division_points(genomes)
             sides = self.sides(region.branches_of(genomes).T)
             ic, ie = self.terms(p, pts[:, 0] + 1j * pts[:, 1], sides, prev if use_e else None)
-            return a2 * lam * ie - a1 * ic if use_e else -a1 * ic
+            # ie is None exactly when not use_e (terms got no previous sample)
+            return -a1 * ic if ie is None else a2 * lam * ie - a1 * ic
 
         return fitness
 
-    def fitness_function(self, region, prev: Previous | None, a1: float, a2: float, lam: float):
+    def fitness_function(
+        self, region: Region, prev: Previous | None, a1: float, a2: float, lam: float
+    ) -> Fitness:
         """A callable genomes (n,) -> G (n,) for the GA (the hot path).
 
         The same closed form as :meth:`terms`, arranged for small batches (whose cost is
@@ -240,6 +319,16 @@ class PlanarEvaluator(Evaluator):
         computed on 1-D arrays and one reused (6, n) buffer; about 40 numpy calls per batch.
         Regions with more than ``TABLE_LIMIT`` genomes (over 8 bits per coordinate) skip the
         tables (their memory) and use :meth:`terms` directly.
+
+        Args:
+            region: the task point's discretised division region.
+            prev: the previous sample (``None`` for the first: no energy term).
+            a1: weight of ``Ic`` (eq. 32).
+            a2: weight of ``Ie`` (eq. 33).
+            lam: energy scale of ``Ie``.
+
+        Returns:
+            A function mapping genomes (n,) int64 to ``G = a2 Ie - a1 Ic`` (n,).
         """
         if (1 << region.genome_bits) > self.TABLE_LIMIT:
             return self._plain_fitness(region, prev, a1, a2, lam)
@@ -257,13 +346,13 @@ class PlanarEvaluator(Evaluator):
         k_ab = np.array(self.c0[0, 7])
         scale_ab = float(k_ab) != 1.0
         use_e = prev is not None and a2 != 0
-        cache = prev.cache if use_e else None
+        cache = prev.cache if use_e and prev is not None else None
         ka = a2 * lam * self.kweights  # fold a2 * lam into the joint weights
         neg_a1 = np.array(-float(a1))
         a1_is_1 = float(a1) == 1.0
         buffers: dict = {}
 
-        def fitness(genomes):
+        def fitness(genomes: np.ndarray) -> np.ndarray:
             n = genomes.shape[0]
             buf = buffers.get(n)
             if buf is None:
@@ -317,12 +406,27 @@ class PlanarEvaluator(Evaluator):
 
         return fitness
 
-    def configurations(self, points, division_points, branches) -> np.ndarray:
+    def configurations(
+        self, points: ArrayLike, division_points: ArrayLike, branches: ArrayLike
+    ) -> np.ndarray:
         """Closed-form split IK (eqs. 17-18, :func:`mmm.kinematics.solve_two_link`) for many rows:
-        task points, division points (N, 2) m, branches (N, 2) -> q (N, 4) rad."""
+        task points, division points (N, 2) m, branches (N, 2) -> q (N, 4) rad.
+
+        Args:
+            points: task points (N, 2), m.
+            division_points: division points (N, 2), m.
+            branches: IK branches (N, 2) (macro, micro), each +1 or -1.
+
+        Returns:
+            Joint angles (N, 4), rad, wrapped into (-pi, pi].
+
+        Raises:
+            InternalError: a division point is out of reach of a sub-arm (by more than
+                1e-9 m).
+        """
         arm = self.arm
-        macro, micro = arm.two_link
-        ch = arm.planar_chain
+        macro, micro = self.macro, self.micro
+        ch = self.chain
         P, PM = np.asarray(points, dtype=float), np.asarray(division_points, dtype=float)
         br = np.asarray(branches)
         q = np.zeros((len(P), arm.n_joints))
@@ -345,8 +449,25 @@ class PlanarEvaluator(Evaluator):
             )
         return q
 
-    def commit(self, p, point, branch, prev: Previous | None = None) -> Previous:
-        """:meth:`previous` computed from a candidate's geometry (no IK; ``q`` left None)."""
+    def commit(
+        self,
+        p: ArrayLike,
+        point: ArrayLike,
+        branch: ArrayLike,
+        prev: Previous | None = None,
+    ) -> Previous:
+        """:meth:`previous` computed from a candidate's geometry (no IK; ``q`` left None).
+
+        Args:
+            p: task point (2,), m.
+            point: the chosen division point (2,), m.
+            branch: the chosen IK branches (2,) (macro, micro), each +1 or -1.
+            prev: unused (the closed form needs no previous state).
+
+        Returns:
+            ``Previous(None, cache)``, ``cache`` as in :meth:`previous`.
+        """
+        p, point = np.asarray(p), np.asarray(point)
         pM = np.array([complex(point[0], point[1])])
         sides = self.sides(np.asarray(branch, dtype=float))[:, None]
         B = self._geometry(complex(p[0], p[1]), pM, sides)
@@ -354,8 +475,31 @@ class PlanarEvaluator(Evaluator):
         z = np.array([v[0], v[1] * np.conj(v[0]), v[2] * np.conj(v[1]), v[3] * np.conj(v[2])])
         return Previous(None, (np.conj(z) / np.abs(z))[:, None])
 
-    def evaluate_points(self, p, points, branches, prev, a1, a2, lam) -> Evaluation:
-        """Objective terms at arbitrary division points (n, 2) m and branches (n, 2)."""
+    def evaluate_points(
+        self,
+        p: ArrayLike,
+        points: ArrayLike,
+        branches: ArrayLike,
+        prev: Previous | None,
+        a1: float,
+        a2: float,
+        lam: float,
+    ) -> Evaluation:
+        """Objective terms at arbitrary division points (n, 2) m and branches (n, 2).
+
+        Args:
+            p: task point (2,), m.
+            points: division points (n, 2), m.
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+            prev: the previous sample (``None``: no energy term, ``Ie = 0``).
+            a1: weight of ``Ic`` (eq. 32).
+            a2: weight of ``Ie`` (eq. 33).
+            lam: energy scale of ``Ie``.
+
+        Returns:
+            ``G = a2 Ie - a1 Ic``, ``Ic`` and ``Ie`` (lam included, rad^2), each (n,).
+        """
+        p = np.asarray(p)
         points = np.atleast_2d(points)
         branches = np.atleast_2d(branches)
         pM = points[:, 0] + 1j * points[:, 1]

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,7 +25,10 @@ from .region import division_region
 from .result import Plan
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from ..kinematics import Arm
+    from .objective import Previous
 
 __all__ = ["plan", "plan_baseline"]
 
@@ -46,7 +50,7 @@ _VALID = {
 }
 
 
-def _check_weight(name, v, positive=False) -> float:
+def _check_weight(name: str, v: float, positive: bool = False) -> float:
     v = float(v)
     if not math.isfinite(v) or v < 0 or (positive and v == 0):
         raise InputError(f"{name} = {v!r}; expected a finite number {'>' if positive else '>='} 0")
@@ -61,8 +65,8 @@ def plan(
     lam: float = 2.5,
     seed: int | np.random.Generator = 0,
     optimizer: str = "ga",
-    progress=None,
-    **options,
+    progress: Callable[[int, int], object] | None = None,
+    **options: Any,
 ) -> Plan:
     """Plan joint trajectories along ``path`` by task space division.
 
@@ -81,6 +85,26 @@ def plan(
     ``progress(done, total)``, called after each planned sample with the number of samples
     done so far (1, 2, ..., N) and N (e.g. a progress bar; it must not raise).  Raises
     :class:`~mmm.errors.UnreachableError` for a path sample out of reach.
+
+    Args:
+        arm: the arm.
+        path: the task path (N samples, task coordinates in m, times in s).
+        a1: weight of the compensability ``Ic`` (eq. 32), finite, >= 0.
+        a2: weight of the energy index ``Ie`` (eq. 33), finite, >= 0 (not both 0).
+        lam: energy scale ``lam`` of ``Ie``, finite, > 0.
+        seed: seed or generator of the optimiser's random numbers.
+        optimizer: ``"ga"``, ``"grid"`` or ``"de"``.
+        progress: optional ``progress(done, total)`` callback.
+        **options: the optimiser options listed above.
+
+    Returns:
+        The :class:`~mmm.planner.result.Plan` (strategy ``"full"``): joint angles (N, nq) rad,
+        division points (N, task_dim) m, branches, ``Ic``, ``Ie`` and the optimiser history.
+
+    Raises:
+        InputError: an argument or option is invalid (unknown optimizer or option, negative
+            or non-finite weight, ``a1 = a2 = 0``, ``progress`` not callable).
+        UnreachableError: a path sample is out of the arm's reach.
     """
     if progress is not None and not callable(progress):
         raise InputError(f"progress = {progress!r}; expected None or a callable(done, total)")
@@ -108,10 +132,11 @@ def plan(
     N = len(path)
     pM = np.empty((N, arm.task_dim))
     branches = np.empty((N, 2), dtype=int)
-    best_h, mean_h = [], []
+    best_h: list[np.ndarray] = []
+    mean_h: list[np.ndarray] = []
     evaluations = 0
-    prev = None
-    last = None
+    prev: Previous | None = None
+    last: tuple[np.ndarray, tuple[int, int]] | None = None
     solved: list[np.ndarray | None] = []
     for i, p in enumerate(path.points):
         region = division_region(arm, p, bits)
@@ -169,7 +194,17 @@ def plan(
     return _finish(arm, path, q, pM, branches, np.array(best_h), np.array(mean_h), "full", settings)
 
 
-def _finish(arm, path, q, pM, branches, best_h, mean_h, strategy, settings) -> Plan:
+def _finish(
+    arm: Arm,
+    path: Path,
+    q: np.ndarray,
+    pM: np.ndarray,
+    branches: np.ndarray,
+    best_h: np.ndarray,
+    mean_h: np.ndarray,
+    strategy: str,
+    settings: dict,
+) -> Plan:
     """Unwrap, verify the tip on the path, and compute Ic / Ie with the Pinocchio model."""
     lam = settings.get("lam", 2.5)
     wrapped = np.array([j.kind == "continuous" for j in arm.joints])
@@ -207,12 +242,34 @@ def _finish(arm, path, q, pM, branches, best_h, mean_h, strategy, settings) -> P
 
 
 def plan_baseline(
-    arm: Arm, path: Path, strategy: str = "fixed", seed: int = 0, micro_q=None, lam: float = 2.5
+    arm: Arm,
+    path: Path,
+    strategy: str = "fixed",
+    seed: int = 0,
+    micro_q: ArrayLike | None = None,
+    lam: float = 2.5,
 ) -> Plan:
     """A comparison plan (paper Fig. 5): ``"fixed"`` micro held constant (at ``micro_q``; by
     default the full planner's choice for the first sample, or the stretched micro (zeros)
     when the macro cannot then reach the whole path), the macro alone tracking; or ``"tip"``:
-    division point on the task point, micro folded, compensating only."""
+    division point on the task point, micro folded, compensating only.
+
+    Args:
+        arm: the arm.
+        path: the task path (N samples, m, s).
+        strategy: ``"fixed"`` or ``"tip"``.
+        seed: seed of the first-sample plan (``"fixed"`` without ``micro_q``).
+        micro_q: micro joint angles (n_micro,) rad to hold (``"fixed"`` only).
+        lam: energy scale of ``Ie`` (eq. 33) in the returned plan.
+
+    Returns:
+        The :class:`~mmm.planner.result.Plan` with ``strategy`` set and no optimiser history.
+
+    Raises:
+        InputError: ``strategy`` is neither ``"fixed"`` nor ``"tip"``.
+        UnreachableError: a path sample is out of reach (of the arm, or of the macro with the
+            micro held at ``micro_q``).
+    """
     if strategy not in ("fixed", "tip"):
         raise InputError(f"strategy = {strategy!r}; valid: 'fixed', 'tip'")
     check_reachable(arm, path)

@@ -29,6 +29,8 @@ from ..errors import InputError, UnreachableError
 from ..kinematics import ReachGeometry
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from ..kinematics import Arm
 
 __all__ = ["Region", "division_region"]
@@ -43,6 +45,19 @@ class Region:
     point: task point (m); bits: per coordinate; centres: (2^(bits*d), d) cell centres (m);
     legal: (n_cells,) bool; legal_cells: the legal cell codes; repair_table: nearest legal cell
     per cell code; branch_bits: (macro, micro) bits per sub-arm; geometry: the reach radii.
+
+    Attributes:
+        point: the task point (d,), m.
+        bits: cells per coordinate are ``2^bits``.
+        centres: cell centres (2^(bits*d), d), m, indexed by cell code.
+        legal: (n_cells,) bool, by cell code: the centre satisfies eqs. 19-20.
+        legal_cells: the legal cell codes (n_legal,).
+        repair_table: nearest legal cell code per cell code (n_cells,).
+        branch_bits: (macro, micro) branch bits (1 for a non-redundant sub-arm, else 0;
+            branches as in docs/design.md, "Joints and task space").
+        geometry: the macro base and reach radii.
+        shared_genome_table: :attr:`genome_repair_table` shared between regions of the same
+            cell layout (``None``: built on first use).
     """
 
     point: np.ndarray
@@ -57,10 +72,12 @@ class Region:
 
     @property
     def dim(self) -> int:
+        """Task dimension ``d`` (2 planar, 3 spatial)."""
         return len(self.point)
 
     @property
     def n_branch_bits(self) -> int:
+        """Number of IK branch bits at the end of a genome (0 to 2)."""
         return sum(self.branch_bits)
 
     @property
@@ -75,20 +92,42 @@ class Region:
 
     @property
     def n_branches(self) -> int:
+        """Number of IK branch combinations, ``2^n_branch_bits``."""
         return 2**self.n_branch_bits
 
-    def cell_of(self, genomes) -> np.ndarray:
-        """Cell codes (Gray-coded coordinates) of genomes."""
+    def cell_of(self, genomes: ArrayLike) -> np.ndarray:
+        """Cell codes (Gray-coded coordinates) of genomes.
+
+        Args:
+            genomes: genomes (any shape), int.
+
+        Returns:
+            Their cell codes (same shape).
+        """
         return np.asarray(genomes) >> self.n_branch_bits
 
-    def cell_indices(self, codes) -> np.ndarray:
-        """Integer grid coordinates (n, dim) of cell codes (Gray decoded)."""
+    def cell_indices(self, codes: ArrayLike) -> np.ndarray:
+        """Integer grid coordinates (n, dim) of cell codes (Gray decoded).
+
+        Args:
+            codes: cell codes (n,).
+
+        Returns:
+            Grid coordinates (n, dim), each in ``[0, 2^bits)``.
+        """
         n = 2**self.bits
         cells = _gray_tables(self.bits, self.dim)[1][np.asarray(codes)]
         return np.array(np.unravel_index(cells, (n,) * self.dim)).T
 
-    def branches_of(self, genomes) -> np.ndarray:
-        """IK branches (n, 2) of ``genomes``: (macro, micro), each +1 or -1."""
+    def branches_of(self, genomes: ArrayLike) -> np.ndarray:
+        """IK branches (n, 2) of ``genomes``: (macro, micro), each +1 or -1.
+
+        Args:
+            genomes: genomes (n,) (any shape ``s``), int.
+
+        Returns:
+            Branches (n, 2) (shape ``s + (2,)``), int; +1 for a sub-arm without a branch bit.
+        """
         g = np.asarray(genomes)
         low = g & (self.n_branches - 1)
         out = np.ones((*g.shape, 2), dtype=int)
@@ -99,8 +138,15 @@ class Region:
             out[..., 0] = 1 - 2 * ((low >> bu) & 1)
         return out
 
-    def branch_code(self, branches) -> np.ndarray:
-        """Inverse of :meth:`branches_of`: low genome bits of branches (n, 2)."""
+    def branch_code(self, branches: ArrayLike) -> np.ndarray:
+        """Inverse of :meth:`branches_of`: low genome bits of branches (n, 2).
+
+        Args:
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+
+        Returns:
+            Branch codes (n,) int64, in ``[0, n_branches)``.
+        """
         b = np.asarray(branches)
         bm, bu = self.branch_bits
         code = np.zeros(b.shape[:-1], dtype=np.int64)
@@ -110,14 +156,39 @@ class Region:
             code |= (b[..., 0] < 0).astype(np.int64) << bu
         return code
 
-    def division_points(self, genomes) -> np.ndarray:
-        """Division points (n, d) of ``genomes`` (cell centres, m)."""
+    def division_points(self, genomes: ArrayLike) -> np.ndarray:
+        """Division points (n, d) of ``genomes`` (cell centres, m).
+
+        Args:
+            genomes: genomes (n,), int.
+
+        Returns:
+            Their cells' centres (n, d), m.
+        """
         return self.centres[self.cell_of(genomes)]
 
-    def genome(self, cells, branch_code=0) -> np.ndarray:
+    def genome(self, cells: ArrayLike, branch_code: int | np.ndarray = 0) -> np.ndarray:
+        """Genomes of cell codes and branch codes (the inverse of :meth:`cell_of` and the
+        low bits).
+
+        Args:
+            cells: cell codes (n,), int.
+            branch_code: branch codes (n,) or one for all (:meth:`branch_code`).
+
+        Returns:
+            Genomes (n,) int64.
+        """
         return (np.asarray(cells, dtype=np.int64) << self.n_branch_bits) | branch_code
 
-    def is_legal(self, genomes) -> np.ndarray:
+    def is_legal(self, genomes: ArrayLike) -> np.ndarray:
+        """Whether genomes are in range and their cells legal.
+
+        Args:
+            genomes: genomes (n,), int.
+
+        Returns:
+            (n,) bool.
+        """
         g = np.asarray(genomes)
         inside = (g >= 0) & (g < (len(self.legal) << self.n_branch_bits))
         return inside & self.legal[np.where(inside, g >> self.n_branch_bits, 0)]
@@ -132,15 +203,29 @@ class Region:
         low = np.arange(1 << nb, dtype=np.int64)
         return ((self.repair_table << nb)[:, None] | low).ravel()
 
-    def repair(self, genomes) -> np.ndarray:
+    def repair(self, genomes: ArrayLike) -> np.ndarray:
         """Map every genome onto the nearest legal cell, keeping its branch bits (identity on
-        legal genomes)."""
+        legal genomes).
+
+        Args:
+            genomes: genomes (any shape), in ``[0, 2^genome_bits)``.
+
+        Returns:
+            Legal genomes (same shape), int64.
+        """
         g = np.asarray(genomes, dtype=np.int64)
         nb = self.n_branch_bits
         return (self.repair_table[g >> nb] << nb) | (g & ((1 << nb) - 1))
 
-    def nearest_cell(self, points) -> np.ndarray:
-        """Legal cell codes nearest to division points (n, d) m (quantise, then repair)."""
+    def nearest_cell(self, points: ArrayLike) -> np.ndarray:
+        """Legal cell codes nearest to division points (n, d) m (quantise, then repair).
+
+        Args:
+            points: division points (n, d) or (d,), m.
+
+        Returns:
+            Legal cell codes (n,).
+        """
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         n = 2**self.bits
         idx = np.floor((pts - self.point + self.geometry.micro_max) / self.cell_size).astype(int)
@@ -149,18 +234,38 @@ class Region:
         return self.repair_table[_gray_tables(self.bits, self.dim)[0][cell]]
 
     def random_genomes(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """``n`` legal genomes, cells uniform over the legal cells, branches uniform."""
+        """``n`` legal genomes, cells uniform over the legal cells, branches uniform.
+
+        Args:
+            n: number of genomes.
+            rng: the random generator.
+
+        Returns:
+            Genomes (n,) int64.
+        """
         cells = self.legal_cells[rng.integers(0, len(self.legal_cells), n)]
         return self.genome(cells, rng.integers(0, self.n_branches, n))
 
     def all_genomes(self) -> np.ndarray:
-        """Every legal genome (all legal cells times all branch codes)."""
+        """Every legal genome (all legal cells times all branch codes).
+
+        Returns:
+            Genomes (n_legal * n_branches,) int64, cell-major.
+        """
         cells = np.repeat(self.legal_cells, self.n_branches)
         codes = np.tile(np.arange(self.n_branches), len(self.legal_cells))
         return self.genome(cells, codes)
 
-    def violation(self, points) -> np.ndarray:
-        """Distance (m) by which division points (n, d) violate eqs. 19-20 (0 when legal)."""
+    def violation(self, points: ArrayLike) -> np.ndarray:
+        """Distance (m) by which division points (n, d) violate eqs. 19-20 (0 when legal).
+
+        Args:
+            points: division points (n, d), m.
+
+        Returns:
+            Violations (n,), m, >= 0: the sum of the distances outside the micro's and the
+            macro's reach.
+        """
         g = self.geometry
         pts = np.asarray(points, dtype=float)
         rm = np.linalg.norm(pts - self.point, axis=-1)
@@ -196,7 +301,9 @@ def _gray_tables(bits: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
     return hit
 
 
-def _offsets(g: ReachGeometry, bits: int, dim: int):
+def _offsets(
+    g: ReachGeometry, bits: int, dim: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Cell-centre offsets from the task point and the micro-reach mask (cached)."""
     key = (g.micro_min, g.micro_max, bits, dim)
     hit = _DISC_CACHE.get(key)
@@ -224,11 +331,23 @@ def _repair_table(mask: np.ndarray, bits: int, dim: int) -> np.ndarray:
     return encode[nearest[decode]].astype(np.int64)
 
 
-def division_region(arm: Arm, p, bits: int = 7) -> Region:
+def division_region(arm: Arm, p: ArrayLike, bits: int = 7) -> Region:
     """The discretised division region of task point ``p`` (m) with ``bits`` per coordinate.
 
     Raises :class:`UnreachableError` when no cell centre is legal (``p`` out of reach, or the
     region thinner than a cell: use more bits).
+
+    Args:
+        arm: the arm.
+        p: task point (task_dim,), m.
+        bits: cells per coordinate are ``2^bits``, an integer in [1, 12].
+
+    Returns:
+        The :class:`Region` of ``p``.
+
+    Raises:
+        InputError: ``bits`` is not an integer in [1, 12], or ``p`` is not a task point.
+        UnreachableError: no cell centre is legal.
     """
     if isinstance(bits, bool) or int(bits) != bits or not 1 <= bits <= 12:
         raise InputError(f"bits = {bits!r}; expected an integer in [1, 12] per coordinate")

@@ -14,7 +14,7 @@ import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,8 @@ from ..errors import MissingFileError, PlanFileError
 from ..paths import Path
 
 if TYPE_CHECKING:
+    from os import PathLike
+
     from ..kinematics import Arm
 
 __all__ = ["Plan"]
@@ -53,6 +55,20 @@ class Plan:
     against the previous sample (0 for the first); fitness_history / mean_fitness_history
     (N, G) best / mean objective per optimiser generation (G = 0 for baselines); strategy:
     "full" | "fixed" | "tip"; settings: the planner's options; mmm_version.
+
+    Attributes:
+        arm_hash: :attr:`mmm.Arm.hash` of the arm planned for.
+        path: the task path (N samples).
+        q: joint angles (N, nq), rad, continuous across samples.
+        division_points: division points (N, task_dim), m.
+        branches: IK branches (N, 2) (macro, micro), each +1 or -1.
+        compensability: ``Ic`` of eq. (32) (N,).
+        energy: ``Ie`` of eq. (33) (N,), rad^2, against the previous sample (0 for the first).
+        fitness_history: best objective per optimiser generation (N, G) (G = 0 for baselines).
+        mean_fitness_history: mean objective per generation (N, G).
+        strategy: ``"full"``, ``"fixed"`` or ``"tip"``.
+        settings: the planner's options.
+        mmm_version: version of mmm that made the plan.
     """
 
     arm_hash: str
@@ -74,6 +90,7 @@ class Plan:
         return self.path.t
 
     def __len__(self) -> int:
+        """Number of samples N."""
         return len(self.q)
 
     @property
@@ -82,7 +99,14 @@ class Plan:
         return self.q[:, self.settings.get("n_macro", self.q.shape[1] // 2) :]
 
     def check_arm(self, arm: Arm) -> None:
-        """Raise :class:`~mmm.errors.ArmMismatchError` unless the plan was made for ``arm``."""
+        """Raise :class:`~mmm.errors.ArmMismatchError` unless the plan was made for ``arm``.
+
+        Args:
+            arm: the arm to check against.
+
+        Raises:
+            ArmMismatchError: ``arm``'s hash differs from :attr:`arm_hash`.
+        """
         arm.check_hash(self.arm_hash, "plan")
 
     def __repr__(self) -> str:
@@ -102,8 +126,18 @@ class Plan:
             "path": {"kind": self.path.kind, "params": self.path.params},
         }
 
-    def save(self, filename) -> FsPath:
-        """Write the plan; the format follows the extension (.json, .npz, .csv)."""
+    def save(self, filename: str | PathLike[str]) -> FsPath:
+        """Write the plan; the format follows the extension (.json, .npz, .csv).
+
+        Args:
+            filename: where to write.
+
+        Returns:
+            The path written.
+
+        Raises:
+            PlanFileError: the extension is none of .json, .npz, .csv.
+        """
         fn = FsPath(filename)
         ext = fn.suffix.lower()
         if ext == ".json":
@@ -112,7 +146,8 @@ class Plan:
             d.update({k: np.asarray(getattr(self, k)).tolist() for k in _ARRAYS})
             fn.write_text(json.dumps(d))
         elif ext == ".npz":
-            arrays = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
+            # Any values: numpy's stub would take a str-keyed dict of arrays for allow_pickle
+            arrays: dict[str, Any] = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
             np.savez(
                 fn,
                 meta=np.array(json.dumps(self._meta())),
@@ -146,8 +181,20 @@ class Plan:
         return buf.getvalue()
 
     @classmethod
-    def load(cls, filename) -> Plan:
-        """Read a plan written by :meth:`save` (.json, .npz or .csv)."""
+    def load(cls, filename: str | PathLike[str]) -> Plan:
+        """Read a plan written by :meth:`save` (.json, .npz or .csv).
+
+        Args:
+            filename: the plan file.
+
+        Returns:
+            The plan.
+
+        Raises:
+            MissingFileError: the file does not exist.
+            PlanFileError: the extension is none of .json, .npz, .csv, or the file is not a
+                valid plan.
+        """
         fn = FsPath(filename)
         ext = fn.suffix.lower()
         if not fn.exists():
@@ -190,7 +237,7 @@ class Plan:
         )
 
     @staticmethod
-    def _read_csv(text: str):
+    def _read_csv(text: str) -> tuple[dict, Path, dict[str, np.ndarray]]:
         lines = text.splitlines()
         if not lines or not lines[0].startswith("# "):
             raise PlanFileError("CSV plan lacks its '# {...}' metadata header line")
@@ -198,7 +245,7 @@ class Plan:
         rows = list(csv.reader(lines[1:]))
         header, body = rows[0], np.array([[float(x) for x in r] for r in rows[1:]])
 
-        def cols(prefix):
+        def cols(prefix: str) -> np.ndarray:
             idx = [
                 i
                 for i, h in enumerate(header)

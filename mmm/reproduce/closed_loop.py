@@ -8,8 +8,10 @@ the micro correction of ``tip`` and ``full``) and one ``sim_<strategy>.npz`` per
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path as _FsPath
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,12 +21,18 @@ from ..planner import plan as make_plan
 from ..simulation import simulate
 from .scenario import paper_arm, reproduction_path
 
+if TYPE_CHECKING:
+    from ..kinematics import Arm
+    from ..paths import Path
+    from ..planner import Plan
+    from ..simulation import Simulation
+
 __all__ = ["STRATEGIES", "run"]
 
 STRATEGIES = ("none", "fixed", "tip", "full")
 
 
-def _path_from_summary(summary: dict):
+def _path_from_summary(summary: dict[str, Any]) -> Path:
     spec = summary.get("path") if isinstance(summary, dict) else None
     if isinstance(spec, dict) and spec.get("kind") == "circle":
         p = spec.get("params", spec)
@@ -41,12 +49,29 @@ def _path_from_summary(summary: dict):
     return reproduction_path()
 
 
-def run(out_dir, summary: dict | None = None, arm=None, plan=None, seed: int = 0) -> dict:
+def run(
+    out_dir: str | os.PathLike[str],
+    summary: dict[str, Any] | None = None,
+    arm: Arm | None = None,
+    plan: Plan | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
     """Simulate the four strategies; returns ``{"simulation": {...}}`` for ``summary.json``.
 
-    ``summary``: the reproduction's summary so far (its ``"path"`` entry, if a circle, gives the
-    path; ``"quick": True`` shortens nothing here: a run takes about a minute).  ``arm`` /
-    ``plan``: reuse the caller's (default: the paper arm and ``mmm.plan(arm, path, seed=seed)``).
+    Args:
+        out_dir: the output folder (created) for ``sim_tip_error.png`` and the
+            ``sim_<strategy>.npz`` files.
+        summary: the reproduction's summary so far (its ``"path"`` entry, if a circle, gives
+            the path; ``"quick": True`` shortens nothing here: a run takes about a minute).
+        arm: reuse the caller's arm (default: the paper arm).
+        plan: reuse the caller's plan (default: ``mmm.plan(arm, path, seed=seed)``).
+        seed: random seed of the planning and of the ``"fixed"`` baseline.
+
+    Returns:
+        ``{"simulation": {...}}``: per strategy the metrics of
+        :meth:`~mmm.simulation.Simulation.summary` (m, rad, rad/s, s), the settings (``dt``
+        s, ``substeps``, ``n_segments``, ``kp`` 1/s^2, ``kd`` 1/s), the mean real-time factor,
+        the figure's file name and the path.
     """
     summary = summary or {}
     out = _FsPath(out_dir)
@@ -77,7 +102,7 @@ def run(out_dir, summary: dict | None = None, arm=None, plan=None, seed: int = 0
     return result
 
 
-def _plot(sims: dict, filename) -> None:
+def _plot(sims: dict[str, Simulation], filename: str | os.PathLike[str]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -15,9 +15,11 @@ literal path.
 from __future__ import annotations
 
 import json
+import os
 import time
 import warnings
 from pathlib import Path as FsPath
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,13 +39,18 @@ from .scenario import (
     reproduction_path,
 )
 
+if TYPE_CHECKING:
+    from ..kinematics import Arm
+    from ..paths import Path
+    from ..planner import Plan
+
 __all__ = ["EXACT_ITERATIONS", "disturbance_test", "run"]
 
 EXACT_ITERATIONS = 20  # Newton steps of the exact compensation shown beside the paper's one step
 _VARIANT = VARIANT
 
 
-def _figure(w, h):
+def _figure(w: float, h: float) -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -53,20 +60,28 @@ def _figure(w, h):
 
 
 def disturbance_test(
-    arm,
-    plan,
-    amplitude=DISTURBANCE_AMPLITUDE,
-    frequency=DISTURBANCE_FREQUENCY,
+    arm: Arm,
+    plan: Plan,
+    amplitude: float = DISTURBANCE_AMPLITUDE,
+    frequency: float = DISTURBANCE_FREQUENCY,
     iterations: int = 1,
-):
+) -> dict[str, np.ndarray]:
     """Fig. 5's kinematic test: ``delta(t) = amplitude sin(2 pi f t)`` on every deflection
     coordinate, compensated by the micro for plans whose micro takes part ("full", "tip"):
     ``iterations=1`` is the paper's one-step correction (eq. 11 with the sign of
     docs/design.md), more iterations the exact correction on the deflected kinematics
     (:meth:`mmm.Arm.compensate`).  A "fixed" plan's micro stays put.
 
-    Returns a dict of arrays: ``t``, ``error_before`` / ``error_after`` (N,) m,
-    ``micro_before`` / ``micro_after`` (N, m) rad, ``damped`` (N,) bool.
+    Args:
+        arm: the arm.
+        plan: a plan made for ``arm`` (N samples).
+        amplitude: amplitude of the deflection, m on ``eps`` and rad on ``alpha``.
+        frequency: frequency of the deflection, Hz.
+        iterations: Newton steps of the compensation (1: the paper's one step).
+
+    Returns:
+        A dict of arrays: ``t`` (N,) s, ``error_before`` / ``error_after`` (N,) m,
+        ``micro_before`` / ``micro_after`` (N, m) rad, ``damped`` (N,) bool.
     """
     nf, k = len(arm.flexible), arm.planes_per_link
     shape = (nf,) if k == 1 else (nf, k)
@@ -101,7 +116,7 @@ def disturbance_test(
     }
 
 
-def _rms(x) -> float:
+def _rms(x: Any) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
@@ -114,7 +129,7 @@ def _draw_arm(ax, arm, q, **kw):
     ax.plot(j[:-1, 0], j[:-1, 1], "o", color="k", ms=2.0, **kw)
 
 
-def _fig1(arm, plans, path, fn, n_snap):
+def _fig1(arm: Arm, plans: dict[str, Plan], path: Path, fn: FsPath, n_snap: int) -> None:
     fig = _figure(13, 4.6)
     axes = fig.subplots(1, 3, sharex=True, sharey=True)
     idx = np.linspace(0, len(path) - 1, n_snap).round().astype(int)
@@ -134,7 +149,7 @@ def _fig1(arm, plans, path, fn, n_snap):
     fig.savefig(fn, dpi=110)
 
 
-def _fig2(arm, plans, fn):
+def _fig2(arm: Arm, plans: dict[str, Plan], fn: FsPath) -> None:
     fig = _figure(13, 4.2)
     axes = fig.subplots(1, 3, sharey=True)
     for ax, (c, plan) in zip(axes, plans.items(), strict=True):
@@ -148,7 +163,7 @@ def _fig2(arm, plans, fn):
     fig.savefig(fn, dpi=110)
 
 
-def _fig3(plans, fn):
+def _fig3(plans: dict[str, Plan], fn: FsPath) -> None:
     fig = _figure(7.5, 4.2)
     ax = fig.subplots()
     for c, plan in plans.items():
@@ -160,7 +175,7 @@ def _fig3(plans, fn):
     fig.savefig(fn, dpi=110)
 
 
-def _fig4(plan, samples, fn):
+def _fig4(plan: Plan, samples: list[int], fn: FsPath) -> None:
     fig = _figure(7.5, 4.2)
     ax = fig.subplots()
     gens = np.arange(1, plan.fitness_history.shape[1] + 1)
@@ -176,7 +191,12 @@ def _fig4(plan, samples, fn):
     fig.savefig(fn, dpi=110)
 
 
-def _fig5(arm, tests, exact, fn):
+def _fig5(
+    arm: Arm,
+    tests: dict[str, dict[str, np.ndarray]],
+    exact: dict[str, dict[str, np.ndarray]],
+    fn: FsPath,
+) -> None:
     titles = {
         "fixed": "(a) fixed micro (no compensation)",
         "tip": "(b) division point on the tip",
@@ -211,7 +231,7 @@ def _fig5(arm, tests, exact, fn):
     fig.savefig(fn, dpi=110)
 
 
-def _case_numbers(plan) -> dict:
+def _case_numbers(plan: Plan) -> dict[str, Any]:
     dq = np.abs(np.diff(plan.q, axis=0))
     dt = np.diff(plan.t)
     return {
@@ -227,7 +247,7 @@ def _case_numbers(plan) -> dict:
     }
 
 
-def _disturbance_numbers(d) -> dict:
+def _disturbance_numbers(d: dict[str, np.ndarray]) -> dict[str, Any]:
     adj = d["micro_after"] - d["micro_before"]
     rate = np.abs(np.diff(adj, axis=0)) / np.diff(d["t"])[:, None]
     return {
@@ -242,7 +262,12 @@ def _disturbance_numbers(d) -> dict:
     }
 
 
-def _claims(cases: dict, dist: dict, exact: dict, plans: dict) -> list[dict]:
+def _claims(
+    cases: dict[str, dict[str, Any]],
+    dist: dict[str, dict[str, Any]],
+    exact: dict[str, dict[str, Any]],
+    plans: dict[str, Plan],
+) -> list[dict[str, Any]]:
     a, b, c = cases["a"], cases["b"], cases["c"]
     below = int(np.sum(plans["b"].compensability < plans["a"].compensability - 1e-12))
     hist = plans["a"].fitness_history
@@ -310,20 +335,32 @@ def _claims(cases: dict, dist: dict, exact: dict, plans: dict) -> list[dict]:
     ]
 
 
-def run(out_dir, quick: bool = False, seed: int = 0, simulate: bool | None = None) -> dict:
+def run(
+    out_dir: str | os.PathLike[str],
+    quick: bool = False,
+    seed: int = 0,
+    simulate: bool | None = None,
+) -> dict[str, Any]:
     """Write the Fig. 1-5 analogues and ``summary.json`` into ``out_dir``; returns the summary.
 
-    ``quick``: 30 samples, 30 generations, 6 bits (a few seconds; for tests).  ``simulate``:
-    also run the closed-loop simulation part (:mod:`mmm.reproduce.closed_loop`) and merge its
-    numbers; default: on unless ``quick``.
+    Args:
+        out_dir: the output folder (created).
+        quick: 30 samples, 30 generations, 6 bits (a few seconds; for tests).
+        seed: random seed of the planning.
+        simulate: also run the closed-loop simulation part (:mod:`mmm.reproduce.closed_loop`)
+            and merge its numbers; default: on unless ``quick``.
+
+    Returns:
+        The summary written to ``summary.json`` (paths, planner settings, per-case numbers,
+        the Fig. 5 test in m and rad, the paper's claims checked, wall time in s).
     """
     t0 = time.perf_counter()
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     arm = paper_arm()
     samples = 30 if quick else 120
-    options = {"generations": 30, "population": 48, "bits": 6} if quick else {}
-    literal = paths.circle(**PAPER_CIRCLE, samples=120)
+    options: dict[str, Any] = {"generations": 30, "population": 48, "bits": 6} if quick else {}
+    literal = paths.circle(center=PAPER_CIRCLE["center"], start=PAPER_CIRCLE["start"], samples=120)
     try:
         paths.check_reachable(arm, literal)
         refusal = None
@@ -390,7 +427,7 @@ def run(out_dir, quick: bool = False, seed: int = 0, simulate: bool | None = Non
     return summary
 
 
-def _jsonable(x):
+def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):

@@ -34,10 +34,27 @@ VARIANT = "reachable variant of the paper's circle: centre (0.6, 0.3) m, start (
 
 
 def paper_arm() -> Arm:
-    """The bundled paper arm (``urdf/paper_4dof.urdf``)."""
+    """The bundled paper arm (``urdf/paper_4dof.urdf``).
+
+    Returns:
+        The loaded :class:`~mmm.kinematics.Arm`.
+    """
     return load(bundled("paper_4dof.urdf"))
 
 
 def reproduction_path(samples: int = 120, duration: float = 4.0) -> Path:
-    """The reachable variant of the paper's circle, one turn in ``duration`` s."""
-    return circle(**REPRODUCTION_CIRCLE, samples=samples, duration=duration)
+    """The reachable variant of the paper's circle, one turn in ``duration`` s.
+
+    Args:
+        samples: samples along the circle.
+        duration: time of the turn, s.
+
+    Returns:
+        The circle :class:`~mmm.paths.Path` of :data:`REPRODUCTION_CIRCLE` (m).
+    """
+    return circle(
+        center=REPRODUCTION_CIRCLE["center"],
+        start=REPRODUCTION_CIRCLE["start"],
+        samples=samples,
+        duration=duration,
+    )

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..dynamics import rotor_inertias
 
@@ -67,7 +68,16 @@ def default_rotor_inertia(arm: Arm, macro: float = 0.02, micro: float = 1e-3) ->
     none: 0.02 on macro joints (e.g. a 2e-6 kg m^2 rotor behind a 100:1 gear), 1e-3 on micro
     joints.  Without any, a joint torque acts on the bare root of a flexible link, whose
     high-frequency inertia (joint free, modes free) is about 2e-4 kg m^2 on the paper arm, and
-    a 1 kHz sampled joint controller with useful gains is unstable (docs/dynamics.md)."""
+    a 1 kHz sampled joint controller with useful gains is unstable (docs/dynamics.md).
+
+    Args:
+        arm: the arm.
+        macro: reflected rotor inertia of every macro joint, kg m^2.
+        micro: reflected rotor inertia of every micro joint, kg m^2.
+
+    Returns:
+        The rotor inertia of every joint (n_joints,), kg m^2.
+    """
     J = np.full(arm.n_joints, float(macro))
     J[arm.micro_idx] = float(micro)
     return J
@@ -81,6 +91,9 @@ def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 2.0) -> Gai
         macro_hz: natural frequency of the macro joints' error dynamics, Hz (about twice the
             arm's first flexural mode, so the loop does not fight the flexible links).
         micro_hz: the same for the stiff micro joints, Hz.
+
+    Returns:
+        The :class:`Gains`: ``kp = w^2`` (1/s^2) and ``kd = 2 w`` (1/s) per joint (n_joints,).
     """
     w = np.full(arm.n_joints, 2 * np.pi * macro_hz)
     w[arm.micro_idx] = 2 * np.pi * micro_hz
@@ -90,9 +103,18 @@ def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 2.0) -> Gai
 def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> tuple[np.ndarray, bool]:
     """``-J_m^+ J_defl`` at every control step, shape (T, n_micro, n_deflection).
 
-    Damped like :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular
-    value is below ``threshold`` (m/rad); batched with :attr:`mmm.Arm.batch`.  Returns the maps
-    and whether any step was damped.
+    The compensation of paper eq. (11) with the sign of docs/design.md.  Damped like
+    :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular value is below
+    ``threshold`` (m/rad); batched with :attr:`mmm.Arm.batch`.
+
+    Args:
+        arm: the arm.
+        q_plan: the planned joint angles at every control step (T, n_joints), rad.
+        threshold: smallest micro singular value (m/rad) below which the inverse is damped.
+
+    Returns:
+        The maps (T, n_micro, n_deflection) (rad/m on ``eps``, rad/rad on ``alpha``) and
+        whether any step was damped.
     """
     J = arm.batch.tip_jacobian(q_plan)
     Jm = J[..., arm.n_macro :]
@@ -107,7 +129,16 @@ def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> tuple[n
 
 def rigid_configuration(arm: Arm, rigid: pin.Model) -> Callable[[np.ndarray], np.ndarray]:
     """``q -> `` Pinocchio configuration of the rigid model in few numpy calls (continuous
-    joints as (cos, sin) pairs): ``q0 + P [cos q; sin q; q]``."""
+    joints as (cos, sin) pairs): ``q0 + P [cos q; sin q; q]``.
+
+    Args:
+        arm: the arm.
+        rigid: a Pinocchio model of the arm's rigid chain (``arm.model`` or a copy).
+
+    Returns:
+        A function of the joint angles ``q`` (n_joints,) rad giving the Pinocchio
+        configuration (rigid.nq,).
+    """
     n = arm.n_joints
     if rigid.nq == 2 * n and all(
         jt.kind == "continuous" and jt.idx_q == 2 * i for i, jt in enumerate(arm.joints)
@@ -139,7 +170,7 @@ class ComputedTorque:
         gravity: world gravity vector (3,), m/s^2.
     """
 
-    def __init__(self, arm: Arm, rotor_inertia, gravity: np.ndarray):
+    def __init__(self, arm: Arm, rotor_inertia: ArrayLike | None, gravity: ArrayLike) -> None:
         rigid = pin.Model(arm.model)
         for jt, Jr in zip(arm.joints, rotor_inertias(arm, rotor_inertia), strict=True):
             rigid.armature[jt.idx_v] += Jr
@@ -153,7 +184,16 @@ class ComputedTorque:
         )
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, a_cmd: np.ndarray) -> np.ndarray:
-        """Joint torques (n_joints,) N m for joint angles ``q``, rates ``qd`` and ``a_cmd``."""
+        """Joint torques for a commanded joint acceleration.
+
+        Args:
+            q: joint angles (n_joints,), rad.
+            qd: joint rates (n_joints,), rad/s.
+            a_cmd: commanded joint accelerations (n_joints,), rad/s^2.
+
+        Returns:
+            The joint torques (n_joints,), N m (N on prismatic joints).
+        """
         if self._identity:
             return pin.rnea(self.model, self.data, self._to_pin(q), qd, a_cmd)
         v = np.zeros(self.model.nv)
@@ -175,19 +215,38 @@ class ControlLaw(ABC):
     #: whether :meth:`command` needs the deflection measured at every step
     needs_measurement = True
 
-    def __init__(self, base: np.ndarray, kpd: np.ndarray, q_plan: np.ndarray):
+    def __init__(self, base: np.ndarray, kpd: np.ndarray, q_plan: np.ndarray) -> None:
         self.base = base
         self.kpd = kpd
         self.q_plan = q_plan
 
     @abstractmethod
-    def command(self, k: int, y: np.ndarray, delta, rate_extra) -> np.ndarray:
-        """``a_cmd`` (n_joints,) at step ``k`` for the state ``y`` and, when
-        :attr:`needs_measurement`, the measured deflection ``delta`` (n_deflection,) and the
-        rate of an injected deflection ``rate_extra`` (n_deflection,)."""
+    def command(
+        self, k: int, y: np.ndarray, delta: np.ndarray, rate_extra: np.ndarray
+    ) -> np.ndarray:
+        """The joint acceleration command of control step ``k``.
+
+        Args:
+            k: the control step.
+            y: the flexible model's state ``[x; xd]`` (2 nx,) (rad, m; rad/s, m/s).
+            delta: the measured deflection ``[eps; alpha]`` (n_deflection,) (m, rad); used
+                when :attr:`needs_measurement`.
+            rate_extra: the rate of an injected deflection (n_deflection,) (m/s, rad/s); used
+                when :attr:`needs_measurement`.
+
+        Returns:
+            ``a_cmd`` (n_joints,), rad/s^2.
+        """
 
     def reference(self, deflections: np.ndarray) -> np.ndarray:
-        """The corrected reference ``q_ref`` (T, n_joints) rad for the recorded deflections."""
+        """The corrected reference the law tracked.
+
+        Args:
+            deflections: the recorded deflections ``[eps; alpha]`` (T, n_deflection) (m, rad).
+
+        Returns:
+            ``q_ref`` (T, n_joints), rad (here the plan's reference, uncorrected).
+        """
         return self.q_plan.copy()
 
 
@@ -196,7 +255,24 @@ class PlanTracking(ControlLaw):
 
     needs_measurement = False
 
-    def command(self, k, y, delta=None, rate_extra=None):
+    def command(
+        self,
+        k: int,
+        y: np.ndarray,
+        delta: np.ndarray | None = None,
+        rate_extra: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``a_cmd = base_k - [Kp Kd] y``: PD tracking of the plan.
+
+        Args:
+            k: the control step.
+            y: the flexible model's state ``[x; xd]`` (2 nx,) (rad, m; rad/s, m/s).
+            delta: not used (no measurement).
+            rate_extra: not used.
+
+        Returns:
+            ``a_cmd`` (n_joints,), rad/s^2.
+        """
         return self.base[k] - self.kpd.dot(y)
 
 
@@ -204,23 +280,27 @@ class OneStepCompensation(ControlLaw):
     """The paper's one-step compensation with the maps ``-J_m^+ J_defl`` precomputed.
 
     Args:
+        base: ``qdd_ref + Kd qd_ref + Kp q_ref`` of the plan at every step (T, n_joints).
+        kpd: ``[Kp Kd]`` acting on the state ``y = [x; xd]``, shape (n_joints, 2 nx).
+        q_plan: the plan's reference (T, n_joints), rad.
         maps: ``-J_m^+ J_defl`` at every step (T, n_micro, n_deflection).
         gains: the PD gains (``kp`` weights the deflection, ``kd`` its rate).
         deflection_rate: ``d [eps; alpha] / d delta`` (n_deflection, n_modes), for rates.
-        micro: micro joint indices; n_joints: joint count; rate_correction: correct the rate.
+        micro: micro joint indices (n_micro,).
+        rate_correction: also correct the micro rate by the deflection rate.
     """
 
     def __init__(
         self,
-        base,
-        kpd,
-        q_plan,
+        base: np.ndarray,
+        kpd: np.ndarray,
+        q_plan: np.ndarray,
         maps: np.ndarray,
         gains: Gains,
         deflection_rate: np.ndarray,
         micro: np.ndarray,
         rate_correction: bool = True,
-    ):
+    ) -> None:
         super().__init__(base, kpd, q_plan)
         self.maps = maps
         self.micro = micro
@@ -236,7 +316,20 @@ class OneStepCompensation(ControlLaw):
             G[:, micro, nd + nm :] = kd[micro, None] * maps
         self.G = G
 
-    def command(self, k, y, delta, rate_extra):
+    def command(
+        self, k: int, y: np.ndarray, delta: np.ndarray, rate_extra: np.ndarray
+    ) -> np.ndarray:
+        """``a_cmd = base_k - [Kp Kd] y + G_k [delta; modal rate; rate_extra]``.
+
+        Args:
+            k: the control step.
+            y: the flexible model's state ``[x; xd]`` (2 nx,) (rad, m; rad/s, m/s).
+            delta: the measured deflection ``[eps; alpha]`` (n_deflection,) (m, rad).
+            rate_extra: the rate of an injected deflection (n_deflection,) (m/s, rad/s).
+
+        Returns:
+            ``a_cmd`` (n_joints,), rad/s^2.
+        """
         nx2 = self.kpd.shape[1]
         modal_rate = y[nx2 // 2 + self.n_joints :]
         return (
@@ -245,7 +338,15 @@ class OneStepCompensation(ControlLaw):
             + self.G[k].dot(np.concatenate((delta, modal_rate, rate_extra)))
         )
 
-    def reference(self, deflections):
+    def reference(self, deflections: np.ndarray) -> np.ndarray:
+        """The plan's reference with the micro joints corrected by the maps.
+
+        Args:
+            deflections: the recorded deflections ``[eps; alpha]`` (T, n_deflection) (m, rad).
+
+        Returns:
+            ``q_ref`` (T, n_joints), rad.
+        """
         q_ref = self.q_plan.copy()
         q_ref[:, self.micro] += np.einsum("tij,tj->ti", self.maps, deflections)
         return q_ref
@@ -257,12 +358,27 @@ class FoldedCompensation(OneStepCompensation):
     The planar measurement is ``delta = W sin(P y) + S y`` (:class:`mmm.dynamics.PlanarMeasure`),
     so ``a_cmd = base_k - KG_k y + GW_k sin(P y)``: three matrix products per step, no
     per-step measurement (deflections are recorded in one batch after the run).
+
+    Args:
+        base, kpd, q_plan, maps, gains, deflection_rate, micro: as :class:`OneStepCompensation`.
+        measure: the planar measurement of the flexible model.
+        rate_correction: also correct the micro rate by the deflection rate.
     """
 
     needs_measurement = False
 
-    def __init__(self, base, kpd, q_plan, maps, gains, deflection_rate, micro, measure: PlanarMeasure,
-                 rate_correction: bool = True):  # fmt: skip
+    def __init__(
+        self,
+        base: np.ndarray,
+        kpd: np.ndarray,
+        q_plan: np.ndarray,
+        maps: np.ndarray,
+        gains: Gains,
+        deflection_rate: np.ndarray,
+        micro: np.ndarray,
+        measure: PlanarMeasure,
+        rate_correction: bool = True,
+    ) -> None:
         super().__init__(base, kpd, q_plan, maps, gains, deflection_rate, micro, rate_correction)
         n, nx = q_plan.shape[1], kpd.shape[1] // 2
         nd, nm = deflection_rate.shape
@@ -278,7 +394,24 @@ class FoldedCompensation(OneStepCompensation):
         self.Py = Py
         del self.G
 
-    def command(self, k, y, delta=None, rate_extra=None):
+    def command(
+        self,
+        k: int,
+        y: np.ndarray,
+        delta: np.ndarray | None = None,
+        rate_extra: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``a_cmd = base_k - KG_k y + GW_k sin(P y)``: the measurement folded in.
+
+        Args:
+            k: the control step.
+            y: the flexible model's state ``[x; xd]`` (2 nx,) (rad, m; rad/s, m/s).
+            delta: not used (the measurement is folded into the law).
+            rate_extra: not used.
+
+        Returns:
+            ``a_cmd`` (n_joints,), rad/s^2.
+        """
         return self.base[k] - self.KG[k].dot(y) + self.GW[k].dot(np.sin(self.Py.dot(y)))
 
 
@@ -286,13 +419,25 @@ class IteratedCompensation(ControlLaw):
     """:meth:`mmm.Arm.compensate` with ``iterations`` Newton steps at every control step.
 
     Args:
-        arm: the arm; gains: the PD gains; iterations: Newton steps (> 1);
-        deflection_rate: ``d [eps; alpha] / d delta`` (n_deflection, n_modes);
+        base, kpd, q_plan: as :class:`ControlLaw`.
+        arm: the arm.
+        gains: the PD gains.
+        iterations: Newton steps (> 1).
+        deflection_rate: ``d [eps; alpha] / d delta`` (n_deflection, n_modes).
         rate_correction: correct the micro rate by ``Kd J_delta d delta/dt``.
     """
 
-    def __init__(self, base, kpd, q_plan, arm: Arm, gains: Gains, iterations: int,
-                 deflection_rate: np.ndarray, rate_correction: bool = True):  # fmt: skip
+    def __init__(
+        self,
+        base: np.ndarray,
+        kpd: np.ndarray,
+        q_plan: np.ndarray,
+        arm: Arm,
+        gains: Gains,
+        iterations: int,
+        deflection_rate: np.ndarray,
+        rate_correction: bool = True,
+    ) -> None:
         super().__init__(base, kpd, q_plan)
         self.arm = arm
         self.gains = gains
@@ -301,7 +446,20 @@ class IteratedCompensation(ControlLaw):
         self.rate_correction = rate_correction
         self.q_ref = q_plan.copy()
 
-    def command(self, k, y, delta, rate_extra):
+    def command(
+        self, k: int, y: np.ndarray, delta: np.ndarray, rate_extra: np.ndarray
+    ) -> np.ndarray:
+        """Track the exact compensation of ``delta`` (recorded for :meth:`reference`).
+
+        Args:
+            k: the control step.
+            y: the flexible model's state ``[x; xd]`` (2 nx,) (rad, m; rad/s, m/s).
+            delta: the measured deflection ``[eps; alpha]`` (n_deflection,) (m, rad).
+            rate_extra: the rate of an injected deflection (n_deflection,) (m/s, rad/s).
+
+        Returns:
+            ``a_cmd`` (n_joints,), rad/s^2.
+        """
         arm, kp, kd = self.arm, self.gains.kp, self.gains.kd
         q_plan = self.q_plan[k]
         eps, alpha = arm.split_deflection(delta)
@@ -316,5 +474,13 @@ class IteratedCompensation(ControlLaw):
             a_cmd[micro] += kd[micro] * (arm.micro_deflection_map(q_plan) @ rate)
         return a_cmd
 
-    def reference(self, deflections):
+    def reference(self, deflections: np.ndarray) -> np.ndarray:
+        """The compensated reference recorded by :meth:`command`.
+
+        Args:
+            deflections: the recorded deflections (T, n_deflection) (not used).
+
+        Returns:
+            ``q_ref`` (T, n_joints), rad.
+        """
         return self.q_ref

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..errors import SimulationError
 
@@ -33,21 +34,43 @@ class Disturbance:
     deflection: Callable[[float], Any] | None = None
 
 
-def sinusoid(amplitude, frequency_hz: float, phase: float = 0.0) -> Callable[[float], np.ndarray]:
+def sinusoid(
+    amplitude: ArrayLike, frequency_hz: float, phase: float = 0.0
+) -> Callable[[float], np.ndarray]:
     """``t -> amplitude * sin(2 pi f t + phase)``.
 
     Args:
-        amplitude: scalar or vector.
+        amplitude: scalar or vector, in the unit of the disturbed quantity (e.g. N for a tip
+            force, m and rad for an injected ``[eps; alpha]``).
         frequency_hz: frequency, Hz.
         phase: phase, rad.
+
+    Returns:
+        A function of the time ``t`` (s) giving an array of the shape of ``amplitude``.
     """
     a = np.asarray(amplitude, dtype=float)
     w = 2 * np.pi * float(frequency_hz)
     return lambda t: a * np.sin(w * t + phase)
 
 
-def tip_force_generalized(arm: Arm, fm: FlexibleModel, force, t: float, x) -> np.ndarray:
-    """Generalized forces (nx,) of the task-space tip force ``force(t)`` (N) at state ``x``."""
+def tip_force_generalized(
+    arm: Arm, fm: FlexibleModel, force: Callable[[float], Any], t: float, x: np.ndarray
+) -> np.ndarray:
+    """Generalized forces of the task-space tip force ``force(t)`` at state ``x``.
+
+    Args:
+        arm: the arm.
+        fm: the flexible model of ``arm``.
+        force: ``force(t)``: the tip force (task_dim,), N.
+        t: the time, s.
+        x: the flexible model's configuration ``[q; delta]`` (nx,) (rad, m).
+
+    Returns:
+        The generalized forces (nx,) (N m on the joints, N on the modes).
+
+    Raises:
+        SimulationError: ``force(t)`` is not of shape (task_dim,).
+    """
     F = np.asarray(force(t), dtype=float)
     if F.shape != (arm.task_dim,):
         raise SimulationError(

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 __all__ = ["Reference"]
@@ -31,9 +32,26 @@ class Reference:
     tip: np.ndarray
 
     @classmethod
-    def from_samples(cls, t_plan, q_samples, tip_samples, dt: float, duration: float) -> Reference:
-        """Spline through the samples (times ``t_plan`` (N,) s, ``q_samples`` (N, n_joints),
-        ``tip_samples`` (N, task_dim)) at steps of ``dt`` s for ``duration`` s."""
+    def from_samples(
+        cls,
+        t_plan: ArrayLike,
+        q_samples: ArrayLike,
+        tip_samples: ArrayLike,
+        dt: float,
+        duration: float,
+    ) -> Reference:
+        """Spline through the samples at steps of ``dt`` s for ``duration`` s.
+
+        Args:
+            t_plan: sample times (N,), s, increasing.
+            q_samples: joint angles at the samples (N, n_joints), rad.
+            tip_samples: desired tip positions at the samples (N, task_dim), m.
+            dt: control period, s.
+            duration: time span of the reference, s (past the last sample it holds it).
+
+        Returns:
+            The :class:`Reference` at ``T = round(duration / dt) + 1`` steps.
+        """
         t_plan = np.asarray(t_plan, dtype=float)
         n_steps = round(duration / dt)
         t = t_plan[0] + dt * np.arange(n_steps + 1)

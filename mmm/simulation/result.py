@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,7 +41,7 @@ class Simulation:
     modal: np.ndarray
     strategy: str
     arm_hash: str
-    settings: dict = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
     wall_time: float = 0.0
 
     @property
@@ -91,8 +91,14 @@ class Simulation:
         span = float(self.t[-1] - self.t[0])
         return span / self.wall_time if self.wall_time > 0 else float("inf")
 
-    def summary(self) -> dict:
-        """The metrics as a JSON-ready dict (SI units in the key names)."""
+    def summary(self) -> dict[str, Any]:
+        """The metrics as a JSON-ready dict (SI units in the key names).
+
+        Returns:
+            ``strategy``, ``tip_error_rms_m``, ``tip_error_max_m`` (m),
+            ``micro_correction_rms_rad`` (rad), ``micro_rate_rms_rad_s`` (rad/s) and
+            ``duration_s`` (s).
+        """
         return {
             "strategy": self.strategy,
             "tip_error_rms_m": self.tip_error_rms,
@@ -104,8 +110,15 @@ class Simulation:
 
     _ARRAYS = ("t", "q", "qd", "eps", "alpha", "tip", "tip_desired", "q_ref", "q_plan", "tau")
 
-    def save(self, filename) -> None:
-        """Save to a ``.npz`` file (arrays + strategy, arm hash and settings as JSON)."""
+    def save(self, filename: str | os.PathLike[str]) -> None:
+        """Save to a ``.npz`` file (arrays + strategy, arm hash and settings as JSON).
+
+        Args:
+            filename: the file to write; must end in ``.npz``.
+
+        Raises:
+            SimulationError: ``filename`` does not end in ``.npz``.
+        """
         filename = str(filename)
         if not filename.endswith(".npz"):
             raise SimulationError(f"filename {filename!r}: Simulation.save writes .npz files")
@@ -119,8 +132,18 @@ class Simulation:
         np.savez_compressed(filename, meta=np.array(json.dumps(meta)), **arrays)
 
     @classmethod
-    def load(cls, filename) -> Simulation:
-        """Read a simulation written by :meth:`save`."""
+    def load(cls, filename: str | os.PathLike[str]) -> Simulation:
+        """Read a simulation written by :meth:`save`.
+
+        Args:
+            filename: the ``.npz`` file.
+
+        Returns:
+            The :class:`Simulation`.
+
+        Raises:
+            MissingFileError: ``filename`` does not exist.
+        """
         filename = str(filename)
         if not os.path.isfile(filename):
             raise MissingFileError(f"simulation file {filename!r} does not exist")
@@ -130,5 +153,12 @@ class Simulation:
         return cls(**arrays, **meta)
 
     def check_arm(self, arm: Arm) -> None:
-        """Raise :class:`~mmm.errors.ArmMismatchError` unless made for ``arm``."""
+        """Check that the simulation was made for ``arm``.
+
+        Args:
+            arm: the arm.
+
+        Raises:
+            ArmMismatchError: the simulation was made for another arm.
+        """
         arm.check_hash(self.arm_hash, "simulation")

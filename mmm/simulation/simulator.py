@@ -56,6 +56,7 @@ from .result import Simulation
 
 if TYPE_CHECKING:
     from ..kinematics import Arm
+    from ..planner import Plan
 
 __all__ = ["EXTEND", "INTEGRATORS", "STRATEGIES", "SimulationOptions", "Simulator", "simulate"]
 
@@ -90,6 +91,9 @@ class SimulationOptions:
         rate_correction: also correct the micro rate by the deflection rate.
         singular_threshold: smallest micro singular value (m/rad) below which the compensation
             uses a damped inverse.
+
+    Raises:
+        SimulationError: a field out of range (on construction).
     """
 
     duration: float | None = None
@@ -134,7 +138,7 @@ class SimulationOptions:
             )
 
 
-def _gravity_vector(arm: Arm, gravity) -> np.ndarray:
+def _gravity_vector(arm: Arm, gravity: Any) -> np.ndarray:
     if gravity is False or gravity is None:
         return np.zeros(3)
     if gravity is True:
@@ -150,7 +154,7 @@ def _gravity_vector(arm: Arm, gravity) -> np.ndarray:
     return arm.from_task(g) if arm.plane is not None else g
 
 
-def _check_plan(arm: Arm, plan) -> None:
+def _check_plan(arm: Arm, plan: Any) -> None:
     check = getattr(plan, "check_arm", None)
     if callable(check):
         check(arm)
@@ -170,16 +174,20 @@ class Simulator:
         options: the :class:`SimulationOptions`.
         model: a :class:`~mmm.dynamics.FlexibleModel` of ``arm`` to reuse (default: built with
             ``options.n_segments``, the options' gravity and rotor inertias).
+
+    Raises:
+        SimulationError: bad strategy, options, gains, gravity or plan samples.
+        ArmMismatchError: ``plan`` or ``model`` made for another arm.
     """
 
     def __init__(
         self,
         arm: Arm,
-        plan,
+        plan: Plan,
         strategy: str = "full",
         options: SimulationOptions | None = None,
         model: FlexibleModel | None = None,
-    ):
+    ) -> None:
         if strategy not in STRATEGIES:
             raise SimulationError(f"strategy = {strategy!r}; valid: {list(STRATEGIES)}")
         opts = options if options is not None else SimulationOptions()
@@ -283,6 +291,9 @@ class Simulator:
 
         Returns:
             The :class:`~mmm.simulation.result.Simulation`.
+
+        Raises:
+            SimulationError: the run diverged, or a disturbance has the wrong shape.
         """
         arm, fm, opts, ref, law = self.arm, self.model, self.options, self.reference, self.law
         n, nx, nd = arm.n_joints, fm.nx, arm.n_deflection
@@ -295,7 +306,8 @@ class Simulator:
         rec_y = np.zeros((T, 2 * nx))
         rec_tau = np.zeros((T, n))
         rec_defl = np.zeros((T, nd))
-        rec_tip_extra = np.zeros((T, arm.task_dim)) if dist_defl is not None else None
+        # tip offsets of an injected deflection (no rows without one)
+        rec_tip_extra = np.zeros((T if dist_defl is not None else 0, arm.task_dim))
         f = np.zeros(nx)
         delta = rate_extra = np.zeros(nd)
         extra_prev = rate_extra
@@ -350,7 +362,7 @@ class Simulator:
             else:
                 rec_defl = np.array([measured_deflection(fm, x) for x in rec_x]).reshape(T, nd)
         rec_tip = segment_tips(fm, rec_x)
-        if rec_tip_extra is not None:
+        if dist_defl is not None:
             rec_tip += rec_tip_extra
         wall = time.perf_counter() - wall0
         nf, kk = len(arm.flexible), arm.planes_per_link
@@ -387,7 +399,13 @@ class Simulator:
         )
 
 
-def _report(progress, strategy, frac, t, next_report) -> float:
+def _report(
+    progress: bool | Callable[[float, float], Any],
+    strategy: str,
+    frac: float,
+    t: float,
+    next_report: float,
+) -> float:
     if callable(progress):
         progress(frac, t)
     else:
@@ -400,7 +418,7 @@ _OPTION_NAMES = tuple(f.name for f in dataclasses.fields(SimulationOptions))
 
 def simulate(
     arm: Arm,
-    plan,
+    plan: Plan,
     strategy: str = "full",
     options: SimulationOptions | None = None,
     *,

@@ -7,9 +7,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from ..errors import BrowserError, InternalError
@@ -20,7 +22,12 @@ _NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable
 
 
 def find_chromium() -> str | None:
-    """Path of a Chromium/Chrome executable, or ``None``."""
+    """Path of a Chromium/Chrome executable.
+
+    Returns:
+        The first of ``chromium``, ``chromium-browser``, ``google-chrome`` and
+        ``google-chrome-stable`` found on ``PATH``, or ``None``.
+    """
     for name in _NAMES:
         path = shutil.which(name)
         if path:
@@ -29,12 +36,12 @@ def find_chromium() -> str | None:
 
 
 def screenshot(
-    html,
-    png,
+    html: str | os.PathLike[str],
+    png: str | os.PathLike[str],
     budget_ms: int = 3000,
-    size=(1024, 768),
+    size: Sequence[int] = (1024, 768),
     timeout: float = 90.0,
-    chromium=None,
+    chromium: str | None = None,
     attempts: int = 3,
 ) -> Path:
     """Render ``html`` (a page file, or the URL of a live viewer) headless and write a PNG to
@@ -43,6 +50,21 @@ def screenshot(
     ``budget_ms``: virtual time given to the page before the shot (the animation plays in it).
     A Chromium that hangs (seen on a loaded machine) is killed after ``timeout`` s and tried
     again, ``attempts`` times in all.
+
+    Args:
+        html: a page file, or an ``http://``, ``https://`` or ``file://`` URL.
+        png: the PNG file to write (its folder is created).
+        budget_ms: virtual animation time before the shot, ms.
+        size: window width and height, pixels.
+        timeout: seconds after which a hanging Chromium is killed.
+        chromium: the Chromium executable (default: :func:`find_chromium`).
+        attempts: tries in all.
+
+    Returns:
+        The absolute path of the PNG written.
+
+    Raises:
+        BrowserError: no Chromium, or no screenshot after ``attempts`` tries.
     """
     for attempt in range(attempts):
         try:
@@ -53,7 +75,14 @@ def screenshot(
     raise InternalError("screenshot: no attempt was made")  # pragma: no cover
 
 
-def _screenshot(html, png, budget_ms, size, timeout, chromium) -> Path:
+def _screenshot(
+    html: str | os.PathLike[str],
+    png: str | os.PathLike[str],
+    budget_ms: int,
+    size: Sequence[int],
+    timeout: float,
+    chromium: str | None,
+) -> Path:
     exe = chromium or find_chromium()
     if exe is None:
         raise BrowserError(f"no Chromium found (looked for {', '.join(_NAMES)})")
@@ -90,7 +119,6 @@ def _screenshot(html, png, budget_ms, size, timeout, chromium) -> Path:
         try:
             _, err = proc.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            import os
             import signal
 
             os.killpg(proc.pid, signal.SIGKILL)
@@ -102,7 +130,7 @@ def _screenshot(html, png, budget_ms, size, timeout, chromium) -> Path:
     return png
 
 
-def _main(argv=None) -> int:
+def _main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mmm.viewer.browser", description=__doc__)
     p.add_argument("html")
     p.add_argument("png")

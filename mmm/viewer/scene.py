@@ -13,15 +13,17 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .beam import beam_points, beam_transform
 from .window import RecordingWindow
 
 if TYPE_CHECKING:
+    from ..description import FlexibleLink
     from ..kinematics import Arm
 
 __all__ = [
@@ -68,7 +70,14 @@ class SceneInfo:
 
 def visual_model(arm: Arm) -> pin.GeometryModel:
     """The URDF's visual ``GeometryModel`` (meshes resolved with ``arm.package_dirs`` and the
-    URDF's folder)."""
+    URDF's folder).
+
+    Args:
+        arm: the arm.
+
+    Returns:
+        The visual geometry of ``arm.model``.
+    """
     dirs = list(arm.package_dirs)
     if arm.urdf_path:
         dirs.append(str(Path(arm.urdf_path).resolve().parent))
@@ -93,12 +102,12 @@ def _segment_frames(P: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
     return T
 
 
-def _color_int(rgba) -> int:
+def _color_int(rgba: np.ndarray) -> int:
     r, g, b = (round(float(c) * 255) for c in rgba[:3])
     return r * 65536 + g * 256 + b
 
 
-def _local_box(g) -> tuple[np.ndarray, np.ndarray]:
+def _local_box(g: Any) -> tuple[np.ndarray, np.ndarray]:
     """Centre (m, parent joint frame) and extents along that frame's axes of a geometry's
     bounding box (its origin and zero extents when the box is unavailable)."""
     try:
@@ -114,7 +123,9 @@ def _local_box(g) -> tuple[np.ndarray, np.ndarray]:
     return center, np.abs(R) @ (hi - lo)
 
 
-def _beam_section(geom: pin.GeometryModel, flex, model) -> tuple[float, float, np.ndarray]:
+def _beam_section(
+    geom: pin.GeometryModel, flex: FlexibleLink, model: pin.Model
+) -> tuple[float, float, np.ndarray]:
     """Drawn cross-section (along n1, n2; m) and colour of a flexible link's beam.
 
     A box visual gives its own cross-section; any other visual (a mesh, a cylinder) gives a
@@ -139,7 +150,7 @@ def _beam_section(geom: pin.GeometryModel, flex, model) -> tuple[float, float, n
     return min_side, min_side, np.array([0.7, 0.7, 0.75, 1.0])
 
 
-def _is_beam(g, flex, model) -> bool:
+def _is_beam(g: Any, flex: FlexibleLink, model: pin.Model) -> bool:
     """Whether a geometry object is the flexible link's own beam: a visual of the link itself
     whose bounding box is centred between 10 % and 90 % of its length (hubs at the root or
     the tip are not)."""
@@ -150,14 +161,14 @@ def _is_beam(g, flex, model) -> bool:
     return 0.1 * flex.length < s < 0.9 * flex.length
 
 
-def _to_world(arm, pts) -> np.ndarray:
+def _to_world(arm: Arm, pts: ArrayLike) -> np.ndarray:
     pts = np.asarray(pts, dtype=float)
     if arm.plane is None:
         return pts
     return pts @ arm.plane.T
 
 
-def _polyline(node, points_world: np.ndarray, color: int) -> None:
+def _polyline(node: Any, points_world: np.ndarray, color: int) -> None:
     import meshcat.geometry as mg
 
     node.set_object(
@@ -168,7 +179,7 @@ def _polyline(node, points_world: np.ndarray, color: int) -> None:
     )
 
 
-def _ring(r_in: float, r_out: float, n: int = 96):
+def _ring(r_in: float, r_out: float, n: int = 96) -> Any:
     """Flat annulus mesh (m) in the x-z plane, normal y (meshcat's cylinder axis)."""
     import meshcat.geometry as mg
 
@@ -181,7 +192,7 @@ def _ring(r_in: float, r_out: float, n: int = 96):
     return mg.TriangularMeshGeometry(vertices, faces)
 
 
-def _disc_rotation(normal) -> np.ndarray:
+def _disc_rotation(normal: ArrayLike) -> np.ndarray:
     """4x4 rotation taking meshcat's cylinder axis (y) onto ``normal``."""
     y = np.array([0.0, 1.0, 0.0])
     n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
@@ -203,11 +214,23 @@ def build_scene(
     title: str = "mmm",
     pose_frame: int = 0,
     play: bool = True,
-):
+) -> SceneInfo:
     """Record the animated scene of ``frames`` into a :class:`RecordingWindow`.
 
     ``pose_frame``: the frame also set as the static pose (what the page shows before, or
     without, playing); ``play``: start the animation when the page opens.
+
+    Args:
+        arm: the arm.
+        frames: what to animate (:class:`Frames`).
+        fps: animation frame rate, Hz (``frames.t`` is rounded to its frames).
+        segments: boxes per flexible link.
+        title: the page title.
+        pose_frame: index of the frame shown as the static pose.
+        play: start the animation when the page opens.
+
+    Returns:
+        The :class:`SceneInfo`: the recording window, the frame rate and the camera's centre.
     """
     with warnings.catch_warnings():  # meshcat 0.3 imports zmq.eventloop.ioloop (deprecated)
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -246,7 +269,8 @@ def build_scene(
             vis[f"beams/{f.link}/{j:02d}"].set_object(mg.Box([seg * 1.02, t1, t2]), mat)
 
     # static overlays
-    normal = arm.normal if arm.plane is not None else np.array([0.0, 0.0, 1.0])
+    # planar arms have both a plane and its normal, spatial ones neither
+    normal = arm.normal if arm.normal is not None else np.array([0.0, 0.0, 1.0])
     if frames.path is not None:
         _polyline(vis["overlays/path"], _to_world(arm, frames.path), PATH_COLOR)
     if frames.division is not None:
@@ -343,13 +367,13 @@ def build_scene(
 class _Both:
     """Write transforms to an animation frame and, optionally, to the static scene."""
 
-    def __init__(self, frame, static):
+    def __init__(self, frame: Any, static: Any) -> None:
         self.frame, self.static = frame, static
 
-    def __getitem__(self, path):
+    def __getitem__(self, path: str) -> _Both:
         return _Both(self.frame[path], None if self.static is None else self.static[path])
 
-    def set_transform(self, T) -> None:
+    def set_transform(self, T: np.ndarray) -> None:
         # what meshcat's AnimationFrameVisualizer.set_transform records, with Pinocchio's
         # (fast) quaternion; three.js order x, y, z, w
         clip = self.frame.get_clip()
@@ -363,7 +387,7 @@ class _Both:
             self.static.set_transform(T)
 
 
-def _frame_world(arm: Arm, oMi, frame: str, eps, alpha) -> np.ndarray:
+def _frame_world(arm: Arm, oMi: Any, frame: str, eps: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """World position (m) of a model frame on the deflected arm whose joint placements are
     ``oMi`` (:meth:`mmm.Arm.deflected_joint_placements`); frames along a flexible link ride on
     its drawn (cubic) shape."""
@@ -376,7 +400,7 @@ def _frame_world(arm: Arm, oMi, frame: str, eps, alpha) -> np.ndarray:
     return (M * fr.placement).translation.copy()
 
 
-def _set_camera(vis, center, extent, normal) -> None:
+def _set_camera(vis: Any, center: ArrayLike, extent: float, normal: ArrayLike) -> None:
     """Look at ``center`` from above the plane of motion, slightly oblique.
 
     meshcat's orbit controls always look at the world origin, so the scene root ``/meshcat`` is
@@ -413,7 +437,13 @@ class CompensatedTrack:
 
 
 def compensate_track(
-    arm: Arm, q, eps, alpha, tol: float = 1e-9, iterations: int = 60, stop_on_failure: bool = False
+    arm: Arm,
+    q: ArrayLike,
+    eps: np.ndarray,
+    alpha: np.ndarray,
+    tol: float = 1e-9,
+    iterations: int = 60,
+    stop_on_failure: bool = False,
 ) -> CompensatedTrack:
     """Micro joints putting the deflected arm's tip back on the rigid tip, frame after frame.
 

@@ -19,9 +19,10 @@ from __future__ import annotations
 import warnings
 import webbrowser
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..dynamics import DeflectionTrack, quasi_static_deflection
 from ..errors import InputError
@@ -29,7 +30,11 @@ from .scene import Frames, build_scene, compensate_track
 from .window import ServerWindow
 
 if TYPE_CHECKING:
+    import os
+
     from ..kinematics import Arm
+    from ..planner import Plan
+    from ..simulation import Simulation
 
 __all__ = ["View", "auto_exaggeration", "open_in_browser", "view"]
 
@@ -39,9 +44,31 @@ class View(str):
     exported page), with ``html`` (Path of the exported page or ``None``), ``exaggeration`` (the
     display factor used), ``deflection`` (where the drawn deflections come from: "zero",
     "quasi-static", "simulation" or "user"), ``server_pid`` (``None`` without a live server) and
-    :meth:`close` (stops the live server; also a context manager)."""
+    :meth:`close` (stops the live server; also a context manager).
 
-    def __new__(cls, url: str, *, html=None, server=None, exaggeration=1.0, deflection="zero"):
+    Args:
+        url: the viewer's URL.
+        html: the exported page, or ``None`` for a live server.
+        server: the live server, or ``None``.
+        exaggeration: the display factor of the deflections.
+        deflection: where the drawn deflections come from.
+    """
+
+    url: str
+    html: Path | None
+    exaggeration: float
+    deflection: str
+    _server: ServerWindow | None
+
+    def __new__(
+        cls,
+        url: str,
+        *,
+        html: Path | None = None,
+        server: ServerWindow | None = None,
+        exaggeration: float = 1.0,
+        deflection: str = "zero",
+    ) -> View:
         obj = super().__new__(cls, url)
         obj.url = url
         obj.html = html
@@ -52,6 +79,7 @@ class View(str):
 
     @property
     def server_pid(self) -> int | None:
+        """The live server's process id, or ``None``."""
         return self._server.pid if self._server is not None else None
 
     def close(self) -> None:
@@ -59,10 +87,10 @@ class View(str):
         if self._server is not None:
             self._server.close()
 
-    def __enter__(self):
+    def __enter__(self) -> View:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -74,6 +102,12 @@ def open_in_browser(url: str) -> bool:
 
     Console browsers (lynx, w3m, ...), which cannot show WebGL, are skipped, as is a machine
     without any browser (no error).
+
+    Args:
+        url: the page to open.
+
+    Returns:
+        Whether a graphical browser was asked to open it.
     """
     try:
         browser = webbrowser.get()
@@ -84,10 +118,18 @@ def open_in_browser(url: str) -> bool:
     return bool(browser.open(url, new=2))
 
 
-def auto_exaggeration(arm, eps) -> float:
+def auto_exaggeration(arm: Arm, eps: ArrayLike) -> float:
     """Display factor making the tip deflections (their 90th percentile over time and links)
     about 15 % of the longest flexible link, rounded to the nearest 1, 2 or 5 times a power of
-    ten, never below 1."""
+    ten, never below 1.
+
+    Args:
+        arm: the arm.
+        eps: tip displacements of the flexible links (any shape, e.g. (T, F)), m.
+
+    Returns:
+        The display factor (>= 1).
+    """
     peak = float(np.percentile(np.abs(eps), 90)) if np.size(eps) else 0.0
     if peak <= 0 or not arm.flexible:
         return 1.0
@@ -108,7 +150,7 @@ def _next_smaller(x: float) -> float:
     return float(max(decade / 2, 1.0))
 
 
-def _check_hash(arm: Arm, obj, what: str) -> None:
+def _check_hash(arm: Arm, obj: Any, what: str) -> None:
     check = getattr(obj, "check_arm", None)
     if callable(check):
         check(arm)
@@ -116,7 +158,7 @@ def _check_hash(arm: Arm, obj, what: str) -> None:
         arm.check_hash(getattr(obj, "arm_hash", None), what)
 
 
-def _traj(arm, t, q, what: str):
+def _traj(arm: Arm, t: ArrayLike, q: ArrayLike, what: str) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, dtype=float).reshape(-1)
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != arm.n_joints or q.shape[0] != t.size:
@@ -128,12 +170,12 @@ def _traj(arm, t, q, what: str):
     return t, q
 
 
-def _deflection_shape(arm, n: int):
+def _deflection_shape(arm: Arm, n: int) -> tuple[int, ...]:
     nf = len(arm.flexible)
     return (n, nf) if arm.planes_per_link == 1 else (n, nf, 2)
 
 
-def _user_deflection(arm, deflection, n: int) -> DeflectionTrack:
+def _user_deflection(arm: Arm, deflection: Any, n: int) -> DeflectionTrack:
     if isinstance(deflection, DeflectionTrack):
         eps, alpha = deflection.eps, deflection.alpha
     else:
@@ -150,7 +192,7 @@ def _user_deflection(arm, deflection, n: int) -> DeflectionTrack:
     return DeflectionTrack(eps, alpha, "user")
 
 
-def _resample(t_src, values, t_dst):
+def _resample(t_src: np.ndarray, values: ArrayLike, t_dst: np.ndarray) -> np.ndarray:
     values = np.asarray(values, dtype=float)
     flat = values.reshape(len(t_src), -1)
     out = np.zeros((len(t_dst), flat.shape[1]))
@@ -161,14 +203,14 @@ def _resample(t_src, values, t_dst):
 
 def view(
     arm: Arm,
-    plan=None,
-    sim=None,
-    html=None,
+    plan: Plan | None = None,
+    sim: Simulation | None = None,
+    html: str | os.PathLike[str] | None = None,
     open_browser: bool = False,
     exaggeration: float | None = None,
     *,
-    q=None,
-    deflection="auto",
+    q: ArrayLike | None = None,
+    deflection: str | DeflectionTrack | tuple[ArrayLike, ArrayLike] = "auto",
     compensate: bool | None = None,
     at: float | None = None,
     fps: float = 30.0,
@@ -177,22 +219,42 @@ def view(
 ) -> View:
     """Show ``arm`` (at ``q``, playing ``plan`` and/or ``sim``) in meshcat; return its URL.
 
-    html: write a standalone page there (meshcat static export, plays from disk, no server)
-    instead of starting a live server; open_browser: open a browser on it (when a graphical
-    one exists, :func:`open_in_browser`);
-    exaggeration: display factor for deflections (``None``: :func:`auto_exaggeration`, lowered
-    in 1-2-5 steps until the micro can compensate every frame when ``compensate``);
-    deflection: "auto" (see the module docstring), "quasi-static", "none", or user tip
-    deflections ``(eps, alpha)`` with one row per plan sample; compensate: correct the micro
-    joints for the drawn deflection (exactly, :func:`mmm.viewer.scene.compensate_track`) so
-    the tip stays on the path, as the scheme intends (default: True for a plan,
-    False for a simulation, whose joint angles already hold its controller's correction);
-    at: show the moment ``at`` seconds (from the start) paused, instead of playing from the
-    start (the animation stays available in the page's controls); fps: animation frame rate
-    (Hz), lowered so that at most ``max_frames`` frames are recorded;
-    segments: boxes per flexible link.
-
     The live server (``html=None``) runs until ``View.close()`` or interpreter exit.
+
+    Args:
+        arm: the arm.
+        plan: a plan made for ``arm`` (:func:`mmm.plan`), or ``None``.
+        sim: a simulation of ``arm`` (:func:`mmm.simulate`), or ``None``.
+        html: write a standalone page there (meshcat static export, plays from disk, no
+            server) instead of starting a live server.
+        open_browser: open a browser on it (when a graphical one exists,
+            :func:`open_in_browser`).
+        exaggeration: display factor for deflections (``None``: :func:`auto_exaggeration`,
+            lowered in 1-2-5 steps until the micro can compensate every frame when
+            ``compensate``).
+        q: joint angles (n_joints,) rad shown without ``plan`` and ``sim`` (default: the
+            neutral configuration).
+        deflection: "auto" (see the module docstring), "quasi-static", "none", a
+            :class:`~mmm.dynamics.DeflectionTrack`, or user tip deflections ``(eps, alpha)``
+            (m, rad) with one row per plan sample.
+        compensate: correct the micro joints for the drawn deflection (exactly,
+            :func:`mmm.viewer.scene.compensate_track`) so the tip stays on the path, as the
+            scheme intends (default: True for a plan, False for a simulation, whose joint
+            angles already hold its controller's correction).
+        at: show the moment ``at`` seconds (from the start) paused, instead of playing from the
+            start (the animation stays available in the page's controls).
+        fps: animation frame rate (Hz), lowered so that at most ``max_frames`` frames are
+            recorded.
+        max_frames: the most animation frames recorded.
+        segments: boxes per flexible link.
+
+    Returns:
+        The :class:`View`: the page's URL, with the exported page, the exaggeration used, the
+        source of the drawn deflections and the live server.
+
+    Raises:
+        InputError: malformed joint angles, deflections, exaggeration or ``at``.
+        ArmMismatchError: ``plan`` or ``sim`` made for another arm.
     """
     if plan is not None:
         _check_hash(arm, plan, "plan")
@@ -243,7 +305,7 @@ def view(
             f"deflections have shapes {source.eps.shape}, {source.alpha.shape}; expected {shape}"
         )
     auto = exaggeration is None
-    if auto:
+    if exaggeration is None:
         exaggeration = auto_exaggeration(arm, source.eps)
     exaggeration = float(exaggeration)
     if not np.isfinite(exaggeration) or exaggeration < 0:
@@ -308,14 +370,13 @@ def view(
     scene = build_scene(
         arm, frames, fps=fps, segments=segments, title=title, pose_frame=pose, play=at is None
     )
-    common = dict(exaggeration=exaggeration, deflection=source.source)
     if html is not None:
         out = Path(html)
         out.write_text(scene.window.get_scene())
         url = out.resolve().as_uri()
         if open_browser:
             open_in_browser(url)
-        return View(url, html=out, **common)
+        return View(url, html=out, exaggeration=exaggeration, deflection=source.source)
     server = ServerWindow()
     try:
         server.replay(scene.window.commands)
@@ -324,4 +385,4 @@ def view(
         raise
     if open_browser:
         open_in_browser(server.web_url)
-    return View(server.web_url, server=server, **common)
+    return View(server.web_url, server=server, exaggeration=exaggeration, deflection=source.source)

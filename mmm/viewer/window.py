@@ -15,7 +15,9 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import IO, Any, cast
 
 import umsgpack
 
@@ -59,23 +61,23 @@ def _command_js(data: bytes) -> str:
     )
 
 
-class _Node(dict):
+class _Node(dict[str, "_Node"]):
     __slots__ = ("animation", "object", "properties", "transform")
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__()
-        self.object = None
-        self.properties = []
-        self.transform = None
-        self.animation = None
+        self.object: bytes | None = None
+        self.properties: list[bytes] = []
+        self.transform: bytes | None = None
+        self.animation: bytes | None = None
 
-    def find(self, path):
+    def find(self, path: Sequence[str]) -> _Node:
         node = self
         for part in path:
             node = node.setdefault(part, _Node())
         return node
 
-    def walk(self):
+    def walk(self) -> Iterator[_Node]:
         yield self
         for child in self.values():
             yield from child.walk()
@@ -85,16 +87,25 @@ class RecordingWindow:
     """An in-process meshcat window: records commands like meshcat's server does.
 
     ``commands`` keeps every raw message in order (to replay into a live server).
+
+    Args:
+        title: the title of the exported page.
     """
 
     web_url = ""
 
-    def __init__(self, title: str = "mmm"):
+    def __init__(self, title: str = "mmm") -> None:
         self.title = title
         self.tree = _Node()
         self.commands: list[tuple[bytes, bytes, bytes]] = []
 
-    def send(self, command) -> None:
+    def send(self, command: Any) -> None:
+        """Record a meshcat command and apply it to the scene tree.
+
+        Args:
+            command: a ``meshcat.commands`` object (``set_object``, ``set_transform``,
+                ``set_property``, ``set_animation`` or ``delete``).
+        """
         data = command.lower()
         frames = (data["type"].encode(), data["path"].encode(), umsgpack.packb(data))
         self.commands.append(frames)
@@ -118,7 +129,11 @@ class RecordingWindow:
                 self.tree = _Node()
 
     def get_scene(self) -> str:
-        """The standalone HTML page of the scene (meshcat's static export)."""
+        """The standalone HTML page of the scene (meshcat's static export).
+
+        Returns:
+            The page's HTML text (it embeds meshcat's viewer script and the scene).
+        """
         parts = []
         for node in self.tree.walk():
             if node.object is not None:
@@ -130,13 +145,18 @@ class RecordingWindow:
                 parts.append(_command_js(node.animation))
         return _HTML.format(title=self.title, mainminjs=_viewer_js(), commands="".join(parts))
 
-    def open(self):  # pragma: no cover - there is nothing to open
+    def open(self) -> RecordingWindow:  # pragma: no cover - there is nothing to open
+        """Nothing to open (meshcat's window interface).
+
+        Returns:
+            This window.
+        """
         return self
 
 
 # Strong references: a live viewer stays up when its View is dropped (REPL use), until
 # close() or interpreter exit.
-_LIVE: set = set()
+_LIVE: set[ServerWindow] = set()
 
 
 def _close_all() -> None:
@@ -163,9 +183,15 @@ class ServerWindow:
 
     ``web_url`` is the page to open, ``pid`` the server's process id.  :meth:`close` stops the
     server's whole process group (it is the group leader) and waits for it.
+
+    Args:
+        timeout: seconds to wait for the server's answer to each message.
+
+    Raises:
+        RuntimeError: the server exited before telling its URLs.
     """
 
-    def __init__(self, timeout: float = 20.0):
+    def __init__(self, timeout: float = 20.0) -> None:
         import zmq
 
         env = dict(os.environ)
@@ -185,10 +211,12 @@ class ServerWindow:
         )
         self.pid = self.proc.pid
         _LIVE.add(self)
+        stdout = cast("IO[bytes]", self.proc.stdout)  # stdout=PIPE: never None
         try:
-            zmq_url = web_url = None
+            zmq_url: str | None = None
+            web_url: str | None = None
             while zmq_url is None or web_url is None:
-                line = self.proc.stdout.readline().decode().strip()
+                line = stdout.readline().decode().strip()
                 if not line and self.proc.poll() is not None:
                     raise RuntimeError(
                         f"the meshcat server exited with status {self.proc.returncode}"
@@ -198,7 +226,8 @@ class ServerWindow:
                 elif line.startswith("web_url="):
                     web_url = line.split("=", 1)[1]
             self.zmq_url, self.web_url = zmq_url, web_url
-            self._ctx = zmq.Context.instance()
+            # pyzmq's generic Context/Socket types are not needed here (sockets close to None)
+            self._ctx: Any = zmq.Context.instance()
             self.socket = self._ctx.socket(zmq.REQ)
             self.socket.setsockopt(zmq.LINGER, 0)
             self.socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
@@ -207,18 +236,28 @@ class ServerWindow:
             self.close()
             raise
 
-    def replay(self, commands) -> None:
-        """Send recorded ``(type, path, data)`` messages to the server, in order."""
+    def replay(self, commands: Iterable[tuple[bytes, bytes, bytes]]) -> None:
+        """Send recorded messages to the server, in order.
+
+        Args:
+            commands: ``(type, path, data)`` messages, e.g. :attr:`RecordingWindow.commands`.
+        """
         for frames in commands:
             self.socket.send_multipart(list(frames))
             self.socket.recv()
 
-    def send(self, command) -> None:
+    def send(self, command: Any) -> None:
+        """Send one meshcat command to the server.
+
+        Args:
+            command: a ``meshcat.commands`` object.
+        """
         data = command.lower()
         self.replay([(data["type"].encode(), data["path"].encode(), umsgpack.packb(data))])
 
     @property
     def alive(self) -> bool:
+        """Whether the server process is running."""
         return self.proc.poll() is None
 
     def close(self) -> None:
