@@ -31,6 +31,7 @@ from .errors import (
     ComposeError,
     InputError,
     InternalError,
+    LimitError,
     MissingFileError,
     MmmError,
     ModelError,
@@ -42,6 +43,7 @@ from .errors import (
     SingularityWarning,
     UnreachableError,
     UrdfError,
+    ValidityWarning,
 )
 from .kinematics import (
     Arm,
@@ -79,6 +81,7 @@ __all__ = [
     "Jacobians",
     "JointInfo",
     "JointSpec",
+    "LimitError",
     "MissingFileError",
     "MmmError",
     "ModelError",
@@ -96,6 +99,7 @@ __all__ = [
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
+    "ValidityWarning",
     "View",
     "Workspace",
     "__version__",

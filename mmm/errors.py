@@ -18,6 +18,7 @@ __all__ = [
     "ComposeError",
     "InputError",
     "InternalError",
+    "LimitError",
     "MissingFileError",
     "MmmError",
     "ModelError",
@@ -29,6 +30,7 @@ __all__ = [
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
+    "ValidityWarning",
     "not_positive_definite",
 ]
 
@@ -111,6 +113,35 @@ class PlanFileError(MmmError, ValueError):
     """A plan file that cannot be written or read (unknown extension, malformed content)."""
 
 
+class LimitError(MmmError, ValueError):
+    """A plan that breaks a joint velocity or acceleration limit.
+
+    Attributes: ``joint`` (its name), ``kind`` ("velocity" or "acceleration"), ``time`` (s),
+    ``value`` and ``limit`` (rad/s or rad/s^2; m/s, m/s^2 for prismatic joints) of the worst
+    violation, and ``minimum_duration`` (s): the shortest duration of the same time law that
+    respects every limit (``None`` when unknown).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        joint: str = "",
+        kind: str = "",
+        time: float = 0.0,
+        value: float = 0.0,
+        limit: float = 0.0,
+        minimum_duration: float | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.joint = joint
+        self.kind = kind
+        self.time = time
+        self.value = value
+        self.limit = limit
+        self.minimum_duration = minimum_duration
+
+
 class ArmMismatchError(MmmError, ValueError):
     """A plan, simulation, model or file made for another arm than the one given."""
 
@@ -142,6 +173,11 @@ class BrowserError(MmmError, RuntimeError):
 
 class SingularityWarning(UserWarning):
     """A damped inverse was used because a Jacobian was (nearly) singular."""
+
+
+class ValidityWarning(UserWarning):
+    """A simulation left the range in which its model holds (large deflection, divergence);
+    its result is marked invalid (``Simulation.valid`` is False)."""
 
 
 def not_positive_definite(x: Any) -> ModelError:

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from .errors import PathError, UnreachableError
 
-__all__ = ["Path", "check_reachable", "circle", "line", "waypoints"]
+__all__ = ["Path", "check_reachable", "circle", "line", "random_circles", "waypoints"]
 
 
 class _Reachable(Protocol):
@@ -303,3 +303,70 @@ def check_reachable(arm: _ArmLike, path: Path) -> None:
             index=i,
             missing=float(miss[i]),
         )
+
+
+def random_circles(
+    arm: _ArmLike,
+    count: int,
+    rng: np.random.Generator | int,
+    radius: tuple[float, float] = (0.1, 0.25),
+    samples: int = 120,
+    duration: float = 4.0,
+    margin: float = 0.02,
+) -> list[Path]:
+    """A seeded family of reachable circles (one turn each) for studies and tests.
+
+    Each circle's radius is uniform in ``radius`` (m); its centre is uniform (by area) in the
+    part of the workspace annulus (shell) where the whole circle stays at least ``margin`` (m)
+    inside the reachable set; its start is at a uniform angle.  Spatial arms get a uniformly
+    random plane (normal).
+
+    Args:
+        arm: an :class:`mmm.Arm` (its :meth:`~mmm.Arm.workspace` and ``task_dim`` are used).
+        count: how many circles.
+        rng: a :class:`numpy.random.Generator` or a seed.
+        radius: (min, max) circle radius, m.
+        samples: samples per circle.
+        duration: seconds per circle.
+        margin: clearance from the workspace boundary, m.
+
+    Returns:
+        ``count`` circles (:func:`circle`), each reachable (:func:`check_reachable` passes).
+
+    Raises:
+        PathError: the workspace has no room for a circle of that radius.
+    """
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    r_lo, r_hi = (float(radius[0]), float(radius[1]))
+    if not (0 < r_lo <= r_hi):
+        raise PathError(f"radius = {radius!r}; expected (min, max) with 0 < min <= max (m)")
+    ws = arm.workspace()
+    out = []
+    for _ in range(int(count)):
+        r = float(gen.uniform(r_lo, r_hi))
+        d_lo = ws.r_min + r + margin
+        d_hi = ws.r_max - r - margin
+        if d_hi <= max(d_lo, 0.0):
+            raise PathError(
+                f"no circle of radius {r:.3g} m fits the workspace [{ws.r_min:.4g}, "
+                f"{ws.r_max:.4g}] m of arm {getattr(arm, 'name', '?')!r} with margin {margin} m"
+            )
+        d_lo = max(d_lo, 0.0)
+        base = np.asarray(ws.base, dtype=float)
+        if arm.task_dim == 2:
+            d = float(np.sqrt(gen.uniform(d_lo**2, d_hi**2)))
+            phi = gen.uniform(-np.pi, np.pi)
+            centre = base + d * np.array([np.cos(phi), np.sin(phi)])
+            a = gen.uniform(-np.pi, np.pi)
+            start = centre + r * np.array([np.cos(a), np.sin(a)])
+            out.append(circle(centre, start, samples=samples, duration=duration))
+        else:
+            d = float(np.cbrt(gen.uniform(d_lo**3, d_hi**3)))
+            u = gen.normal(size=3)
+            centre = base + d * u / np.linalg.norm(u)
+            n = gen.normal(size=3)
+            n /= np.linalg.norm(n)
+            e = np.cross(n, gen.normal(size=3))
+            e /= np.linalg.norm(e)
+            out.append(circle(centre, centre + r * e, samples=samples, duration=duration, normal=n))
+    return out
