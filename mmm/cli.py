@@ -24,9 +24,11 @@ from ._version import __version__
 from .dynamics import natural_frequencies
 from .errors import InputError, InternalError, MissingFileError, MmmError
 from .kinematics import load
-from .planner import Plan, plan_baseline
+from .planner import OPTIMIZERS, Plan, plan_baseline
 from .planner import plan as make_plan
+from .planner.timing import DEFAULT_MAX_ACCELERATION
 from .simulation import Simulation, simulate
+from .simulation.validity import MODES as VALIDITY_MODES
 from .viewer import view
 
 if TYPE_CHECKING:
@@ -206,8 +208,9 @@ def _make_path(args: argparse.Namespace) -> TaskPath:
             args.circle,
             args.start,
             samples=args.samples,
-            duration=args.duration,
+            duration=_path_duration(args),
             turns=args.turns,
+            time_law=args.time_law,
         )
     if args.line is not None:
         if len(args.line) not in (4, 6):
@@ -216,10 +219,36 @@ def _make_path(args: argparse.Namespace) -> TaskPath:
             )
         h = len(args.line) // 2
         return paths.line(
-            args.line[:h], args.line[h:], samples=args.samples, duration=args.duration
+            args.line[:h],
+            args.line[h:],
+            samples=args.samples,
+            duration=_path_duration(args),
+            time_law=args.time_law,
         )
     pts = _read_waypoints(args.waypoints)
-    return paths.waypoints(pts, samples=args.samples, duration=args.duration)
+    return paths.waypoints(
+        pts, samples=args.samples, duration=_path_duration(args), time_law=args.time_law
+    )
+
+
+def _duration(text: str) -> float | str:
+    """``--duration``: seconds (> 0) or ``auto``."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid duration {text!r}: expected seconds > 0 or 'auto'"
+        ) from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"invalid duration {text!r}: expected seconds > 0")
+    return value
+
+
+def _path_duration(args: argparse.Namespace) -> float:
+    """The duration the path is built with (``auto``: built with 4 s, then retimed by plan)."""
+    return 4.0 if args.duration == "auto" else float(args.duration)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -250,6 +279,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
             optimizer=args.optimizer,
             # mmm.plan calls progress(done, total) per sample
             progress=None if args.quiet else progress,
+            duration="auto" if args.duration == "auto" else None,
+            max_velocity=args.max_velocity,
+            max_acceleration=args.max_acceleration,
+            check_limits=not args.no_limit_check,
         )
     else:
         plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
@@ -293,12 +326,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         integrator=args.integrator,
         duration=args.duration,
         extend="hold" if args.hold else None,
+        validity=args.validity,
+        feedforward=args.feedforward,
     )
     out = Path(args.out)
     sim.save(out)
     progress.done(
         f": tip error rms {sim.tip_error_rms * 1e3:.4g} mm, max {sim.tip_error_max * 1e3:.4g} mm"
     )
+    _say(args, f"validity: {sim.validity.get('message', 'not checked')}")
     _say(args, f"wrote {out}")
     return 0
 
@@ -503,13 +539,52 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="samples along the path (default 120; waypoints: as given)",
     )
-    g.add_argument("--duration", type=float, default=4.0, help="path duration, s (default 4)")
+    g.add_argument(
+        "--duration",
+        type=_duration,
+        default=4.0,
+        metavar="SECONDS|auto",
+        help="path duration in seconds (default 4), or 'auto': the shortest that respects the "
+        "joint limits",
+    )
+    g.add_argument(
+        "--time-law",
+        choices=paths.TIME_LAWS,
+        default="s-curve",
+        help="how the samples are placed along the path in time (default s-curve: the motion "
+        "starts and ends at rest)",
+    )
     o = p.add_argument_group("planner")
     o.add_argument("--a1", type=float, default=1.0, help="weight of compensability Ic")
     o.add_argument("--a2", type=float, default=1.0, help="weight of energy Ie")
     o.add_argument("--lam", type=float, default=2.5, help="energy scale lambda of eq. (33)")
     o.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    o.add_argument("--optimizer", default="ga", help="division-point optimiser (default ga)")
+    o.add_argument(
+        "--optimizer",
+        choices=OPTIMIZERS,
+        default="path",
+        help="division-point optimiser (default %(default)s)",
+    )
+    lim = p.add_argument_group("joint limits (checked on the planned motion)")
+    lim.add_argument(
+        "--max-velocity",
+        type=float,
+        default=None,
+        metavar="RAD_S",
+        help="joint velocity limit for every joint, rad/s (default: the URDF's <limit velocity>)",
+    )
+    lim.add_argument(
+        "--max-acceleration",
+        type=float,
+        default=DEFAULT_MAX_ACCELERATION,
+        metavar="RAD_S2",
+        help="joint acceleration limit for every joint, rad/s^2 (default %(default)g)",
+    )
+    lim.add_argument(
+        "--no-limit-check",
+        action="store_true",
+        help="write the plan even when it breaks a joint limit",
+    )
     o.add_argument(
         "--strategy",
         choices=("full", "fixed", "tip"),
@@ -545,6 +620,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--hold",
         action="store_true",
         help="past the plan's last sample, hold its configuration (needed for a longer --duration)",
+    )
+    p.add_argument(
+        "--validity",
+        choices=VALIDITY_MODES,
+        default="error",
+        help="when a link leaves the model's small-deflection range: error (default: exit 2 "
+        "saying when and how far), warn (write the simulation, marked invalid) or off",
+    )
+    p.add_argument(
+        "--feedforward",
+        action="store_true",
+        help="add the model's predicted deflection as feed-forward of the micro correction",
     )
     p.add_argument("--out", required=True, metavar="FILE", help="output simulation (.npz)")
     p.set_defaults(func=cmd_simulate)

@@ -294,6 +294,10 @@ def build_description(
                 lo = -np.inf
             if not np.isfinite(hi) or hi > 1e10:
                 hi = np.inf
+        # Pinocchio: inf without <limit velocity>, 0 for velocity="0" (URDF for "unlimited")
+        vmax = float(model.velocityLimit[jm.idx_v])
+        if not np.isfinite(vmax) or vmax <= 0 or vmax > 1e10:
+            vmax = np.inf
         js = ann.joints.get(model.names[jid])
         chain.append(
             JointInfo(
@@ -307,6 +311,7 @@ def build_description(
                 cost=js.cost if js else 1.0,
                 weight=js.weight if js else 1.0,
                 axis_local=axis,
+                velocity_limit=vmax,
             )
         )
         world_axes.append(data.oMi[jid].rotation @ axis)

@@ -38,7 +38,9 @@ class JointInfo:
     """One actuated joint of the chain.
 
     kind: "revolute", "continuous" or "prismatic"; lower/upper: limits (rad or m, +-inf when
-    unbounded); cost: eq. (30); weight: k of eq. (33); axis_local: unit axis in the joint frame.
+    unbounded); cost: eq. (30); weight: k of eq. (33); axis_local: unit axis in the joint frame;
+    velocity_limit: the URDF's ``<limit velocity=...>`` (rad/s, m/s for prismatic joints;
+    ``inf`` when the URDF gives none or 0).
     """
 
     name: str
@@ -51,6 +53,7 @@ class JointInfo:
     cost: float
     weight: float
     axis_local: np.ndarray
+    velocity_limit: float = float("inf")
 
 
 @dataclass(frozen=True)

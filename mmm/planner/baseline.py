@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from ..kinematics import Arm
     from ..paths import Path
 
-__all__ = ["fixed_micro", "tip_division"]
+__all__ = ["fixed_micro", "fixed_micro_search", "tip_division"]
 
 
 def _macro_newton(
@@ -128,6 +128,43 @@ def fixed_micro(arm: Arm, path: Path, q0: ArrayLike) -> tuple[np.ndarray, np.nda
     return q, np.ones((len(path), 2), dtype=int)
 
 
+def fixed_micro_search(arm: Arm, path: Path, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fixed_micro` with the micro held at ``q0``'s micro angles if the macro then reaches
+    the whole path; otherwise at the nearest micro configuration (eq. 33 metric to ``q0``'s)
+    among the stretched micro and a 12-per-joint grid of micro angles that does.
+
+    Args:
+        arm: the arm.
+        path: the task path.
+        q0: joint angles (nq,) rad whose micro part is preferred.
+
+    Returns:
+        ``(q, branches)`` of :func:`fixed_micro`.
+
+    Raises:
+        UnreachableError: no tried micro configuration lets the macro reach every sample.
+    """
+    q0 = np.asarray(q0, dtype=float)
+    micro = arm.micro_idx
+    grid = np.linspace(-np.pi, np.pi, 12, endpoint=False)
+    cands = [q0[micro], np.zeros(len(micro))]
+    if arm.two_link[0] is not None:  # closed form: trying many is cheap
+        mesh = np.stack(np.meshgrid(*([grid] * len(micro)), indexing="ij"), -1).reshape(
+            -1, len(micro)
+        )
+        d = np.sum(arm.weights[micro] * wrap_angle(mesh - q0[micro]) ** 2, axis=1)
+        cands += list(mesh[np.argsort(d, kind="stable")])
+    first_error: UnreachableError | None = None
+    for c in cands:
+        qc = q0.copy()
+        qc[micro] = c
+        try:
+            return fixed_micro(arm, path, qc)
+        except UnreachableError as exc:
+            first_error = first_error or exc
+    raise first_error or UnreachableError("fixed-micro baseline: no micro configuration found")
+
+
 def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Division point on the task point, micro folded; returns (q, branches).
 
@@ -148,7 +185,24 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
     g = arm.reach_geometry
     _, micro = arm.two_link
     q = np.empty((len(path), arm.n_joints))
+    branches = np.tile([branch, 1], (len(path), 1))
     prev = None
+
+    def closest(p, pM):
+        """The split IK of both micro branches nearest (eq. 33 metric) to the previous sample."""
+        best, best_b, best_d = None, 1, np.inf
+        for b in (1, -1):
+            try:
+                sol = arm.ik(p, pM, branch=(branch, b), q_seed=prev)
+            except UnreachableError:
+                continue
+            d = 0.0 if prev is None else float(np.sum(arm.joint_difference(sol.q, prev) ** 2))
+            if d < best_d:
+                best, best_b, best_d = sol.q, b, d
+        if best is None:
+            raise InternalError(f"tip-division baseline: no micro branch reaches {p.tolist()}")
+        return best, best_b
+
     for i, p in enumerate(path.points):
         pM = p.copy()
         v = g.base - p
@@ -161,13 +215,15 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
             # beyond the macro's reach: the nearest point it reaches
             pM = g.base - g.macro_max * u
         if micro is not None and np.linalg.norm(pM - p) < 1e-12:
-            sol = arm.ik(pM + 0.0, pM, branch=(branch, 1), q_seed=prev)  # places the macro
-            qi = sol.q.copy()
-            k1, k2 = micro.joints
-            qi[k1] = 0.0 if prev is None else prev[k1]
+            # folded micro: its first joint as it would be when the micro starts to unfold
+            # outwards (continuous with the samples beyond the macro's reach), the second joint
+            # folded exactly
+            qi, b = closest(p - 1e-4 * u, pM)
+            k2 = micro.joints[1]
             qi[k2] = float(wrap_angle(micro.s2 * (np.pi - micro.beta0)))
         else:
-            qi = arm.ik(p, pM, branch=(branch, 1), q_seed=prev).q
+            qi, b = closest(p, pM)
+        branches[i, 1] = b
         res = float(np.linalg.norm(arm.tip(qi) - p))
         if res > 1e-6:
             raise InternalError(
@@ -175,4 +231,4 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
             )
         q[i] = qi
         prev = qi
-    return q, np.tile([branch, 1], (len(path), 1))
+    return q, branches

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InternalError
+from ..errors import InputError, InternalError
 from ..kinematics import batch_split_ik
 from .objective import Evaluation, Evaluator, Fitness, Previous
 
@@ -195,3 +195,66 @@ class GeneralEvaluator(Evaluator):
             return ev.fitness[inv]
 
         return fitness
+
+    def candidates(
+        self,
+        p: ArrayLike,
+        points: ArrayLike,
+        branches: ArrayLike,
+        seed: ArrayLike | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Configurations and ``Ic`` of arbitrary candidates by batched numeric split IK, one
+        task point per row allowed, without raising on infeasible ones (see
+        :meth:`~mmm.planner.objective.Evaluator.candidates`).
+
+        The same IK as :meth:`evaluate_points`: seeded with ``seed`` (the ``"fast"`` 2-seed
+        search, the solution of the branch closest to ``seed``), or cold (``seed=None``: the
+        ``"coarse"`` seed grid from the neutral configuration).
+
+        Args:
+            p: task point(s), (task_dim,) or (n, task_dim), m.
+            points: division points (n, task_dim), m.
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+            seed: joint vector(s) (n_joints,) or (n, n_joints), rad, or ``None``.
+
+        Returns:
+            ``(q, ic, ok)``: joint angles (n, n_joints) rad, ``Ic`` of eq. (32) (n,) and
+            ``ok`` (n,): the IK converged in the branches within the joint limits (tip
+            residual below 1e-9 m); ``q`` and ``ic`` are ``nan`` where not ``ok``.
+
+        Raises:
+            InputError: arrays of the wrong shape.
+        """
+        arm = self.arm
+        d = arm.task_dim
+        pts = np.asarray(points, dtype=float)
+        br = np.asarray(branches)
+        n = len(pts) if pts.ndim == 2 else -1
+        if pts.ndim != 2 or pts.shape[1] != d or br.shape != (n, 2):
+            raise InputError(
+                f"points {pts.shape} and branches {br.shape}: expected (n, {d}) and (n, 2)"
+            )
+        P = np.asarray(p, dtype=float)
+        if P.shape not in ((d,), (n, d)):
+            raise InputError(f"p has shape {P.shape}; expected ({d},) or ({n}, {d})")
+        if seed is None:
+            q_seed, search = arm.neutral(), "coarse"
+        else:
+            q_seed, search = np.asarray(seed, dtype=float), "fast"
+            if q_seed.shape not in ((arm.n_joints,), (n, arm.n_joints)):
+                raise InputError(
+                    f"seed has shape {q_seed.shape}; expected ({arm.n_joints},) or "
+                    f"({n}, {arm.n_joints})"
+                )
+        q = np.full((n, arm.n_joints), np.nan)
+        ic = np.full(n, np.nan)
+        if n == 0:
+            return q, ic, np.zeros(0, dtype=bool)
+        r = batch_split_ik(arm, np.broadcast_to(P, (n, d)), pts, br, q_seed, search=search)
+        ok = r.ok & (r.residual < 1e-9)
+        q[ok] = r.q[ok]
+        if ok.any():
+            ic[ok] = arm.batch.compensability(r.q[ok])
+        ok &= np.isfinite(ic)
+        q[~ok] = np.nan
+        return q, ic, ok

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import InputError
+
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
@@ -176,3 +178,34 @@ class Evaluator(ABC):
         Returns:
             Joint angles (N, n_joints), rad.
         """
+
+    def candidates(
+        self,
+        p: ArrayLike,
+        points: ArrayLike,
+        branches: ArrayLike,
+        seed: ArrayLike | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Configurations and compensabilities of arbitrary candidates, without raising on
+        infeasible ones (the whole-path optimiser's batch primitive, :mod:`.whole_path`).
+
+        Unlike :meth:`evaluate_points` every row may have its own task point, and the energy
+        term is left to the caller (it needs the neighbouring samples' configurations).
+
+        Args:
+            p: task point(s), (task_dim,) or one per row (n, task_dim), m.
+            points: division points (n, task_dim), m.
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+            seed: joint vector(s) (n_joints,) or (n, n_joints), rad, that seed a numeric IK
+                and pick, among several solutions of a branch, the one closest to it (eq. 33
+                metric); ``None``: a cold start.  A closed-form evaluator ignores it.
+
+        Returns:
+            ``(q, ic, ok)``: joint angles (n, n_joints) rad, ``Ic`` of eq. (32) (n,) and
+            feasibility (n,) bool (both sub-arms reach, IK converged); ``q`` and ``ic`` are
+            ``nan`` where not ``ok``.
+
+        Raises:
+            InputError: this evaluator does not provide candidates, or malformed arguments.
+        """
+        raise InputError(f"{type(self).__name__} does not provide candidates()")

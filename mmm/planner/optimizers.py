@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
 __all__ = ["OPTIMIZERS", "StepResult", "de_step", "ga_step", "grid_step"]
 
-OPTIMIZERS = ("ga", "grid", "de")
+OPTIMIZERS = ("path", "ga", "grid", "de")
 
 #: objective added to (and dominating) an illegal continuous candidate, plus its violation (m)
 PENALTY = 1e3

@@ -10,7 +10,7 @@ and its ``Ie`` against :meth:`mmm.Arm.energy`.
 from __future__ import annotations
 
 import weakref
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -506,3 +506,199 @@ class PlanarEvaluator(Evaluator):
         ic, ie = self.terms(complex(p[0], p[1]), pM, self.sides(branches.T), prev)
         ie = np.zeros_like(ic) if ie is None else lam * ie
         return Evaluation(a2 * ie - a1 * ic, ic, ie)
+
+    #: rows per closed-form batch of :meth:`candidates`
+    CHUNK = 2048
+
+    def _zero_orientations(self) -> np.ndarray:
+        """Conjugated unit relative link orientations at ``q = 0`` (4, 1) complex (cached).
+
+        Link ``k`` (joint ``k`` -> joint ``k + 1``, the last one to the tip) turns with the
+        sum of the joint angles up to ``k``, so its orientation relative to link ``k - 1``
+        turns with joint ``k`` alone: ``q_k = s_k angle(z_k / z_k(0))`` (``s_k`` the axis
+        sense).
+        """
+        z0 = getattr(self, "_z0_conj", None)
+        if z0 is None:
+            ch = self.chain
+            pts = [_c(x) for x in ch.r0] + [_c(ch.tip0)]
+            v = [pts[k + 1] - pts[k] for k in range(4)]
+            z = np.array([v[0]] + [v[k] * np.conj(v[k - 1]) for k in (1, 2, 3)])
+            z0 = (np.conj(z) / np.abs(z))[:, None]
+            self._z0_conj = z0
+        return z0
+
+    def candidates(
+        self,
+        p: ArrayLike,
+        points: ArrayLike,
+        branches: ArrayLike,
+        seed: ArrayLike | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Closed-form configurations and ``Ic`` of arbitrary candidates, one task point per
+        row allowed, without raising on unreachable ones (see
+        :meth:`~mmm.planner.objective.Evaluator.candidates`).
+
+        The same closed form as :meth:`terms` (eqs. 17-18 and 32); the joint angles come
+        from the relative link orientations (:meth:`_zero_orientations`), wrapped into
+        (-pi, pi], equal to :meth:`configurations`.
+
+        Args:
+            p: task point(s), (2,) or (n, 2), m.
+            points: division points (n, 2), m.
+            branches: IK branches (n, 2) (macro, micro), each +1 or -1.
+            seed: ignored (the closed form needs none).
+
+        Returns:
+            ``(q, ic, ok)``: joint angles (n, 4) rad, ``Ic`` (n,), and ``ok`` (n,): both
+            sub-arms reach (eqs. 19-20, 1e-12 m slack) and the division point is not on the
+            task point; ``q`` and ``ic`` are ``nan`` where not ``ok``.
+
+        Raises:
+            InputError: arrays of the wrong shape.
+        """
+        pts = np.asarray(points, dtype=float)
+        br = np.asarray(branches, dtype=float)
+        P = np.asarray(p, dtype=float)
+        n = len(pts) if pts.ndim == 2 else -1
+        if pts.ndim != 2 or pts.shape[1] != 2 or br.shape != (n, 2):
+            raise InputError(
+                f"points {pts.shape} and branches {br.shape}: expected (n, 2) and (n, 2)"
+            )
+        if P.shape not in ((2,), (n, 2)):
+            raise InputError(f"p has shape {P.shape}; expected (2,) or ({n}, 2)")
+        pc = P[..., 0] + 1j * P[..., 1]
+        pm = pts[:, 0] + 1j * pts[:, 1]
+        rm, rM = np.abs(pc - pm), np.abs(pm - self.base)
+        ok = (
+            (rm <= self.am + self.bm + 1e-12)
+            & (rm >= max(abs(self.am - self.bm) - 1e-12, 1e-9))
+            & (rM <= self.a + self.b + 1e-12)
+            & (rM >= max(abs(self.a - self.b) - 1e-12, 1e-9))
+        )
+        pc = np.broadcast_to(pc, pm.shape)
+        sides = self.sides(br.T)
+        ic = np.empty(n)
+        q = np.empty((n, 4))
+        z0 = self._zero_orientations()
+        with np.errstate(all="ignore"):
+            # chunks below OpenBLAS's threading threshold: its threads, once woken by the
+            # (2, 8) x (8, n) products of _ic, spin on and double the CPU time of what follows
+            for i in range(0, n, self.CHUNK):
+                sl = slice(i, i + self.CHUNK)
+                # _geometry broadcasts over an array of task points as over a scalar one
+                B = self._geometry(cast("complex", pc[sl]), pm[sl], sides[:, sl])
+                ic[sl] = self._ic(B)
+                Z = B[1:5] * B[0:4].conj()
+                Z *= z0
+                q[sl] = (self.chain.signs[:, None] * _angle(Z)).T
+        ok &= np.isfinite(ic) & np.isfinite(q).all(axis=1)
+        q[~ok] = np.nan
+        ic = np.where(ok, ic, np.nan)
+        return q, ic, ok
+
+    def macro_configurations(
+        self, points: ArrayLike, branches: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closed-form macro IK alone (eq. 17): the macro joint angles that put the division
+        point on ``points``; they do not depend on the task point.
+
+        Args:
+            points: division points (n, 2), m.
+            branches: macro branches (n,), each +1 or -1.
+
+        Returns:
+            ``(q_macro, ok)``: joints 0 and 1 (n, 2) rad, wrapped into (-pi, pi] (``nan``
+            where not ``ok``), and ``ok`` (n,): within the macro's reach (1e-12 m slack), not
+            on its base.
+        """
+        pts = np.asarray(points, dtype=float)
+        d = pts[..., 0] + 1j * pts[..., 1] - self.base
+        r2 = (d * d.conj()).real
+        rM = np.sqrt(r2)
+        ok = (rM <= self.a + self.b + 1e-12) & (rM >= max(abs(self.a - self.b) - 1e-12, 1e-9))
+        with np.errstate(all="ignore"):
+            u = 0.5 + self.cM / r2
+            h = np.sqrt(np.maximum(self.a**2 / r2 - u * u, 0.0))
+            v1 = d * (u + self.sides(branches) * h)
+            z = np.stack([v1, (d - v1) * v1.conj()]) * self._zero_orientations()[:2]
+            q = (self.chain.signs[:2, None] * _angle(z)).T
+        ok &= np.isfinite(q).all(axis=1)
+        q[~ok] = np.nan
+        return q, ok
+
+    def branch_terms(
+        self, p: ArrayLike, points: ArrayLike
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+        """``Ic`` and the joint angles of all four branch combinations of division points of
+        one task point at once (the lattice DP's batch, :mod:`.whole_path`).
+
+        The closed form of :meth:`candidates`, arranged by what each part depends on: the
+        macro's rows (its IK, ``x = p - elbow``) on the macro branch only, the micro's on the
+        micro branch only, so ``S`` and ``P`` of :meth:`_ic` are computed per sub-arm branch
+        and combined by broadcasting.
+
+        Args:
+            p: the task point (2,), m.
+            points: division points (n, 2), m.
+
+        Returns:
+            ``(ic, (q0, q1, q2, q3), ok)``: ``Ic`` (2, 2, n) indexed by (macro, micro) branch
+            bit (0: +1, 1: -1); the joint angles, rad, wrapped into (-pi, pi], of shapes
+            (2, 1, n), (2, 1, n), (2, 2, n), (1, 2, n) (broadcastable to (2, 2, n)); ``ok``
+            (n,): both sub-arms reach (1e-12 m slack) and the division point is not on ``p``.
+            Entries where not ``ok`` are meaningless.
+        """
+        P = np.asarray(p, dtype=float)
+        pts = np.asarray(points, dtype=float)
+        pc = complex(P[0], P[1])
+        pm = pts[:, 0] + 1j * pts[:, 1]
+        d = pm - self.base
+        dm = pc - pm
+        r2 = (d * d.conj()).real
+        rm2 = (dm * dm.conj()).real
+        rM, rm = np.sqrt(r2), np.sqrt(rm2)
+        ok = (
+            (rm <= self.am + self.bm + 1e-12)
+            & (rm >= max(abs(self.am - self.bm) - 1e-12, 1e-9))
+            & (rM <= self.a + self.b + 1e-12)
+            & (rM >= max(abs(self.a - self.b) - 1e-12, 1e-9))
+        )
+        sides = self.sides(np.array([1.0, -1.0]))
+        z0 = self._zero_orientations()[:, 0]
+        sg = self.chain.signs
+        with np.errstate(all="ignore"):
+            u = 0.5 + self.cM / r2
+            h = np.sqrt(np.maximum(self.a**2 / r2 - u * u, 0.0))
+            v1 = d * (u + sides[:, None, None] * h)  # (2, 1, n)
+            v2 = d - v1
+            um = 0.5 + self.cm / rm2
+            hm = np.sqrt(np.maximum(self.am**2 / rm2 - um * um, 0.0))
+            v3 = dm * (um + sides[None, :, None] * hm)  # (1, 2, n)
+            v4 = dm - v3
+            x = dm + v2
+            rows = {0: np.ones(1), 1: v1, 2: v2, 3: v3, 4: v4, 5: d, 6: dm, 7: x}
+            sq = [
+                sum((self.c2[s, r] * rows[r] * rows[r] for r in rows if self.c2[s, r] != 0), 0j)
+                for s in (0, 1)
+            ]
+            ab = [
+                sum(
+                    (
+                        self.c0[s, r] * (rows[r] * rows[r].conj()).real
+                        for r in rows
+                        if self.c0[s, r]
+                    ),
+                    0.0,
+                )
+                for s in (0, 1)
+            ]
+            det = [a * a - (q * np.conj(q)).real for a, q in zip(ab, sq, strict=True)]
+            tau = ab[0] * ab[1] - (sq[0] * np.conj(sq[1])).real
+            ic = det[1] / (tau + np.sqrt(np.maximum(tau * tau - det[0] * det[1], 0.0)) + 1e-300)
+            ic = np.broadcast_to(ic, (2, 2, len(pm)))
+            q0 = sg[0] * _angle(v1 * z0[0])
+            q1 = sg[1] * _angle(v2 * v1.conj() * z0[1])
+            q2 = sg[2] * _angle(v3 * v2.conj() * z0[2])
+            q3 = sg[3] * _angle(v4 * v3.conj() * z0[3])
+        return ic, (q0, q1, q2, q3), ok

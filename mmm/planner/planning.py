@@ -15,22 +15,29 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InputError, InternalError, UnreachableError
-from ..paths import Path, check_reachable
-from .baseline import fixed_micro, tip_division
+from ..errors import InputError, InternalError
+from ..paths import AT_REST, Path, check_reachable
+from .baseline import fixed_micro, fixed_micro_search, tip_division
 from .evaluators import make_evaluator
 from .ga import GAOptions
 from .optimizers import OPTIMIZERS, de_step, ga_step, grid_step
+from .refine import refine_point
 from .region import division_region
 from .result import Plan
+from .timing import DEFAULT_MAX_ACCELERATION, minimum_duration
+from .timing import check_limits as check_limits_of
+from .whole_path import optimize_path
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from ..kinematics import Arm
-    from .objective import Previous
+    from .objective import Evaluator, Previous
 
-__all__ = ["plan", "plan_baseline"]
+__all__ = ["DEFAULT_SMOOTHNESS", "plan", "plan_baseline"]
+
+#: weight of the division point's squared second difference in the whole-path objective, m^-2
+DEFAULT_SMOOTHNESS = 0.0
 
 _GA_KEYS = (
     "population",
@@ -43,10 +50,12 @@ _GA_KEYS = (
 )
 _COMMON_KEYS = ("bits", "evaluator", "warm_start", "warm_fraction", "first_population")
 _DE_KEYS = ("maxiter", "popsize")
+_PATH_KEYS = ("smoothness", "spacing", "band", "min_step", "max_passes")
 _VALID = {
-    "ga": _COMMON_KEYS + _GA_KEYS,
-    "grid": ("bits", "evaluator"),
-    "de": ("bits", "evaluator", "warm_start", *_DE_KEYS),
+    "path": ("bits", "evaluator", "refine", "first_population", *_PATH_KEYS, *_GA_KEYS),
+    "ga": (*_COMMON_KEYS, *_GA_KEYS, "refine"),
+    "grid": ("bits", "evaluator", "refine"),
+    "de": ("bits", "evaluator", "warm_start", *_DE_KEYS, "refine"),
 }
 
 
@@ -64,8 +73,13 @@ def plan(
     a2: float = 1.0,
     lam: float = 2.5,
     seed: int | np.random.Generator = 0,
-    optimizer: str = "ga",
+    optimizer: str = "path",
     progress: Callable[[int, int], object] | None = None,
+    *,
+    duration: float | str | None = None,
+    max_velocity: float | ArrayLike | None = None,
+    max_acceleration: float | ArrayLike = DEFAULT_MAX_ACCELERATION,
+    check_limits: bool = True,
     **options: Any,
 ) -> Plan:
     """Plan joint trajectories along ``path`` by task space division.
@@ -95,6 +109,15 @@ def plan(
         seed: seed or generator of the optimiser's random numbers.
         optimizer: ``"ga"``, ``"grid"`` or ``"de"``.
         progress: optional ``progress(done, total)`` callback.
+        duration: the plan's duration, s: ``None`` keeps the path's timing; a number retimes
+            the path (same geometry and time law, :meth:`mmm.Path.retimed`); ``"auto"`` picks
+            the shortest duration of the path's time law that respects the limits
+            (:func:`mmm.planner.timing.minimum_duration`).
+        max_velocity: joint velocity limits (rad/s, m/s; scalar or per joint); ``None``: the
+            URDF's ``<limit velocity>`` of each joint.
+        max_acceleration: joint acceleration limits (rad/s^2, m/s^2; scalar or per joint),
+            default :data:`mmm.planner.timing.DEFAULT_MAX_ACCELERATION`.
+        check_limits: raise :class:`~mmm.errors.LimitError` when the plan breaks a limit.
         **options: the optimiser options listed above.
 
     Returns:
@@ -105,7 +128,14 @@ def plan(
         InputError: an argument or option is invalid (unknown optimizer or option, negative
             or non-finite weight, ``a1 = a2 = 0``, ``progress`` not callable).
         UnreachableError: a path sample is out of the arm's reach.
+        LimitError: with ``check_limits``, the plan breaks a joint velocity or acceleration
+            limit (the message names the joint, when, by how much, and the duration that
+            would respect every limit).
     """
+    if not (duration is None or duration == "auto"):
+        if isinstance(duration, bool) or not isinstance(duration, int | float):
+            raise InputError(f"duration = {duration!r}; expected None, 'auto' or seconds > 0")
+        path = path.retimed(float(duration))
     if progress is not None and not callable(progress):
         raise InputError(f"progress = {progress!r}; expected None or a callable(done, total)")
     if optimizer not in OPTIMIZERS:
@@ -129,6 +159,12 @@ def plan(
     first_pop = int(options.get("first_population", max(384, ga_opts.population)))
     ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
     rng = np.random.default_rng(seed)
+    refine = bool(options.get("refine", True))
+    if optimizer == "path":
+        return _plan_whole_path(
+            arm, path, ev, a1, a2, lam, seed, rng, bits, ga_opts, first_pop, refine, options,
+            progress, t_start, (duration, max_velocity, max_acceleration, check_limits),
+        )  # fmt: skip
     N = len(path)
     pM = np.empty((N, arm.task_dim))
     branches = np.empty((N, 2), dtype=int)
@@ -160,13 +196,16 @@ def plan(
                 popsize=options.get("popsize", 15),
                 warm=warm,
             )
-        pM[i], branches[i] = step.point, step.branch
+        point = step.point
+        if refine:  # off-grid: continuous refinement of the division point, same branch
+            point = refine_point(ev, region, point, step.branch, prev, w1, w2, lam).point
+        pM[i], branches[i] = point, step.branch
         best_h.append(step.best_history)
         mean_h.append(step.mean_history)
         evaluations += step.evaluations
-        prev = ev.commit(p, step.point, step.branch, prev)
+        prev = ev.commit(p, point, step.branch, prev)
         solved.append(prev.q)
-        last = (step.point, step.branch)
+        last = (point, step.branch)
         if progress is not None:
             progress(i + 1, N)
     if any(x is None for x in solved):
@@ -182,6 +221,7 @@ def plan(
         "bits": bits,
         "evaluator": type(ev).__name__,
         "warm_start": warm_start,
+        "refine": refine,
         "evaluations": evaluations,
         "planning_time_s": time.perf_counter() - t_start,
         "n_macro": arm.n_macro,
@@ -191,7 +231,88 @@ def plan(
         settings["first_population"] = first_pop
     if optimizer == "de":
         settings.update({k: options.get(k, d) for k, d in (("maxiter", 100), ("popsize", 15))})
+    path = _timed(arm, path, q, duration, max_velocity, max_acceleration, check_limits, settings)
     return _finish(arm, path, q, pM, branches, np.array(best_h), np.array(mean_h), "full", settings)
+
+
+def _plan_whole_path(
+    arm: Arm,
+    path: Path,
+    ev: Evaluator,
+    a1: float,
+    a2: float,
+    lam: float,
+    seed: int | np.random.Generator,
+    rng: np.random.Generator,
+    bits: int,
+    ga_opts: GAOptions,
+    first_pop: int,
+    refine: bool,
+    options: dict[str, Any],
+    progress: Callable[[int, int], object] | None,
+    t_start: float,
+    timing: tuple[Any, Any, Any, bool],
+) -> Plan:
+    """:func:`plan` with ``optimizer="path"``: :func:`~mmm.planner.whole_path.optimize_path`."""
+    kw = {k: options[k] for k in _PATH_KEYS if k in options}
+    kw.setdefault("smoothness", DEFAULT_SMOOTHNESS)
+    sol = optimize_path(
+        ev, path.points, a1, a2, lam, bits, rng, refine=refine, ga_options=ga_opts,
+        first_population=first_pop, **kw,
+    )  # fmt: skip
+    if progress is not None:
+        progress(len(path), len(path))
+    N = len(path)
+    settings: dict[str, Any] = {
+        "a1": a1,
+        "a2": a2,
+        "lam": lam,
+        "seed": seed if isinstance(seed, int) else None,
+        "optimizer": "path",
+        "bits": bits,
+        "evaluator": type(ev).__name__,
+        "refine": refine,
+        **{k: v for k, v in kw.items()},
+        "total_objective": float(sol.total),
+        "planning_time_s": time.perf_counter() - t_start,
+        "n_macro": arm.n_macro,
+    }
+    path = _timed(arm, path, sol.q, *timing, settings)
+    empty = np.zeros((N, 0))
+    return _finish(
+        arm, path, sol.q, sol.division_points, sol.branches, empty, empty, "full", settings
+    )
+
+
+def _timed(
+    arm: Arm,
+    path: Path,
+    q: np.ndarray,
+    duration: float | str | None,
+    max_velocity: float | ArrayLike | None,
+    max_acceleration: float | ArrayLike,
+    check_limits: bool,
+    settings: dict[str, Any],
+) -> Path:
+    """The path with its final timing (``duration="auto"``: the shortest that respects the
+    limits; the sample geometry of a time law does not depend on the duration, so only the
+    times scale), after checking the limits; records the limits in ``settings``."""
+    at_rest = path.time_law in AT_REST
+    if len(path) < 2:  # a single sample has no motion to time
+        settings["limits_checked"] = False
+        return path
+    if duration == "auto":
+        shortest = minimum_duration(arm, path.t, q, at_rest, max_velocity, max_acceleration)
+        if shortest > 0:
+            path = path.retimed(shortest)
+    if check_limits:
+        check_limits_of(arm, path.t, q, at_rest, max_velocity, max_acceleration)
+    settings["duration_s"] = float(path.duration)
+    settings["time_law"] = path.time_law
+    settings["max_velocity"] = None if max_velocity is None else np.asarray(max_velocity).tolist()
+    settings["max_acceleration"] = np.asarray(max_acceleration).tolist()
+    settings["limits_checked"] = bool(check_limits)
+    return path
 
 
 def _finish(
@@ -280,13 +401,9 @@ def plan_baseline(
             q0[arm.micro_idx] = np.asarray(micro_q, dtype=float)
             q, br = fixed_micro(arm, path, q0)
         else:
-            try:
-                q, br = fixed_micro(arm, path, q0)
-            except UnreachableError:
-                # the first sample's micro shape does not let the macro reach the whole path:
-                # hold the micro stretched (all micro angles 0) instead
-                q0[arm.micro_idx] = 0.0
-                q, br = fixed_micro(arm, path, q0)
+            # the first sample's micro shape, or the nearest one that lets the macro reach
+            # the whole path
+            q, br = fixed_micro_search(arm, path, q0)
         br[:] = (1, 1)
     else:
         q, br = tip_division(arm, path)

@@ -13,6 +13,7 @@ import csv
 import io
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any
 
@@ -20,7 +21,8 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import MissingFileError, PlanFileError
-from ..paths import Path
+from ..paths import AT_REST, Path
+from .timing import MotionProfile, motion_profile
 
 if TYPE_CHECKING:
     from os import PathLike
@@ -69,6 +71,11 @@ class Plan:
         strategy: ``"full"``, ``"fixed"`` or ``"tip"``.
         settings: the planner's options.
         mmm_version: version of mmm that made the plan.
+
+    The joint motion between the samples is the cubic spline of
+    :func:`mmm.planner.timing.joint_spline` (at rest at both ends when the path's time law is
+    ``"minimum-jerk"``): :attr:`profile`, :attr:`velocities`, :attr:`peak_velocity`,
+    :attr:`peak_acceleration`.
     """
 
     arm_hash: str
@@ -97,6 +104,38 @@ class Plan:
     def micro_q(self) -> np.ndarray:
         """Micro joint angles (N, m) rad (the last ``n_micro`` columns of ``q``)."""
         return self.q[:, self.settings.get("n_macro", self.q.shape[1] // 2) :]
+
+    @property
+    def at_rest(self) -> bool:
+        """The motion starts and ends at rest: the path's time law is one of
+        :data:`mmm.paths.AT_REST`."""
+        return self.path.params.get("time_law") in AT_REST
+
+    @cached_property
+    def profile(self) -> MotionProfile:
+        """Joint velocities and accelerations of the plan and their peaks between the samples
+        (:func:`mmm.planner.timing.motion_profile`, computed once: do not modify ``q`` or
+        ``path`` afterwards).
+
+        Raises:
+            InputError: the plan has fewer than 2 samples.
+        """
+        return motion_profile(self.path.t, self.q, self.at_rest)
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Joint velocities at the samples (N, nq), rad/s (m/s for prismatic joints)."""
+        return self.profile.qd
+
+    @property
+    def peak_velocity(self) -> np.ndarray:
+        """Max |joint velocity| over the motion (nq,), rad/s (m/s), between samples included."""
+        return self.profile.peak_velocity
+
+    @property
+    def peak_acceleration(self) -> np.ndarray:
+        """Max |joint acceleration| over the motion (nq,), rad/s^2 (m/s^2)."""
+        return self.profile.peak_acceleration
 
     def check_arm(self, arm: Arm) -> None:
         """Raise :class:`~mmm.errors.ArmMismatchError` unless the plan was made for ``arm``.

@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 __all__ = ["STRATEGIES", "run"]
 
 STRATEGIES = ("none", "fixed", "tip", "full")
+#: the label of mmm's own plan in the figure: the whole-path optimiser, s-curve time law
+WHOLE_PATH = "full, whole-path plan"
 
 
 def _path_from_summary(summary: dict[str, Any]) -> Path:
@@ -43,6 +45,7 @@ def _path_from_summary(summary: dict[str, Any]) -> Path:
                 samples=int(spec.get("samples", p.get("samples", 120))),
                 duration=float(p.get("duration", 4.0)),
                 turns=float(p.get("turns", 1.0)),
+                time_law=str(p.get("time_law", "constant")),
             )
         except (KeyError, TypeError, ValueError):
             pass
@@ -79,18 +82,30 @@ def run(
     if arm is None:
         arm = paper_arm()
     if plan is None:
-        plan = make_plan(arm, _path_from_summary(summary), seed=seed)
+        plan = make_plan(
+            arm, _path_from_summary(summary), seed=seed, optimizer="ga", refine=False,
+            check_limits=False,
+        )  # fmt: skip
     sims = {}
     for strategy in STRATEGIES:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SingularityWarning)
             sims[strategy] = simulate(arm, plan, strategy=strategy, seed=seed)
         sims[strategy].save(out / f"sim_{strategy}.npz")
+    # beside the paper's plan, mmm's own: the whole-path plan of the same circle, starting and
+    # ending at rest (s-curve time law)
+    own_path = plan.path.retimed(plan.path.duration, time_law="s-curve")
+    own = make_plan(arm, own_path, seed=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularityWarning)
+        sims[WHOLE_PATH] = simulate(arm, own, strategy="full", seed=seed)
+    sims[WHOLE_PATH].save(out / "sim_full_whole_path.npz")
     _plot(sims, out / "sim_tip_error.png")
     first = sims["full"]
     result = {
         "simulation": {
             "strategies": {s: sims[s].summary() for s in STRATEGIES},
+            "whole_path_full": sims[WHOLE_PATH].summary(),
             "settings": {
                 k: first.settings[k] for k in ("dt", "substeps", "n_segments", "kp", "kd")
             },

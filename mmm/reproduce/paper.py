@@ -116,6 +116,13 @@ def disturbance_test(
     }
 
 
+def _total(arm: Arm, plan: Plan) -> float:
+    """The path's total objective ``sum_k G_k`` (case a weights, ``G_0 = -Ic_0``)."""
+    ic = np.asarray(plan.compensability, dtype=float)
+    ie = np.asarray(plan.energy, dtype=float)
+    return float(-ic[0] + np.sum(ie[1:] - ic[1:]))
+
+
 def _rms(x: Any) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
@@ -367,8 +374,14 @@ def run(
     except UnreachableError as e:
         refusal = {"message": str(e), "index": e.index, "missing_m": e.missing}
     path = reproduction_path(samples=samples, duration=4.0)
-    plans = {c: make_plan(arm, path, a1=a1, a2=a2, lam=2.5, seed=seed, **options)
+    # the paper's method for the paper's figures: its GA on the grid, per sample, the path
+    # sampled uniformly in time, no joint limits
+    paper: dict[str, Any] = {"optimizer": "ga", "refine": False, "check_limits": False}
+    plans = {c: make_plan(arm, path, a1=a1, a2=a2, lam=2.5, seed=seed, **paper, **options)
              for c, (a1, a2) in CASES.items()}  # fmt: skip
+    # beside it, mmm's whole-path plan of the same path (case a), whose total objective the
+    # summary compares with the GA's greedy chain
+    whole = make_plan(arm, path, a1=1.0, a2=1.0, lam=2.5, seed=seed, check_limits=False)
     baselines = {s: plan_baseline(arm, path, s, seed=seed) for s in ("fixed", "tip")}
     subjects = {"fixed": baselines["fixed"], "tip": baselines["tip"], "full": plans["a"]}
     tests = {s: disturbance_test(arm, p) for s, p in subjects.items()}
@@ -418,6 +431,14 @@ def run(
         },
     }
     summary["claims"] = _claims(cases, dist, dist_exact, plans)
+    summary["whole_path"] = {
+        "optimizer": "path",
+        "total_objective": _total(arm, whole),
+        "ga_chain_total_objective": _total(arm, plans["a"]),
+        "mean_Ic": float(np.mean(whole.compensability)),
+        "peak_acceleration_rad_s2": float(np.max(whole.peak_acceleration)),
+        "ga_peak_acceleration_rad_s2": float(np.max(plans["a"].peak_acceleration)),
+    }
     if simulate is None:
         simulate = not quick
     if simulate:

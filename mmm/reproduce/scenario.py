@@ -42,12 +42,16 @@ def paper_arm() -> Arm:
     return load(bundled("paper_4dof.urdf"))
 
 
-def reproduction_path(samples: int = 120, duration: float = 4.0) -> Path:
+def reproduction_path(
+    samples: int = 120, duration: float = 4.0, time_law: str = "constant"
+) -> Path:
     """The reachable variant of the paper's circle, one turn in ``duration`` s.
 
     Args:
         samples: samples along the circle.
         duration: time of the turn, s.
+        time_law: the paper samples its circle uniformly in time (``"constant"``, default, for
+            the paper's figures); mmm's own plans start and end at rest (``"s-curve"``).
 
     Returns:
         The circle :class:`~mmm.paths.Path` of :data:`REPRODUCTION_CIRCLE` (m).
@@ -57,4 +61,5 @@ def reproduction_path(samples: int = 120, duration: float = 4.0) -> Path:
         start=REPRODUCTION_CIRCLE["start"],
         samples=samples,
         duration=duration,
+        time_law=time_law,
     )

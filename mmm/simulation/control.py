@@ -43,6 +43,7 @@ __all__ = [
     "IteratedCompensation",
     "OneStepCompensation",
     "PlanTracking",
+    "SaturatedCompensation",
     "compensation_maps",
     "default_gains",
     "default_rotor_inertia",
@@ -214,6 +215,8 @@ class ControlLaw(ABC):
 
     #: whether :meth:`command` needs the deflection measured at every step
     needs_measurement = True
+    #: torques (T, n_joints) N m added to the computed torque at every step (feed-forward)
+    torque_offset: np.ndarray | None = None
 
     def __init__(self, base: np.ndarray, kpd: np.ndarray, q_plan: np.ndarray) -> None:
         self.base = base
@@ -352,6 +355,45 @@ class OneStepCompensation(ControlLaw):
         return q_ref
 
 
+class SaturatedCompensation(OneStepCompensation):
+    """:class:`OneStepCompensation` with the correction bounded: where the one-step
+    correction ``maps_k delta`` exceeds ``max_correction`` (rad) on a micro joint, the
+    correction and its rate are scaled down together.  For micros that pass near a
+    singularity (the ``"tip"`` strategy folds the micro onto itself), whose damped inverse
+    still asks for large motions the beams would answer with larger deflections."""
+
+    def __init__(self, *args, max_correction: float = 0.3, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.max_correction = float(max_correction)
+        self.corrections = np.zeros((len(self.q_plan), len(self.micro)))
+
+    def command(
+        self, k: int, y: np.ndarray, delta: np.ndarray, rate_extra: np.ndarray
+    ) -> np.ndarray:
+        """``a_cmd`` of :class:`OneStepCompensation` with the correction bounded."""
+        nx2 = self.kpd.shape[1]
+        modal_rate = y[nx2 // 2 + self.n_joints :]
+        c = self.maps[k].dot(delta)
+        scale = 1.0
+        big = float(np.max(np.abs(c))) if c.size else 0.0
+        if big > self.max_correction:
+            scale = self.max_correction / big
+        self.corrections[k] = scale * c
+        a = self.base[k] - self.kpd.dot(y)
+        G = self.G[k]
+        nd = self.n_deflection
+        a = a + scale * (
+            G[:, :nd].dot(delta) + G[:, nd:].dot(np.concatenate((modal_rate, rate_extra)))
+        )
+        return a
+
+    def reference(self, deflections: np.ndarray) -> np.ndarray:
+        """The plan's reference with the (bounded) corrections applied at every step."""
+        q_ref = self.q_plan.copy()
+        q_ref[:, self.micro] += self.corrections
+        return q_ref
+
+
 class FoldedCompensation(OneStepCompensation):
     """:class:`OneStepCompensation` for planar arms with the measurement folded in.
 
@@ -463,7 +505,18 @@ class IteratedCompensation(ControlLaw):
         arm, kp, kd = self.arm, self.gains.kp, self.gains.kd
         q_plan = self.q_plan[k]
         eps, alpha = arm.split_deflection(delta)
-        comp = arm.compensate(q_plan, eps, alpha, iterations=self.iterations, warn=False)
+        # warm start: the previous step's correction (the deflection changes little per step),
+        # so a few Newton steps track the exact compensation
+        start = (
+            None
+            if k == 0
+            else self.q_ref[k - 1][arm.micro_idx]
+            - self.q_plan[k - 1][arm.micro_idx]
+            + q_plan[arm.micro_idx]
+        )
+        comp = arm.compensate(
+            q_plan, eps, alpha, iterations=self.iterations, warn=False, micro_start=start
+        )
         self.q_ref[k] = comp.q
         a_cmd = self.base[k] - self.kpd.dot(y) + kp * (comp.q - q_plan)
         if self.rate_correction:

@@ -43,6 +43,13 @@ class Simulation:
     arm_hash: str
     settings: dict[str, Any] = field(default_factory=dict)
     wall_time: float = 0.0
+    validity: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def valid(self) -> bool:
+        """Whether the run stayed in the model's small-deflection range
+        (:mod:`mmm.simulation.validity`); ``validity["message"]`` says why not."""
+        return bool(self.validity.get("valid", True))
 
     @property
     def tip_error(self) -> np.ndarray:
@@ -128,6 +135,7 @@ class Simulation:
             "arm_hash": self.arm_hash,
             "settings": self.settings,
             "wall_time": self.wall_time,
+            "validity": self.validity,
         }
         np.savez_compressed(filename, meta=np.array(json.dumps(meta)), **arrays)
 

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from scipy.signal import butter, filtfilt
 
 from ..dynamics import (
     FlexibleModel,
@@ -36,7 +37,14 @@ from ..dynamics import (
     measured_deflection,
     segment_tips,
 )
-from ..errors import SimulationError, SingularityWarning
+from ..errors import (
+    InternalError,
+    ModelError,
+    SimulationError,
+    SingularityWarning,
+    ValidityWarning,
+)
+from ..paths import AT_REST
 from ..planner import plan_baseline
 from .control import (
     ComputedTorque,
@@ -46,13 +54,16 @@ from .control import (
     IteratedCompensation,
     OneStepCompensation,
     PlanTracking,
+    SaturatedCompensation,
     compensation_maps,
     default_gains,
     default_rotor_inertia,
 )
 from .disturbance import Disturbance, tip_force_generalized
-from .reference import Reference
+from .reference import SHAPERS, Reference, shaped_times
 from .result import Simulation
+from .validity import MODES as VALIDITY_MODES
+from .validity import ValidityLimits, check_validity
 
 if TYPE_CHECKING:
     from ..kinematics import Arm
@@ -63,6 +74,9 @@ __all__ = ["EXTEND", "INTEGRATORS", "STRATEGIES", "SimulationOptions", "Simulato
 STRATEGIES = ("full", "none", "fixed", "tip")
 EXTEND = ("hold",)
 INTEGRATORS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
+#: low-pass cut-off of the predicted compensation (Hz): the feed-forward carries the motion's
+#: own frequencies, not the links' higher modes
+FEEDFORWARD_CUTOFF_HZ = 5.0
 
 
 @dataclass(frozen=True)
@@ -89,6 +103,27 @@ class SimulationOptions:
         iterations: 1 = the paper's one-step compensation with maps precomputed along the plan;
             > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
         rate_correction: also correct the micro rate by the deflection rate.
+        feedforward: the micro's correction also carries the deflection the model predicts
+            along the plan (one offline run of the same closed loop), with its rate and
+            acceleration, so that the micro does not lag the beams; the measured deflection
+            corrects the prediction's error (``Simulator._feedforward``; measured gains in
+            docs/dynamics.md).
+        max_correction: largest micro correction of the ``"tip"`` strategy (rad): its folded
+            micro is singular by construction, and its damped one-step correction is scaled
+            down where it would exceed this (:class:`~mmm.simulation.control.SaturatedCompensation`).
+        shaping: vibration-aware timing (:mod:`mmm.simulation.reference`): ``"zv"`` or
+            ``"zvd"`` convolves the plan's time law with an input shaper of the arm's first
+            flexural mode (the path is unchanged; the motion lasts half a period or a period
+            longer); ``None`` (default) runs the plan's own timing.
+        shaping_frequency: the mode to shape against, Hz (default: the median over the plan
+            of the model's lowest locked-joint frequency).
+        validity: what the validity monitor (:mod:`mmm.simulation.validity`) does when a link
+            leaves the model's small-deflection range or the state diverges: ``"error"``
+            (default: raise :class:`~mmm.errors.SimulationError` saying when, how far and what
+            to change), ``"warn"`` (finish, issue a :class:`~mmm.errors.ValidityWarning` and
+            mark the result invalid) or ``"off"``; a diverged state always raises.
+        validity_limits: the monitor's :class:`~mmm.simulation.validity.ValidityLimits`
+            (default: 10 % of the link length, 0.2 rad).
         singular_threshold: smallest micro singular value (m/rad) below which the compensation
             uses a damped inverse.
 
@@ -109,6 +144,12 @@ class SimulationOptions:
     iterations: int = 1
     rate_correction: bool = True
     singular_threshold: float = 1e-3
+    feedforward: bool = False
+    max_correction: float = 0.3
+    shaping: str | None = None
+    shaping_frequency: float | None = None
+    validity: str = "error"
+    validity_limits: ValidityLimits | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -127,6 +168,10 @@ class SimulationOptions:
             or self.iterations < 1
         ):
             raise SimulationError(f"iterations = {self.iterations!r}; expected an integer >= 1")
+        if self.shaping is not None and self.shaping not in SHAPERS:
+            raise SimulationError(f"shaping = {self.shaping!r}; valid: {[None, *SHAPERS]}")
+        if self.validity not in VALIDITY_MODES:
+            raise SimulationError(f"validity = {self.validity!r}; valid: {list(VALIDITY_MODES)}")
         if self.extend is not None and self.extend not in EXTEND:
             raise SimulationError(f"extend = {self.extend!r}; valid: {[None, *EXTEND]}")
         if self.duration is not None and not (np.isfinite(self.duration) and self.duration > 0):
@@ -152,6 +197,14 @@ def _gravity_vector(arm: Arm, gravity: Any) -> np.ndarray:
             f"plane, or -z for spatial arms) or a task-space vector of shape ({arm.task_dim},)"
         )
     return arm.from_task(g) if arm.plane is not None else g
+
+
+def _first_mode_hz(fm: FlexibleModel, q_samples: np.ndarray) -> float:
+    """The arm's first flexural frequency along the plan (Hz): the median over five samples of
+    the lowest locked-joint frequency of the model (:meth:`FlexibleModel.natural_frequencies`)."""
+    idx = np.linspace(0, len(q_samples) - 1, 5).round().astype(int)
+    w = [fm.natural_frequencies(q_samples[i])[0] for i in idx]
+    return float(np.median(w) / (2 * np.pi))
 
 
 def _check_plan(arm: Arm, plan: Any) -> None:
@@ -208,14 +261,6 @@ class Simulator:
             )
         if len(t_plan) < 2:
             raise SimulationError("the plan has fewer than 2 samples; nothing to interpolate")
-        span = float(t_plan[-1] - t_plan[0])
-        duration = span if opts.duration is None else float(opts.duration)
-        if duration > span + 1e-9 and opts.extend is None:
-            raise SimulationError(
-                f"duration = {duration:g} s is longer than the plan's time span {span:g} s; "
-                f"pass extend='hold' to hold the last planned configuration, or duration <= "
-                f"{span:g}"
-            )
         gains = opts.gains if opts.gains is not None else default_gains(arm)
         kp = np.broadcast_to(np.asarray(gains.kp, dtype=float), (n,)).copy()
         kd = np.broadcast_to(np.asarray(gains.kd, dtype=float), (n,)).copy()
@@ -232,13 +277,28 @@ class Simulator:
         else:
             arm.check_hash(model.arm.hash, "flexible model")
         model.segments.model.gravity = pin.Motion(g_world, np.zeros(3))
+        time_law = getattr(plan.path, "time_law", None) or "constant"
+        self.shaping_frequency = None
+        if opts.shaping is not None:
+            f = opts.shaping_frequency or _first_mode_hz(model, q_samples)
+            damping = min((fl.damping for fl in arm.flexible), default=0.0)
+            t_plan = shaped_times(t_plan, time_law, opts.shaping, f, damping)
+            self.shaping_frequency = float(f)
+        span = float(t_plan[-1] - t_plan[0])
+        duration = span if opts.duration is None else float(opts.duration)
+        if duration > span + 1e-9 and opts.extend is None:
+            raise SimulationError(
+                f"duration = {duration:g} s is longer than the plan's time span {span:g} s; "
+                f"pass extend='hold' to hold the last planned configuration, or duration <= "
+                f"{span:g}"
+            )
         self.arm, self.plan, self.strategy, self.options = arm, plan, strategy, opts
         self.model = model
         self.gains = Gains(kp, kd)
         self.gravity = g_world
         self.duration = duration
         self.reference = Reference.from_samples(
-            t_plan, q_samples, plan.path.points, opts.dt, duration
+            t_plan, q_samples, plan.path.points, opts.dt, duration, at_rest=time_law in AT_REST
         )
         self.torque = ComputedTorque(arm, model.rotor_inertia, g_world)
         self.disturbance = opts.disturbance or Disturbance()
@@ -253,29 +313,71 @@ class Simulator:
         kpd[np.arange(n), np.arange(n)] = kp
         kpd[np.arange(n), nx + np.arange(n)] = kd
         base = ref.qdd + kd * ref.qd + kp * ref.q
-        if self.strategy not in ("full", "tip"):
+        compensating = self.strategy in ("full", "tip")
+        maps = None
+        if compensating and opts.iterations == 1:
+            maps, was_damped = compensation_maps(arm, ref.q, opts.singular_threshold)
+            if was_damped:
+                warnings.warn(
+                    f"strategy {self.strategy!r}: the micro Jacobian is near singular along "
+                    "the plan; the compensation uses a damped inverse there",
+                    SingularityWarning,
+                    stacklevel=3,
+                )
+        if not compensating:
             return PlanTracking(base, kpd, ref.q)
         C = deflection_map(fm)
         if opts.iterations > 1:
             return IteratedCompensation(
                 base, kpd, ref.q, arm, self.gains, int(opts.iterations), C, opts.rate_correction
             )
-        maps, was_damped = compensation_maps(arm, ref.q, opts.singular_threshold)
-        if was_damped:
-            warnings.warn(
-                f"strategy {self.strategy!r}: the micro Jacobian is near singular along the "
-                "plan; the compensation uses a damped inverse there",
-                SingularityWarning,
-                stacklevel=3,
-            )
-        if self.measure is not None and self.disturbance.deflection is None:
-            return FoldedCompensation(
+        if maps is None:
+            raise InternalError("one-step compensation without its maps")
+        law: ControlLaw
+        if self.strategy == "tip":
+            law = SaturatedCompensation(
+                base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, opts.rate_correction,
+                max_correction=opts.max_correction,
+            )  # fmt: skip
+        elif self.measure is not None and self.disturbance.deflection is None:
+            law = FoldedCompensation(
                 base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, self.measure,
                 opts.rate_correction,
             )  # fmt: skip
-        return OneStepCompensation(
-            base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, opts.rate_correction
+        else:
+            law = OneStepCompensation(
+                base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, opts.rate_correction
+            )
+        if opts.feedforward:
+            law.base = base + self._feedforward(law, maps, C)
+        return law
+
+    def _feedforward(self, law: ControlLaw, maps: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """The feed-forward change of ``base`` (T, n_joints) for ``feedforward=True``.
+
+        The model predicts the deflection along the planned motion by running this closed loop
+        once on the flexible model (the joints are PD-controlled, not prescribed: a prescribed
+        motion bends the links far more than the controlled arm does); the micro's reference
+        then carries the one-step compensation of that prediction, low-passed without phase lag
+        (:data:`FEEDFORWARD_CUTOFF_HZ`), with its rate and acceleration, and the measured
+        deflection corrects only the prediction's error.
+        """
+        micro = self.arm.micro_idx
+        kp, kd = self.gains.kp, self.gains.kd
+        rec = self._integrate(law, progress=False, monitor=False)
+        defl = rec["deflections"]
+        rate = rec["y"][:, self.model.nx + self.arm.n_joints :] @ C.T
+        c = np.einsum("tij,tj->ti", maps, defl)
+        dt = self.options.dt
+        b, a = butter(2, FEEDFORWARD_CUTOFF_HZ * 2 * dt)
+        c0 = filtfilt(b, a, c, axis=0)
+        c1 = np.gradient(c0, dt, axis=0)
+        c2 = np.gradient(c1, dt, axis=0)
+        delta = np.zeros_like(law.base)
+        delta[:, micro] = (
+            kp[micro] * (c0 - c) + kd[micro] * (c1 - np.einsum("tij,tj->ti", maps, rate)) + c2
         )
+        return delta
 
     def _measure(self, y: np.ndarray) -> np.ndarray:
         fm = self.model
@@ -283,19 +385,53 @@ class Simulator:
             return self.measure(y[fm.n_joints : fm.nx])
         return measured_deflection(fm, y[: fm.nx], forward=True)
 
-    def run(self, progress: bool | Callable[[float, float], Any] = False) -> Simulation:
-        """Run the simulation.
+    def _deflection_bound(self) -> np.ndarray:
+        """Per entry of ``[eps; alpha]``: the value beyond which the model does not hold."""
+        arm = self.arm
+        lim = self.options.validity_limits or ValidityLimits()
+        k = arm.planes_per_link
+        eps = np.repeat([lim.deflection_ratio * f.length for f in arm.flexible], k)
+        return np.concatenate([eps, np.full(len(eps), lim.slope)])
 
-        Args:
-            progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+    def _records(self, k: int, rec_y: np.ndarray, rec_defl: np.ndarray, per_step: bool):
+        """The deflections recorded up to step ``k`` (T', n_deflection)."""
+        if per_step:
+            return rec_defl[: k + 1]
+        rows = rec_y[: k + 1, : self.model.nx]
+        rows = rows[np.all(np.isfinite(rows), axis=1)]
+        if self.measure is not None:
+            return self.measure.batch(rows[:, self.model.n_joints :])
+        return np.array([measured_deflection(self.model, x) for x in rows]).reshape(len(rows), -1)
 
-        Returns:
-            The :class:`~mmm.simulation.result.Simulation`.
+    def _verdict(self, k: int, rec_y: np.ndarray, rec_defl: np.ndarray, per_step: bool):
+        defl = self._records(k, rec_y, rec_defl, per_step)
+        t = self.reference.t[: len(defl)]
+        return check_validity(self.arm, t, defl, self.options.validity_limits, self.duration)
 
-        Raises:
-            SimulationError: the run diverged, or a disturbance has the wrong shape.
-        """
-        arm, fm, opts, ref, law = self.arm, self.model, self.options, self.reference, self.law
+    def _diverged(self, k: int, rec_y: np.ndarray, rec_defl: np.ndarray, per_step: bool):
+        """Raise the error of a run that left the model (non-finite state, or a mass matrix
+        that stopped being positive definite), with what the monitor saw up to then."""
+        verdict = self._verdict(k, rec_y, rec_defl, per_step)
+        seen = verdict.message if not verdict.valid else (
+            "no link had left the small-deflection range before; reduce dt or the gains, or "
+            "raise substeps"
+        )  # fmt: skip
+        raise SimulationError(
+            f"the simulation diverged at t = {self.reference.t[k]:.4g} s (the flexible model's "
+            f"state left its range); {seen}"
+        )
+
+    def _integrate(
+        self,
+        law: ControlLaw,
+        progress: bool | Callable[[float, float], Any] = False,
+        monitor: bool = True,
+    ) -> dict[str, Any]:
+        """The closed loop of ``law`` over the reference: the records of the run (state ``y``
+        (T, 2 nx), torques, deflections (T, n_deflection), tip offsets of an injected
+        deflection, wall time).  ``monitor``: stop early when the validity monitor fires."""
+        arm, fm, opts, ref = self.arm, self.model, self.options, self.reference
+        offset = law.torque_offset
         n, nx, nd = arm.n_joints, fm.nx, arm.n_deflection
         t = ref.t
         T = len(t)
@@ -312,6 +448,9 @@ class Simulator:
         delta = rate_extra = np.zeros(nd)
         extra_prev = rate_extra
         next_report = 0.1
+        # the validity monitor: a cheap in-loop test every 20 steps, the verdict on the records
+        monitor = monitor and opts.validity != "off" and bool(arm.flexible)
+        bound = self._deflection_bound()
         wall0 = time.perf_counter()
         for k in range(T):
             if per_step:
@@ -331,6 +470,8 @@ class Simulator:
                 rec_defl[k] = delta
             a_cmd = law.command(k, y, delta, rate_extra)
             tau = self.torque(y[:n], y[nx : nx + n], a_cmd)
+            if offset is not None:
+                tau = tau + offset[k]
             rec_y[k] = y
             rec_tau[k] = tau
             if k == T - 1:
@@ -340,31 +481,68 @@ class Simulator:
             f_ext = f
             if dist_force is not None:
                 f_ext = f + tip_force_generalized(arm, fm, dist_force, t[k], y[:nx])
-            for _ in range(opts.substeps):
-                y = stepper.step(y, f_ext)
-            if k % 50 == 49 and not np.isfinite(y).all():
-                raise SimulationError(
-                    f"the simulation diverged at t = {t[k]:.4g} s; reduce dt or the gains, or "
-                    "raise substeps"
-                )
+            try:
+                for _ in range(opts.substeps):
+                    y = stepper.step(y, f_ext)
+            except ModelError:
+                self._diverged(k, rec_y, rec_defl, per_step)
+            if k % 20 == 19:
+                if not np.isfinite(y).all():
+                    self._diverged(k, rec_y, rec_defl, per_step)
+                if monitor and np.any(np.abs(self._measure(y)) > bound):
+                    verdict = self._verdict(k, rec_y, rec_defl, per_step)
+                    if opts.validity == "error" and not verdict.valid:
+                        raise SimulationError(verdict.message)
+                    monitor = opts.validity == "error"  # "warn": report once, at the end
             if progress and (k + 1) / T >= next_report and next_report < 0.95:
                 next_report = _report(progress, self.strategy, (k + 1) / T, t[k], next_report)
         if progress:
             _report(progress, self.strategy, 1.0, t[-1], next_report)
         if not np.isfinite(rec_y).all():
-            raise SimulationError(
-                "the simulation diverged; reduce dt or the gains, or raise substeps"
-            )
-        rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
+            self._diverged(T - 1, rec_y, rec_defl, per_step)
+        rec_x = rec_y[:, :nx]
         if not per_step:  # deflections recorded in one batch
             if self.measure is not None:
                 rec_defl = self.measure.batch(rec_x[:, n:])
             else:
                 rec_defl = np.array([measured_deflection(fm, x) for x in rec_x]).reshape(T, nd)
+        return {
+            "y": rec_y,
+            "tau": rec_tau,
+            "deflections": rec_defl,
+            "tip_extra": rec_tip_extra if dist_defl is not None else None,
+            "wall": time.perf_counter() - wall0,
+        }
+
+    def run(self, progress: bool | Callable[[float, float], Any] = False) -> Simulation:
+        """Run the simulation.
+
+        Args:
+            progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+
+        Returns:
+            The :class:`~mmm.simulation.result.Simulation`.
+
+        Raises:
+            SimulationError: the run diverged, left the model's range (with ``validity="error"``),
+                or a disturbance has the wrong shape.
+        """
+        arm, fm, opts, ref, law = self.arm, self.model, self.options, self.reference, self.law
+        n, nx = arm.n_joints, fm.nx
+        t = ref.t
+        T = len(t)
+        rec = self._integrate(law, progress)
+        rec_y, rec_tau, rec_defl = rec["y"], rec["tau"], rec["deflections"]
+        rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
+        validity = check_validity(arm, t, rec_defl, opts.validity_limits, self.duration)
+        if not validity.valid and opts.validity == "error":
+            raise SimulationError(validity.message)
+        if not validity.valid and opts.validity == "warn":
+            warnings.warn(validity.message, ValidityWarning, stacklevel=2)
         rec_tip = segment_tips(fm, rec_x)
-        if dist_defl is not None:
-            rec_tip += rec_tip_extra
-        wall = time.perf_counter() - wall0
+        if rec["tip_extra"] is not None:
+            rec_tip += rec["tip_extra"]
+        wall = rec["wall"]
         nf, kk = len(arm.flexible), arm.planes_per_link
         shape = (T, nf) if kk == 1 else (T, nf, kk)
         settings = {
@@ -376,6 +554,10 @@ class Simulator:
             "kd": self.gains.kd.tolist(),
             "gravity": self.gravity.tolist(),
             "iterations": int(opts.iterations),
+            "feedforward": bool(opts.feedforward),
+            "validity_mode": opts.validity,
+            "shaping": opts.shaping,
+            "shaping_frequency_hz": self.shaping_frequency,
             "extend": opts.extend,
             "n_micro": int(arm.n_micro),
             "plan_strategy": getattr(self.plan, "strategy", None),
@@ -396,6 +578,7 @@ class Simulator:
             arm_hash=arm.hash,
             settings=settings,
             wall_time=wall,
+            validity=validity.to_dict(),
         )
 
 

@@ -40,7 +40,7 @@ def screenshot(
     png: str | os.PathLike[str],
     budget_ms: int = 3000,
     size: Sequence[int] = (1024, 768),
-    timeout: float = 90.0,
+    timeout: float = 30.0,
     chromium: str | None = None,
     attempts: int = 3,
 ) -> Path:

@@ -33,6 +33,14 @@ _HTML = """<!DOCTYPE html>
     </script>
     <script>
       var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+      // every recorded command, applied synchronously and in order while the page loads (no
+      // pending fetch: a headless browser's virtual clock can then settle)
+      function mmmApply(uri) {{
+        var bytes = atob(uri.slice(uri.indexOf(",") + 1));
+        var data = new Uint8Array(bytes.length);
+        for (var i = 0; i < bytes.length; i++) data[i] = bytes.charCodeAt(i);
+        viewer.handle_command_bytearray(data);
+      }}
 {commands}
     </script>
     <style>
@@ -54,10 +62,9 @@ def _viewer_js() -> str:
 
 def _command_js(data: bytes) -> str:
     return (
-        'fetch("data:application/octet-binary;base64,'
+        'mmmApply("data:application/octet-binary;base64,'
         + base64.b64encode(data).decode()
-        + '").then(r => r.arrayBuffer())'
-        + ".then(b => viewer.handle_command_bytearray(new Uint8Array(b)));\n"
+        + '");\n'
     )
 
 

@@ -12,7 +12,7 @@ from mmm.planner import PlanarEvaluator
 from mmm.planner.optimizers import grid_step
 from mmm.planner.region import division_region
 
-FAST = {"generations": 30, "population": 48}
+FAST = {"optimizer": "ga", "generations": 30, "population": 48}
 
 
 @pytest.fixture(scope="module")
@@ -47,10 +47,15 @@ def test_full_plan_kinematics(paper_arm, full, path):
     assert set(np.unique(full.branches)) <= {-1, 1}
     assert np.array_equal(full.t, path.t)
     full.check_arm(paper_arm)
-    # fitness of the chosen point = G at that sample (first: -Ic; then a2 Ie - a1 Ic)
+    # G at each sample (first: -Ic; then a2 Ie - a1 Ic): the off-grid refinement only lowers
+    # the GA's best; without refinement it is the GA's best exactly
     G = full.energy - full.compensability
     G[0] = -full.compensability[0]
-    assert np.allclose(full.fitness_history[:, -1], G, rtol=1e-9, atol=1e-12)
+    assert np.all(G <= full.fitness_history[:, -1] + 1e-12)
+    raw = mmm.plan(paper_arm, path, a1=1.0, a2=1.0, lam=2.5, seed=3, refine=False, **FAST)
+    G = raw.energy - raw.compensability
+    G[0] = -raw.compensability[0]
+    assert np.allclose(raw.fitness_history[:, -1], G, rtol=1e-9, atol=1e-12)
 
 
 def test_first_sample_maximises_compensability(paper_arm, full, path):
@@ -73,9 +78,10 @@ def test_weights_change_the_plan_as_the_paper_says(paper_arm, path):
     """With the exact (grid) optimiser: a1=1, a2=0 maximises Ic at every sample, so no other
     weighting beats it there; ignoring compensability (a1=0) moves the joints least."""
     short = mmm.paths.Path(path.points[:8], path.t[:8], "circle", path.params)
-    comp = mmm.plan(paper_arm, short, a1=1.0, a2=0.0, optimizer="grid", bits=6)
-    energy = mmm.plan(paper_arm, short, a1=0.0, a2=1.0, optimizer="grid", bits=6)
-    both = mmm.plan(paper_arm, short, a1=1.0, a2=1.0, optimizer="grid", bits=6)
+    grid = {"optimizer": "grid", "bits": 6, "check_limits": False}
+    comp = mmm.plan(paper_arm, short, a1=1.0, a2=0.0, **grid)
+    energy = mmm.plan(paper_arm, short, a1=0.0, a2=1.0, **grid)
+    both = mmm.plan(paper_arm, short, a1=1.0, a2=1.0, **grid)
     assert np.all(comp.compensability >= both.compensability - 1e-12)
     assert np.all(comp.compensability >= energy.compensability - 1e-12)
     assert energy.energy.sum() <= both.energy.sum() <= comp.energy.sum()

@@ -65,7 +65,8 @@ def test_disturbance_test_orders(paper_arm):
     """The paper's one-step correction leaves a residual of second order in the deflection;
     the exact (iterated) one none."""
     path = mmm.paths.circle(**reproduce.REPRODUCTION_CIRCLE, samples=8)
-    plan = mmm.plan(paper_arm, path, generations=20, population=48)
+    plan = mmm.plan(paper_arm, path, optimizer="ga", generations=20, population=48,
+                    check_limits=False)  # fmt: skip
     small = reproduce.disturbance_test(paper_arm, plan, amplitude=1e-3)
     large = reproduce.disturbance_test(paper_arm, plan, amplitude=1e-2)
     nz = small["error_before"] > 1e-6

@@ -49,7 +49,10 @@ def arm():
 
 @pytest.fixture(scope="module")
 def plan(arm):
-    path = mmm.paths.circle(center=(0.7, 0.3), start=(0.9, 0.3), samples=60, duration=2.0)
+    # uniform speed, the motion these tolerances were set for (the default is minimum-jerk)
+    path = mmm.paths.circle(
+        center=(0.7, 0.3), start=(0.9, 0.3), samples=60, duration=2.0, time_law="constant"
+    )
     qs, prev = [], None
     for p in path.points:
         s = arm.ik(p, p - np.array([0.22, 0.05]), branch=(1, -1), q_seed=prev)
@@ -138,7 +141,10 @@ def test_tip_force_deflects_the_arm(arm, plan):
 
 
 def test_gravity_sags_the_arm(arm, plan):
-    down = simulate(arm, plan, duration=0.5, strategy="none", gravity=True)
+    # in-plane gravity sags these floppy links by about 10 % of their length: at the edge of
+    # the validity monitor's range, which is not what this test is about
+    with pytest.warns(mmm.ValidityWarning):
+        down = simulate(arm, plan, duration=0.5, strategy="none", gravity=True, validity="warn")
     base = simulate(arm, plan, duration=0.5, strategy="none")
     assert (down.tip[:, 1] - base.tip[:, 1])[-100:].mean() < -1e-4
     with pytest.raises(SimulationError, match="gravity"):

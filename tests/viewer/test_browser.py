@@ -115,9 +115,17 @@ def cli_page(tmp_path_factory):
 
 
 def test_cli_page_renders_the_moving_arm(cli_page, tmp_path):
+    """The page ``mmm view`` writes draws the arm; two moments of its animation differ.  The
+    moments are set explicitly (``--at``, the page paused there), not by letting Chromium's
+    virtual clock play the animation: virtual time is not animation time, and a playing page
+    could keep a loaded machine's Chromium from ever settling."""
     html = cli_page.read_text()
     cam = Camera(html)
-    shots = [screenshot(cli_page, tmp_path / f"t{ms}.png", ms, SIZE) for ms in (700, 2600)]
+    pages = [_moment_page(cli_page.parent / "plan.json", at, tmp_path / f"m{at}.html")
+             for at in (0.7, 1.6)]  # fmt: skip
+    for page in pages:  # the paused pages share the camera of the playing one
+        assert np.allclose(Camera(page.read_text()).shift, cam.shift)
+    shots = [screenshot(page, tmp_path / f"{page.stem}.png", 300, SIZE) for page in pages]
     imgs = [_image(s) for s in shots]
     for img in imgs:
         assert img.shape == (SIZE[1], SIZE[0], 3)
