@@ -15,6 +15,7 @@ __all__ = [
     "AnnotationError",
     "ArmMismatchError",
     "BrowserError",
+    "CompensationWarning",
     "ComposeError",
     "InputError",
     "InternalError",
@@ -169,6 +170,11 @@ class SimulationError(MmmError, ValueError):
 
 class BrowserError(MmmError, RuntimeError):
     """Chromium is missing or failed to render a page."""
+
+
+class CompensationWarning(UserWarning):
+    """The closed loop cancels less than asked: the linearised loop would be unstable with
+    more (``modes="auto"``, :func:`mmm.simulation.select_modes`)."""
 
 
 class SingularityWarning(UserWarning):

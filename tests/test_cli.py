@@ -38,7 +38,7 @@ def plan_file(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "plan.json"
     assert (
         main(
-            ["plan", PAPER, *CIRCLE, "--samples", "30", "--duration", "2", "--out", str(out), "-q"]
+            ["plan", PAPER, *CIRCLE, "--samples", "30", "--duration", "4", "--out", str(out), "-q"]
         )
         == 0
     )
@@ -232,7 +232,7 @@ def test_simulate_writes_a_simulation(plan_file, tmp_path):
 
 def test_simulate_longer_than_the_plan_needs_hold(plan_file, tmp_path, capsys):
     out = tmp_path / "long.npz"
-    argv = ["simulate", PAPER, str(plan_file), "--strategy", "none", "--duration", "2.5"]
+    argv = ["simulate", PAPER, str(plan_file), "--strategy", "none", "--duration", "4.5"]
     assert main([*argv, "--out", str(out), "-q"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("mmm: error:") and "extend" in err and len(err.splitlines()) == 1
@@ -240,7 +240,7 @@ def test_simulate_longer_than_the_plan_needs_hold(plan_file, tmp_path, capsys):
     assert main([*argv, "--hold", "--out", str(out), "-q"]) == 0
     from mmm.simulation import Simulation
 
-    assert Simulation.load(out).t[-1] == pytest.approx(2.5)
+    assert Simulation.load(out).t[-1] == pytest.approx(4.5)
 
 
 # --------------------------------------------------------------------------------- view

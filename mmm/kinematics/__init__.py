@@ -2,7 +2,7 @@
 planar and serial chains, closed-form and numeric split inverse kinematics, reach.
 """
 
-from .arm import Arm, Compensation, Jacobians
+from .arm import Arm, Compensation, Jacobians, NewtonMicro
 from .compensability import compensability_from_jacobians
 from .loading import compose, load
 from .numeric_ik import BatchIK, SubArmSolutions, batch_split_ik, solve_sub_arm, sub_arm_solutions
@@ -20,6 +20,7 @@ __all__ = [
     "Compensation",
     "IKSolution",
     "Jacobians",
+    "NewtonMicro",
     "PlanarChain",
     "PlanarPoints",
     "Reach",

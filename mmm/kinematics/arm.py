@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -42,7 +42,7 @@ from .serial import BatchKinematics, SerialChain
 from .split_ik import IKSolution, split_ik
 from .two_link import TwoLink, two_link_models
 
-__all__ = ["Arm", "Compensation", "Jacobians"]
+__all__ = ["Arm", "Compensation", "Jacobians", "NewtonMicro"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -81,6 +81,25 @@ class Compensation:
     error_before: float
     residual: float
     iterations: int
+    damped: bool
+    sigma_min: float
+
+
+@dataclass(frozen=True)
+class NewtonMicro:
+    """Result of :meth:`Arm.newton_micro`.
+
+    Attributes:
+        q: the joint vector after the steps (only micro entries changed), rad.
+        residual: the deflected tip's distance to the target, m.
+        steps: Newton steps taken.
+        damped: whether a damped inverse was used.
+        sigma_min: smallest micro singular value seen, m/rad (``inf`` without a step).
+    """
+
+    q: np.ndarray
+    residual: float
+    steps: int
     damped: bool
     sigma_min: float
 
@@ -451,6 +470,11 @@ class Arm:
 
     def _deflected_forward(self, q: ArrayLike, delta: np.ndarray) -> None:
         """Forward kinematics of the deflected arm in ``self._ddata``."""
+        self._set_deflection(delta)
+        pin.framesForwardKinematics(self._dmodel, self._ddata, self.to_pin(q))
+
+    def _set_deflection(self, delta: np.ndarray) -> None:
+        """Displace the tip placements of ``self._dmodel`` by the deflection ``delta``."""
         dm = self._dmodel
         for f, frames, (v, w) in zip(
             self.flexible, self._tip_children, self._link_deflections(delta), strict=True
@@ -460,7 +484,6 @@ class Arm:
             dm.jointPlacements[f.tip_joint_id] = X * self.model.jointPlacements[f.tip_joint_id]
             for fid in frames:
                 dm.frames[fid].placement = X * self.model.frames[fid].placement
-        pin.framesForwardKinematics(dm, self._ddata, self.to_pin(q))
 
     def deflected_joint_placements(
         self, q: ArrayLike, eps: ArrayLike | None = None, alpha: ArrayLike | None = None
@@ -712,6 +735,7 @@ class Arm:
         singular_threshold: float = 1e-3,
         micro_start: ArrayLike | None = None,
         warn: bool = True,
+        target: ArrayLike | None = None,
     ) -> Compensation:
         """Correct the micro joints so that the deflected arm's tip returns to ``tip(q)``.
 
@@ -729,6 +753,11 @@ class Arm:
             micro_start: optional starting micro angles (n_micro,) rad for the iteration
                 instead of the one-step correction (a warm start, e.g. the previous frame's).
             warn: issue a :class:`~mmm.errors.SingularityWarning` when damped.
+            target: the task point the deflected tip must reach, (task_dim,) m (default
+                ``tip(q)``).  With ``q`` the macro joints' *measured* angles and ``target``
+                the plan's tip, the micro cancels the macro's tracking error too (the
+                one-step correction is then from ``micro_start`` or ``q``'s micro angles and
+                Newton steps do the rest).
 
         Returns:
             A :class:`Compensation`; only micro entries of ``q`` change.
@@ -745,43 +774,29 @@ class Arm:
                 f"singular_threshold = {singular_threshold!r}; expected a positive number (m/rad)"
             )
         delta = self.stack_deflection(eps, alpha)
-        target = self.tip(q)
+        if target is None:
+            target = self.tip(q)
+        else:
+            target = checked_array(
+                target, (self.task_dim,), "target", " (task point, m)", InputError
+            )
         before = float(np.linalg.norm(self.tip(q, eps, alpha) - target))
         qc = q.copy()
         if micro_start is None:
             inv = damped_pinv(self.jacobians(q).tip_micro, singular_threshold)
             damped, smin = inv.damped, inv.sigma_min
-            qc[self.micro_idx] += -inv.matrix @ (self.deflection_jacobian(q) @ delta)
+            offset = self.deflection_jacobian(q) @ delta + (self.tip(q) - target)
+            qc[self.micro_idx] += -inv.matrix @ offset
         else:
             start = checked_array(
                 micro_start, (self.n_micro,), "micro_start", " (micro angles, rad)", InputError
             )
             qc[self.micro_idx] = start
             damped, smin = False, np.inf
-        residual_vec = self._deflected_tip(qc, delta) - target
-        res = float(np.linalg.norm(residual_vec))
-        steps = 1
-        while steps < iterations and res > tol:
-            Jd = self._task_jacobian(self._dmodel, self._ddata, self.tip_frame_id, self.to_pin(qc))[
-                :, self.micro_idx
-            ]
-            inv = damped_pinv(Jd, singular_threshold)
-            damped |= inv.damped
-            smin = min(smin, inv.sigma_min)
-            dq = inv.matrix @ residual_vec
-            step = 1.0
-            while True:
-                trial = qc.copy()
-                trial[self.micro_idx] -= step * dq
-                r_trial = self._deflected_tip(trial, delta) - target
-                if np.linalg.norm(r_trial) < res or step < 1e-3:
-                    break
-                step *= 0.5
-            steps += 1
-            if np.linalg.norm(r_trial) >= res:
-                break  # no descent: the micro cannot reduce the residual further from here
-            qc, residual_vec = trial, r_trial
-            res = float(np.linalg.norm(residual_vec))
+        newton = self.newton_micro(qc, delta, target, iterations - 1, tol, singular_threshold)
+        qc, res, steps = newton.q, newton.residual, 1 + newton.steps
+        damped |= newton.damped
+        smin = min(smin, newton.sigma_min)
         if damped and warn:
             warnings.warn(
                 f"micro Jacobian near singular (sigma_min = {smin:.3g} m/rad < "
@@ -798,6 +813,86 @@ class Arm:
             damped=bool(damped),
             sigma_min=float(smin),
         )
+
+    def newton_micro(
+        self,
+        q: np.ndarray,
+        delta: np.ndarray,
+        target: np.ndarray,
+        steps: int,
+        tol: float = 1e-12,
+        singular_threshold: float = 1e-3,
+    ) -> NewtonMicro:
+        """Newton steps on the micro joints that bring the deflected tip to ``target``.
+
+        The unchecked inner loop of :meth:`compensate` (also run every few control periods
+        by the closed loop's exact compensation, so it is lean: the deflection is applied to
+        the model once, and each step is one Pinocchio frame Jacobian, which also gives the
+        tip, and one forward pass for the trial).  Each step solves the deflected arm's micro
+        Jacobian (damped below ``singular_threshold``), halving the step while it does not
+        reduce the residual; it stops after ``steps`` steps, below ``tol`` or without descent.
+
+        Args:
+            q: the starting joint vector (n_joints,), rad (macro joints kept).
+            delta: the deflection ``[eps; alpha]`` (n_deflection,), m and rad.
+            target: the task point (task_dim,), m.
+            steps: the most Newton steps (>= 0).
+            tol: tip residual at which to stop, m.
+            singular_threshold: smallest micro singular value (m/rad) before damping.
+
+        Returns:
+            The :class:`NewtonMicro` result.
+        """
+        dm, dd, fid = self._dmodel, self._ddata, self.tip_frame_id
+        to_pin, plane, micro, idx_v = self._fast_to_pin, self.plane, self.micro_idx, self._idx_v
+        self._set_deflection(delta)
+
+        def tip(qv: np.ndarray) -> np.ndarray:
+            pin.forwardKinematics(dm, dd, to_pin(qv))
+            p = pin.updateFramePlacement(dm, dd, fid).translation
+            return plane.T @ p if plane is not None else p.copy()
+
+        qc = np.array(q, dtype=float)
+        residual_vec = tip(qc) - target
+        res = float(np.linalg.norm(residual_vec))
+        done, damped, smin = 0, False, np.inf
+        while done < steps and res > tol:
+            J = pin.computeFrameJacobian(dm, dd, to_pin(qc), fid, _LWA)[:3, idx_v]
+            Jm = (plane.T @ J if plane is not None else J)[:, micro]
+            inv = damped_pinv(Jm, singular_threshold)
+            damped |= inv.damped
+            smin = min(smin, inv.sigma_min)
+            dq = inv.matrix @ residual_vec
+            step = 1.0
+            while True:
+                trial = qc.copy()
+                trial[micro] -= step * dq
+                r_trial = tip(trial) - target
+                if np.linalg.norm(r_trial) < res or step < 1e-3:
+                    break
+                step *= 0.5
+            done += 1
+            if np.linalg.norm(r_trial) >= res:
+                break  # no descent: the micro cannot reduce the residual further from here
+            qc, residual_vec = trial, r_trial
+            res = float(np.linalg.norm(residual_vec))
+        return NewtonMicro(q=qc, residual=res, steps=done, damped=bool(damped), sigma_min=smin)
+
+    @cached_property
+    def _fast_to_pin(self) -> Callable[[np.ndarray], np.ndarray]:
+        """Unchecked :meth:`to_pin` in few numpy calls: ``q0 + P [cos q; sin q; q]``."""
+        n = self.n_joints
+        q0 = self._q_neutral_pin.copy()
+        P = np.zeros((self.model.nq, 3 * n))
+        for i, jt in enumerate(self.joints):
+            if jt.kind == "continuous":
+                q0[jt.idx_q : jt.idx_q + 2] = 0.0
+                P[jt.idx_q, i] = 1.0
+                P[jt.idx_q + 1, n + i] = 1.0
+            else:
+                q0[jt.idx_q] = 0.0
+                P[jt.idx_q, 2 * n + i] = 1.0
+        return lambda q: q0 + P.dot(np.concatenate((np.cos(q), np.sin(q), q)))
 
     def _deflected_tip(self, q: ArrayLike, delta: np.ndarray) -> np.ndarray:
         self._deflected_forward(q, delta)

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from ..kinematics import Arm
     from ..paths import Path
 
-__all__ = ["fixed_micro", "fixed_micro_search", "tip_division"]
+__all__ = ["REACH_SMOOTHING", "fixed_micro", "fixed_micro_search", "smooth_reach", "tip_division"]
 
 
 def _macro_newton(
@@ -165,11 +165,43 @@ def fixed_micro_search(arm: Arm, path: Path, q0: np.ndarray) -> tuple[np.ndarray
     raise first_error or UnreachableError("fixed-micro baseline: no micro configuration found")
 
 
+#: margin and blend width of the ``tip`` baseline's division distance, as a fraction of the
+#: macro's reach (:func:`smooth_reach`)
+REACH_SMOOTHING = 0.05
+
+
+def smooth_reach(distance: float, reach: float, width: float = REACH_SMOOTHING) -> float:
+    """The ``tip`` baseline's division distance from the macro's base (m): the task point's
+    distance ``d`` up to ``R_s - w``, then a C1 quadratic blend that saturates at
+    ``R_s = R (1 - width)`` from ``d = R_s + w`` on (``w = width R``).
+
+    The macro stays short of straight: a macro that straightens at its reach turns its
+    elbow like ``sqrt(R - d)``, with unbounded joint acceleration where the path crosses it.
+
+    Args:
+        distance: distance of the task point from the macro's base, m.
+        reach: the macro's reach ``R``, m.
+        width: the margin and the blend's half-width as a fraction of ``reach``.
+
+    Returns:
+        The division point's distance from the base, m.
+    """
+    w = width * reach
+    r_s = reach - w
+    if distance <= r_s - w:
+        return float(distance)
+    if distance >= r_s + w:
+        return float(r_s)
+    return float(distance - (distance - (r_s - w)) ** 2 / (4 * w))
+
+
 def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Division point on the task point, micro folded; returns (q, branches).
 
-    Where the micro's inner radius or the macro's reach forbid ``p_M = p``, the division point
-    is the nearest point they allow.
+    Where the micro's inner radius forbids ``p_M = p``, the division point is the nearest
+    point it allows; near and beyond the macro's reach its distance from the base saturates
+    smoothly 5 % short of the reach (:func:`smooth_reach`), so the micro unfolds gradually
+    there and the macro never straightens.
 
     Args:
         arm: the arm.
@@ -206,14 +238,18 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
     for i, p in enumerate(path.points):
         pM = p.copy()
         v = g.base - p
-        nv = np.linalg.norm(v)
+        nv = float(np.linalg.norm(v))
         u = v / nv if nv > 0 else np.eye(arm.task_dim)[0]
         if g.micro_min > 0:
             # as close as possible: on the micro's inner circle, towards the macro base
             pM = p + g.micro_min * u
-        if nv > g.macro_max:
-            # beyond the macro's reach: the nearest point it reaches
-            pM = g.base - g.macro_max * u
+        # (and no further from the task point than the micro reaches)
+        r_M = max(smooth_reach(nv, g.macro_max), nv - g.micro_max)
+        if r_M < nv:
+            # near or beyond the macro's reach: the division point stays short of it,
+            # approached smoothly (a macro that straightens at its reach turns its elbow
+            # with unbounded joint acceleration)
+            pM = g.base - r_M * u
         if micro is not None and np.linalg.norm(pM - p) < 1e-12:
             # folded micro: its first joint as it would be when the micro starts to unfold
             # outwards (continuous with the samples beyond the macro's reach), the second joint

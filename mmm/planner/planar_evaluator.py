@@ -273,8 +273,13 @@ class PlanarEvaluator(Evaluator):
         v3 = dm * (u + sides[1] * h)
         v4 = dm - v3
         rows = {0: np.ones_like(off), 3: v3, 4: v4, 6: dm}  # the p-independent rows of B
-        sq = [sum(self.c2[s, r] * x * x for r, x in rows.items()) for s in (0, 1)]
-        ab = [sum(self.c0[s, r] * (x * x.conj()).real for r, x in rows.items()) for s in (0, 1)]
+        sq: list[np.ndarray] = [
+            np.sum([self.c2[s, r] * x * x for r, x in rows.items()], axis=0) for s in (0, 1)
+        ]
+        ab: list[np.ndarray] = [
+            np.sum([self.c0[s, r] * (x * x.conj()).real for r, x in rows.items()], axis=0)
+            for s in (0, 1)
+        ]
         t = {
             "off": off,
             "neg_branch": (-region.branches_of(np.arange(len(off)))[:, 0]).astype(float),

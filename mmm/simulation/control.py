@@ -15,7 +15,12 @@ with ``q_ref`` the plan's reference, corrected on the micro joints by the compen
 * :class:`OneStepCompensation`: the paper's one step, maps precomputed along the plan;
 * :class:`FoldedCompensation`: the same for planar arms with the measurement folded into the
   law (``a_cmd = base_k - KG_k y + GW_k sin(P y)``: three matrix products per step);
-* :class:`IteratedCompensation`: :meth:`mmm.Arm.compensate` with Newton iterations every step.
+* :class:`SaturatedCompensation`: the one step bounded, for the ``"tip"`` baseline.
+
+The default law of the compensating strategies is
+:class:`~mmm.simulation.compensation.EndpointCompensation` (the micro cancels the macro's
+whole tip error, modal-filtered, exact); the laws here are the paper's, run with
+:meth:`~mmm.simulation.simulator.SimulationOptions.paper`.
 """
 
 from __future__ import annotations
@@ -36,11 +41,11 @@ if TYPE_CHECKING:
     from ..kinematics import Arm
 
 __all__ = [
+    "CompensationMaps",
     "ComputedTorque",
     "ControlLaw",
     "FoldedCompensation",
     "Gains",
-    "IteratedCompensation",
     "OneStepCompensation",
     "PlanTracking",
     "SaturatedCompensation",
@@ -84,14 +89,17 @@ def default_rotor_inertia(arm: Arm, macro: float = 0.02, micro: float = 1e-3) ->
     return J
 
 
-def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 2.0) -> Gains:
+def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 20.0) -> Gains:
     """Critically damped error dynamics ``e'' + 2 w e' + w^2 e = 0``.
 
     Args:
         arm: the arm.
         macro_hz: natural frequency of the macro joints' error dynamics, Hz (about twice the
             arm's first flexural mode, so the loop does not fight the flexible links).
-        micro_hz: the same for the stiff micro joints, Hz.
+        micro_hz: the same for the stiff micro joints, Hz: fast enough to follow the
+            links' first modes (a 2 Hz micro lags the 1 Hz vibration by a fifth of its
+            amplitude); the modal filter of :mod:`mmm.simulation.compensation` keeps the
+            modes it would destabilise out of its correction.
 
     Returns:
         The :class:`Gains`: ``kp = w^2`` (1/s^2) and ``kd = 2 w`` (1/s) per joint (n_joints,).
@@ -101,12 +109,28 @@ def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 2.0) -> Gai
     return Gains(kp=w**2, kd=2 * w)
 
 
-def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> tuple[np.ndarray, bool]:
-    """``-J_m^+ J_defl`` at every control step, shape (T, n_micro, n_deflection).
+@dataclass(frozen=True)
+class CompensationMaps:
+    """The linear compensation maps along a plan (eq. 11 with the sign of docs/design.md).
 
-    The compensation of paper eq. (11) with the sign of docs/design.md.  Damped like
-    :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular value is below
-    ``threshold`` (m/rad); batched with :attr:`mmm.Arm.batch`.
+    Attributes:
+        deflection: ``-J_m^+ J_defl`` (T, n_micro, n_deflection): rad/m on ``eps``, rad/rad
+            on ``alpha``.
+        macro: ``-J_m^+ J_M`` (T, n_micro, n_macro), rad/rad (rad/m on prismatic joints): the
+            micro motion that cancels a macro joint error.
+        damped: whether the micro Jacobian was near singular (damped inverse) at any step.
+    """
+
+    deflection: np.ndarray
+    macro: np.ndarray
+    damped: bool
+
+
+def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> CompensationMaps:
+    """``-J_m^+ J_defl`` and ``-J_m^+ J_M`` at every control step.
+
+    Damped like :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular
+    value is below ``threshold`` (m/rad); batched with :attr:`mmm.Arm.batch`.
 
     Args:
         arm: the arm.
@@ -114,8 +138,7 @@ def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> tuple[n
         threshold: smallest micro singular value (m/rad) below which the inverse is damped.
 
     Returns:
-        The maps (T, n_micro, n_deflection) (rad/m on ``eps``, rad/rad on ``alpha``) and
-        whether any step was damped.
+        The :class:`CompensationMaps`.
     """
     J = arm.batch.tip_jacobian(q_plan)
     Jm = J[..., arm.n_macro :]
@@ -125,7 +148,9 @@ def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> tuple[n
     damp = (sv[..., -1] < threshold) | (not full)
     gains = np.where(damp[..., None], sv / (sv**2 + threshold**2), 1.0 / np.where(sv > 0, sv, 1))
     inv = (np.swapaxes(Vt, -1, -2) * gains[..., None, :]) @ np.swapaxes(U, -1, -2)
-    return -inv @ Jd, bool(damp.any())
+    return CompensationMaps(
+        deflection=-inv @ Jd, macro=-inv @ J[..., : arm.n_macro], damped=bool(damp.any())
+    )
 
 
 def rigid_configuration(arm: Arm, rigid: pin.Model) -> Callable[[np.ndarray], np.ndarray]:
@@ -183,6 +208,19 @@ class ComputedTorque:
         self._identity = rigid.nv == arm.n_joints and np.array_equal(
             self._idx_v, np.arange(arm.n_joints)
         )
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        """The rigid model's joint-space mass matrix with the rotor inertias.
+
+        Args:
+            q: joint angles (n_joints,), rad.
+
+        Returns:
+            ``M_rigid(q)`` (n_joints, n_joints), kg m^2.
+        """
+        M = pin.crba(self.model, self.data, self._to_pin(q))
+        M = np.triu(M) + np.triu(M, 1).T
+        return M[np.ix_(self._idx_v, self._idx_v)]
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, a_cmd: np.ndarray) -> np.ndarray:
         """Joint torques for a commanded joint acceleration.
@@ -455,85 +493,3 @@ class FoldedCompensation(OneStepCompensation):
             ``a_cmd`` (n_joints,), rad/s^2.
         """
         return self.base[k] - self.KG[k].dot(y) + self.GW[k].dot(np.sin(self.Py.dot(y)))
-
-
-class IteratedCompensation(ControlLaw):
-    """:meth:`mmm.Arm.compensate` with ``iterations`` Newton steps at every control step.
-
-    Args:
-        base, kpd, q_plan: as :class:`ControlLaw`.
-        arm: the arm.
-        gains: the PD gains.
-        iterations: Newton steps (> 1).
-        deflection_rate: ``d [eps; alpha] / d delta`` (n_deflection, n_modes).
-        rate_correction: correct the micro rate by ``Kd J_delta d delta/dt``.
-    """
-
-    def __init__(
-        self,
-        base: np.ndarray,
-        kpd: np.ndarray,
-        q_plan: np.ndarray,
-        arm: Arm,
-        gains: Gains,
-        iterations: int,
-        deflection_rate: np.ndarray,
-        rate_correction: bool = True,
-    ) -> None:
-        super().__init__(base, kpd, q_plan)
-        self.arm = arm
-        self.gains = gains
-        self.iterations = iterations
-        self.C = deflection_rate
-        self.rate_correction = rate_correction
-        self.q_ref = q_plan.copy()
-
-    def command(
-        self, k: int, y: np.ndarray, delta: np.ndarray, rate_extra: np.ndarray
-    ) -> np.ndarray:
-        """Track the exact compensation of ``delta`` (recorded for :meth:`reference`).
-
-        Args:
-            k: the control step.
-            y: the flexible model's state ``[x; xd]`` (2 nx,) (rad, m; rad/s, m/s).
-            delta: the measured deflection ``[eps; alpha]`` (n_deflection,) (m, rad).
-            rate_extra: the rate of an injected deflection (n_deflection,) (m/s, rad/s).
-
-        Returns:
-            ``a_cmd`` (n_joints,), rad/s^2.
-        """
-        arm, kp, kd = self.arm, self.gains.kp, self.gains.kd
-        q_plan = self.q_plan[k]
-        eps, alpha = arm.split_deflection(delta)
-        # warm start: the previous step's correction (the deflection changes little per step),
-        # so a few Newton steps track the exact compensation
-        start = (
-            None
-            if k == 0
-            else self.q_ref[k - 1][arm.micro_idx]
-            - self.q_plan[k - 1][arm.micro_idx]
-            + q_plan[arm.micro_idx]
-        )
-        comp = arm.compensate(
-            q_plan, eps, alpha, iterations=self.iterations, warn=False, micro_start=start
-        )
-        self.q_ref[k] = comp.q
-        a_cmd = self.base[k] - self.kpd.dot(y) + kp * (comp.q - q_plan)
-        if self.rate_correction:
-            n = arm.n_joints
-            nx = self.kpd.shape[1] // 2
-            rate = self.C @ y[nx + n :] + rate_extra
-            micro = arm.micro_idx
-            a_cmd[micro] += kd[micro] * (arm.micro_deflection_map(q_plan) @ rate)
-        return a_cmd
-
-    def reference(self, deflections: np.ndarray) -> np.ndarray:
-        """The compensated reference recorded by :meth:`command`.
-
-        Args:
-            deflections: the recorded deflections (T, n_deflection) (not used).
-
-        Returns:
-            ``q_ref`` (T, n_joints), rad.
-        """
-        return self.q_ref

@@ -38,7 +38,7 @@ from ..dynamics import (
     segment_tips,
 )
 from ..errors import (
-    InternalError,
+    CompensationWarning,
     ModelError,
     SimulationError,
     SingularityWarning,
@@ -46,12 +46,13 @@ from ..errors import (
 )
 from ..paths import AT_REST
 from ..planner import plan_baseline
+from .compensation import EndpointCompensation, modal_filters
 from .control import (
+    CompensationMaps,
     ComputedTorque,
     ControlLaw,
     FoldedCompensation,
     Gains,
-    IteratedCompensation,
     OneStepCompensation,
     PlanTracking,
     SaturatedCompensation,
@@ -62,6 +63,7 @@ from .control import (
 from .disturbance import Disturbance, tip_force_generalized
 from .reference import SHAPERS, Reference, shaped_times
 from .result import Simulation
+from .stability import ModeSelection, select_modes
 from .validity import MODES as VALIDITY_MODES
 from .validity import ValidityLimits, check_validity
 
@@ -100,8 +102,18 @@ class SimulationOptions:
             within 1e-6 rad of it in closed loop), ``"rk4"`` (exact RK4, four CRBA + RNEA per
             step) or ``"rk4-frozen-mass"`` (first order; kept for comparison); see
             :mod:`mmm.dynamics.stepping` and docs/dynamics.md.
-        iterations: 1 = the paper's one-step compensation with maps precomputed along the plan;
-            > 1 = :meth:`mmm.Arm.compensate` with Newton iterations every step (slower).
+        iterations: 1 = the linear one-step compensation (paper eq. 11) only; ``k > 1``
+            (default 2) adds ``k - 1`` warm-started Newton steps on the exact deflected
+            kinematics every ``exact_period`` steps (:mod:`mmm.simulation.compensation`).
+        exact_period: control steps between two exact (Newton) updates of the
+            compensation; the remainder is extrapolated linearly in between.
+        macro_error: the micro also cancels the macro joints' tracking error (default; the
+            paper compensates the measured deflection only; never for the ``"tip"``
+            baseline, whose folded micro cannot, and which also runs ``iterations=1``).
+        modes: the locked-joint flexural modes whose deflection the micro cancels:
+            ``"auto"`` (default: the most that keep the linearised loop stable along the
+            plan, :func:`~mmm.simulation.stability.select_modes`), a count, or ``None``
+            for the raw measurement (every mode, as the paper).
         rate_correction: also correct the micro rate by the deflection rate.
         feedforward: the micro's correction also carries the deflection the model predicts
             along the plan (one offline run of the same closed loop), with its rate and
@@ -141,7 +153,10 @@ class SimulationOptions:
     disturbance: Disturbance | None = None
     extend: str | None = None
     integrator: str = "rk4-extrapolated"
-    iterations: int = 1
+    iterations: int = 2
+    exact_period: int = 10
+    macro_error: bool = True
+    modes: int | str | None = "auto"
     rate_correction: bool = True
     singular_threshold: float = 1e-3
     feedforward: bool = False
@@ -168,6 +183,26 @@ class SimulationOptions:
             or self.iterations < 1
         ):
             raise SimulationError(f"iterations = {self.iterations!r}; expected an integer >= 1")
+        if (
+            isinstance(self.exact_period, bool)
+            or int(self.exact_period) != self.exact_period
+            or self.exact_period < 1
+        ):
+            raise SimulationError(
+                f"exact_period = {self.exact_period!r}; expected an integer >= 1 (control steps)"
+            )
+        if not (
+            self.modes is None
+            or self.modes == "auto"
+            or (
+                not isinstance(self.modes, bool)
+                and isinstance(self.modes, int | np.integer)
+                and self.modes >= 0
+            )
+        ):
+            raise SimulationError(
+                f"modes = {self.modes!r}; expected 'auto', None (every mode) or a count >= 0"
+            )
         if self.shaping is not None and self.shaping not in SHAPERS:
             raise SimulationError(f"shaping = {self.shaping!r}; valid: {[None, *SHAPERS]}")
         if self.validity not in VALIDITY_MODES:
@@ -181,6 +216,34 @@ class SimulationOptions:
                 f"singular_threshold = {self.singular_threshold!r}; expected a positive number"
                 " (m/rad)"
             )
+
+    @property
+    def paper_law(self) -> bool:
+        """Whether these options run the paper's law: one-step correction of the raw
+        measured deflection, no macro-error cancelling."""
+        return self.iterations == 1 and not self.macro_error and self.modes is None
+
+    @classmethod
+    def paper(cls, arm: Arm, **changes: Any) -> SimulationOptions:
+        """The paper's compensation (eq. 11): the one-step correction of the measured
+        deflection of every mode, no macro-error cancelling, with the 2 Hz micro gains it is
+        stable with (:func:`~mmm.simulation.control.default_gains`).
+
+        Args:
+            arm: the arm (for the gains).
+            **changes: other fields to set.
+
+        Returns:
+            The options.
+        """
+        fields: dict[str, Any] = {
+            "iterations": 1,
+            "macro_error": False,
+            "modes": None,
+            "gains": default_gains(arm, macro_hz=2.0, micro_hz=2.0),
+        }
+        fields.update(changes)
+        return cls(**fields)
 
 
 def _gravity_vector(arm: Arm, gravity: Any) -> np.ndarray:
@@ -303,6 +366,13 @@ class Simulator:
         self.torque = ComputedTorque(arm, model.rotor_inertia, g_world)
         self.disturbance = opts.disturbance or Disturbance()
         self.measure = PlanarMeasure(model) if model.planar_layout is not None else None
+        self.mode_selection: ModeSelection | None = None
+        # the tip baseline's folded micro can neither cancel the macro's tracking error (its
+        # damped inverse, with gains of hundreds of rad/m, saturates and the loop diverges)
+        # nor take exact corrections (near its singularity the exact correction jumps by
+        # large angles): it runs the linear correction of the deflection only
+        self.macro_error = bool(opts.macro_error) and strategy != "tip"
+        self.iterations = 1 if strategy == "tip" else int(opts.iterations)
         self.law = self._control_law()
 
     def _control_law(self) -> ControlLaw:
@@ -313,44 +383,95 @@ class Simulator:
         kpd[np.arange(n), np.arange(n)] = kp
         kpd[np.arange(n), nx + np.arange(n)] = kd
         base = ref.qdd + kd * ref.qd + kp * ref.q
-        compensating = self.strategy in ("full", "tip")
-        maps = None
-        if compensating and opts.iterations == 1:
-            maps, was_damped = compensation_maps(arm, ref.q, opts.singular_threshold)
-            if was_damped:
-                warnings.warn(
-                    f"strategy {self.strategy!r}: the micro Jacobian is near singular along "
-                    "the plan; the compensation uses a damped inverse there",
-                    SingularityWarning,
-                    stacklevel=3,
-                )
-        if not compensating:
+        if self.strategy not in ("full", "tip"):
             return PlanTracking(base, kpd, ref.q)
-        C = deflection_map(fm)
-        if opts.iterations > 1:
-            return IteratedCompensation(
-                base, kpd, ref.q, arm, self.gains, int(opts.iterations), C, opts.rate_correction
+        maps = compensation_maps(arm, ref.q, opts.singular_threshold)
+        if maps.damped:
+            warnings.warn(
+                f"strategy {self.strategy!r}: the micro Jacobian is near singular along "
+                "the plan; the compensation uses a damped inverse there",
+                SingularityWarning,
+                stacklevel=3,
             )
-        if maps is None:
-            raise InternalError("one-step compensation without its maps")
+        C = deflection_map(fm)
         law: ControlLaw
+        if opts.paper_law:
+            law = self._paper_law(base, kpd, maps, C)
+        else:
+            filters, macro_error = self._modal_filters(maps, C)
+            measure = self.measure if self.disturbance.deflection is None else None
+            law = EndpointCompensation(
+                base, kpd, ref.q, ref.qd, self.gains, arm, maps, filters, C, measure,
+                macro_error=macro_error, iterations=self.iterations,
+                exact_period=int(opts.exact_period),
+                max_correction=opts.max_correction if self.strategy == "tip" else None,
+                singular_threshold=opts.singular_threshold,
+            )  # fmt: skip
+        if opts.feedforward:
+            ff = self._feedforward(law, maps.deflection, C)
+            law.base = base + ff
+            if isinstance(law, EndpointCompensation) and law.folded:
+                law.base_folded = law.base_folded + ff
+        return law
+
+    def _paper_law(
+        self, base: np.ndarray, kpd: np.ndarray, maps: CompensationMaps, C: np.ndarray
+    ) -> ControlLaw:
+        """The paper's one-step law (:meth:`SimulationOptions.paper`)."""
+        arm, opts, ref = self.arm, self.options, self.reference
+        D = maps.deflection
         if self.strategy == "tip":
-            law = SaturatedCompensation(
-                base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, opts.rate_correction,
+            return SaturatedCompensation(
+                base, kpd, ref.q, D, self.gains, C, arm.micro_idx, opts.rate_correction,
                 max_correction=opts.max_correction,
             )  # fmt: skip
-        elif self.measure is not None and self.disturbance.deflection is None:
-            law = FoldedCompensation(
-                base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, self.measure,
+        if self.measure is not None and self.disturbance.deflection is None:
+            return FoldedCompensation(
+                base, kpd, ref.q, D, self.gains, C, arm.micro_idx, self.measure,
                 opts.rate_correction,
             )  # fmt: skip
+        return OneStepCompensation(
+            base, kpd, ref.q, D, self.gains, C, arm.micro_idx, opts.rate_correction
+        )
+
+    def _modal_filters(
+        self, maps: CompensationMaps, C: np.ndarray
+    ) -> tuple[np.ndarray | None, bool]:
+        """The modal filters of the endpoint law (``None``: the raw measurement) and whether
+        it cancels the macro error; with ``modes="auto"`` the
+        :class:`~mmm.simulation.stability.ModeSelection` is kept in ``self.mode_selection``."""
+        fm, opts, ref = self.model, self.options, self.reference
+        if opts.modes is None or fm.n_modes == 0:
+            return None, self.macro_error
+        if opts.modes != "auto":
+            count = int(opts.modes)
+            if count > fm.n_modes:
+                raise SimulationError(
+                    f"modes = {count}; the flexible model has {fm.n_modes} modes (0 ... "
+                    f"{fm.n_modes}, 'auto' or None)"
+                )
+            return modal_filters(fm, ref.q, count, C), self.macro_error
+        sel = select_modes(
+            self.arm, fm, self.torque, self.gains, ref.q, maps, C, self.macro_error, opts.dt
+        )
+        self.mode_selection = sel
+        if sel.count == 0 and not sel.macro_error:
+            what = "nothing: the micro only tracks the plan"
+        elif sel.macro_error != self.macro_error:
+            what = f"the deflection of {sel.count} of {fm.n_modes} modes, not the macro error"
         else:
-            law = OneStepCompensation(
-                base, kpd, ref.q, maps, self.gains, C, arm.micro_idx, opts.rate_correction
+            what = None
+        if what is not None:
+            growth = np.nanmin(np.where(np.isfinite(sel.growth), sel.growth, np.nan))
+            warnings.warn(
+                f"strategy {self.strategy!r}: the linearised closed loop is unstable with more "
+                f"compensation along this plan, so it cancels {what} (least growth "
+                f"{growth:.3g} 1/s vs {sel.reference_growth:.3g} 1/s uncompensated); lower "
+                "the micro gains, or plan away from micro singularities",
+                CompensationWarning,
+                stacklevel=4,
             )
-        if opts.feedforward:
-            law.base = base + self._feedforward(law, maps, C)
-        return law
+        return modal_filters(fm, ref.q, sel.count, C), sel.macro_error
 
     def _feedforward(self, law: ControlLaw, maps: np.ndarray, C: np.ndarray) -> np.ndarray:
         """The feed-forward change of ``base`` (T, n_joints) for ``feedforward=True``.
@@ -365,18 +486,21 @@ class Simulator:
         micro = self.arm.micro_idx
         kp, kd = self.gains.kp, self.gains.kd
         rec = self._integrate(law, progress=False, monitor=False)
-        defl = rec["deflections"]
-        rate = rec["y"][:, self.model.nx + self.arm.n_joints :] @ C.T
-        c = np.einsum("tij,tj->ti", maps, defl)
+        if isinstance(law, EndpointCompensation):
+            c, c_rate = law.corrections.copy(), law.rates.copy()
+            law.reset()
+        else:
+            defl = rec["deflections"]
+            rate = rec["y"][:, self.model.nx + self.arm.n_joints :] @ C.T
+            c = np.einsum("tij,tj->ti", maps, defl)
+            c_rate = np.einsum("tij,tj->ti", maps, rate)
         dt = self.options.dt
         b, a = butter(2, FEEDFORWARD_CUTOFF_HZ * 2 * dt)
         c0 = filtfilt(b, a, c, axis=0)
         c1 = np.gradient(c0, dt, axis=0)
         c2 = np.gradient(c1, dt, axis=0)
         delta = np.zeros_like(law.base)
-        delta[:, micro] = (
-            kp[micro] * (c0 - c) + kd[micro] * (c1 - np.einsum("tij,tj->ti", maps, rate)) + c2
-        )
+        delta[:, micro] = kp[micro] * (c0 - c) + kd[micro] * (c1 - c_rate) + c2
         return delta
 
     def _measure(self, y: np.ndarray) -> np.ndarray:
@@ -408,6 +532,19 @@ class Simulator:
         t = self.reference.t[: len(defl)]
         return check_validity(self.arm, t, defl, self.options.validity_limits, self.duration)
 
+    def _loop_hint(self) -> str:
+        """What to say about the compensation when a run fails: cancelling modes the stability
+        analysis was not asked about can make the loop itself unstable."""
+        opts = self.options
+        if self.strategy not in ("full", "tip") or opts.paper_law or opts.modes == "auto":
+            return ""
+        what = "every mode" if opts.modes is None else f"{opts.modes} mode(s)"
+        return (
+            f"; the micro cancels {what} (modes={opts.modes!r}): a loop that diverges within "
+            "a fraction of a second is unstable, and modes='auto' keeps the modes it can "
+            "cancel stably (mmm.simulation.select_modes)"
+        )
+
     def _diverged(self, k: int, rec_y: np.ndarray, rec_defl: np.ndarray, per_step: bool):
         """Raise the error of a run that left the model (non-finite state, or a mass matrix
         that stopped being positive definite), with what the monitor saw up to then."""
@@ -418,7 +555,7 @@ class Simulator:
         )  # fmt: skip
         raise SimulationError(
             f"the simulation diverged at t = {self.reference.t[k]:.4g} s (the flexible model's "
-            f"state left its range); {seen}"
+            f"state left its range); {seen}{self._loop_hint()}"
         )
 
     def _integrate(
@@ -492,7 +629,7 @@ class Simulator:
                 if monitor and np.any(np.abs(self._measure(y)) > bound):
                     verdict = self._verdict(k, rec_y, rec_defl, per_step)
                     if opts.validity == "error" and not verdict.valid:
-                        raise SimulationError(verdict.message)
+                        raise SimulationError(verdict.message + self._loop_hint())
                     monitor = opts.validity == "error"  # "warn": report once, at the end
             if progress and (k + 1) / T >= next_report and next_report < 0.95:
                 next_report = _report(progress, self.strategy, (k + 1) / T, t[k], next_report)
@@ -500,6 +637,8 @@ class Simulator:
             _report(progress, self.strategy, 1.0, t[-1], next_report)
         if not np.isfinite(rec_y).all():
             self._diverged(T - 1, rec_y, rec_defl, per_step)
+        if isinstance(law, EndpointCompensation):
+            law.replay(rec_y)
         rec_x = rec_y[:, :nx]
         if not per_step:  # deflections recorded in one batch
             if self.measure is not None:
@@ -536,7 +675,7 @@ class Simulator:
         rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
         validity = check_validity(arm, t, rec_defl, opts.validity_limits, self.duration)
         if not validity.valid and opts.validity == "error":
-            raise SimulationError(validity.message)
+            raise SimulationError(validity.message + self._loop_hint())
         if not validity.valid and opts.validity == "warn":
             warnings.warn(validity.message, ValidityWarning, stacklevel=2)
         rec_tip = segment_tips(fm, rec_x)
@@ -553,7 +692,21 @@ class Simulator:
             "kp": self.gains.kp.tolist(),
             "kd": self.gains.kd.tolist(),
             "gravity": self.gravity.tolist(),
-            "iterations": int(opts.iterations),
+            "iterations": int(self.iterations),
+            "exact_period": int(opts.exact_period),
+            "macro_error": bool(opts.macro_error),
+            "modes": opts.modes if opts.modes in (None, "auto") else int(opts.modes),
+            "compensated_modes": (
+                None if self.mode_selection is None else int(self.mode_selection.count)
+            ),
+            "macro_error_cancelled": (
+                self.macro_error
+                if self.mode_selection is None
+                else bool(self.mode_selection.macro_error)
+            ),
+            "mode_growth_per_s": (
+                None if self.mode_selection is None else self.mode_selection.growth.tolist()
+            ),
             "feedforward": bool(opts.feedforward),
             "validity_mode": opts.validity,
             "shaping": opts.shaping,

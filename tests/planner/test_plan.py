@@ -137,11 +137,24 @@ def test_baseline_fixed_micro(paper_arm, path):
 
 
 def test_baseline_tip_division(paper_arm, path):
+    from mmm.planner.baseline import REACH_SMOOTHING, smooth_reach
+
     b = mmm.plan_baseline(paper_arm, path, "tip")
     _check_kinematics(paper_arm, b)
-    assert np.allclose(b.division_points, path.points, atol=1e-9)  # p_M = p
-    assert np.all(b.compensability == 0.0)  # folded equal-link micro: singular
-    assert np.allclose(np.cos(b.q[:, 3]), -1.0)  # folded
+    g = paper_arm.reach_geometry
+    d = np.linalg.norm(path.points - g.base, axis=1)
+    inside = d <= g.macro_max * (1 - 2 * REACH_SMOOTHING)
+    assert inside.any() and not inside.all()  # the path crosses the blend
+    # well inside the macro's reach: p_M = p, the equal-link micro folded (singular)
+    assert np.allclose(b.division_points[inside], path.points[inside], atol=1e-9)
+    assert np.all(b.compensability[inside] == 0.0)
+    assert np.allclose(np.cos(b.q[inside, 3]), -1.0)
+    # elsewhere p_M is on the ray to the task point, at the smooth distance
+    dM = np.linalg.norm(b.division_points - g.base, axis=1)
+    expected = np.array([max(smooth_reach(x, g.macro_max), x - g.micro_max) for x in d])
+    assert np.allclose(dM, expected, atol=1e-9)
+    cross = np.cross(b.division_points - g.base, path.points - g.base)
+    assert np.allclose(cross, 0.0, atol=1e-9)
     with pytest.raises(mmm.InputError, match="valid"):
         mmm.plan_baseline(paper_arm, path, "folded")
 
@@ -199,3 +212,17 @@ def test_progress_called_once_per_sample_with_increasing_counts(paper_arm):
     assert np.array_equal(plan.q, again.q)
     with pytest.raises(mmm.InputError, match="progress"):
         mmm.plan(paper_arm, path, progress=3)
+
+
+def test_smooth_reach_is_c1_and_short_of_the_reach():
+    from mmm.planner.baseline import REACH_SMOOTHING, smooth_reach
+
+    R = 1.3
+    d = np.linspace(0.0, 2.0 * R, 4001)
+    r = np.array([smooth_reach(x, R) for x in d])
+    assert np.all(r <= R * (1 - REACH_SMOOTHING) + 1e-15)  # never straight
+    low = d <= R * (1 - 2 * REACH_SMOOTHING)
+    assert np.array_equal(r[low], d[low])
+    slope = np.gradient(r, d)
+    assert np.all(np.abs(np.diff(slope)) < 0.02)  # continuous slope: no kink
+    assert np.all(slope >= -1e-12) and np.all(slope <= 1 + 1e-12)

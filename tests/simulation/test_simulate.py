@@ -119,8 +119,9 @@ def test_full_beats_none_and_fixed(arm, plan):
 
 
 def test_simulator_calls_the_baseline_planner(arm, plan):
+    # the folded micro is singular where the path is well inside the macro's reach
     with pytest.warns(mmm.SingularityWarning):
-        sim = simulate(arm, plan, duration=0.2, strategy="tip")
+        sim = simulate(arm, plan, strategy="tip")
     assert sim.settings["plan_strategy"] == "tip"
 
 
