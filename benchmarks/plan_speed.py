@@ -1,6 +1,10 @@
-"""Planning benchmark: a 200-sample path on the paper arm with the paper's 100 generations.
+"""Planning benchmark: a 200-sample path on the paper arm, the default whole-path optimiser and
+the paper's GA (100 generations).
 
 Prints, all measured in the same run:
+  * wall and CPU time of the default ``mmm.plan`` (``optimizer="path"``: lattice dynamic
+    programming over the division cells, then continuous refinement) and its total objective
+    ``sum_k G_k`` against the GA's;
   * wall time of ``mmm.plan`` and candidate evaluations per second (GA defaults: population 48
     on 4 branch islands, first sample 384; and a lean variant, population 32, no islands);
   * the per-candidate cost of a straightforward loop (closed-form IK, one Pinocchio FK /
@@ -41,6 +45,12 @@ def gaps(arm, plan) -> np.ndarray:
         f = ev.fitness_function(reg, prev, a1, a2, s["lam"])(reg.all_genomes())
         out[i] = (plan.fitness_history[i, -1] - f.min()) / (f.max() - f.min())
     return out
+
+
+def path_total(plan) -> float:
+    """The path's summed objective ``sum_k G_k = sum_k (a2 Ie_k - a1 Ic_k)`` (eq. 34)."""
+    s = plan.settings
+    return float(np.sum(s["a2"] * plan.energy - s["a1"] * plan.compensability))
 
 
 def settle_generation(plan) -> float:
@@ -93,11 +103,16 @@ def main() -> None:
     print(f"path: circle, centre (0.6, 0.3) m, start (0.6, 0.05) m, {len(path)} samples")
     mmm.plan(arm, mmm.paths.line([0.6, 0.1], [0.7, 0.2], samples=3))  # warm up caches
 
+    t, c = time.perf_counter(), time.process_time()
+    whole = mmm.plan(arm, path, seed=0)
+    whole_wall, whole_cpu = time.perf_counter() - t, time.process_time() - c
+
     rows = {}
+    ga = {"optimizer": "ga", "refine": False, "check_limits": False}  # the paper: no limits
     for name, opts in (
-        ("GA default (pop 48, 4 islands)", {}),
-        ("GA lean (pop 32, no islands)", {"population": 32, "islands": False}),
-        ("GA default, no warm start", {"warm_start": False}),
+        ("GA default (pop 48, 4 islands)", ga),
+        ("GA lean (pop 32, no islands)", {**ga, "population": 32, "islands": False}),
+        ("GA default, no warm start", {**ga, "warm_start": False}),
     ):
         t, c = time.perf_counter(), time.process_time()
         plan = mmm.plan(arm, path, seed=0, **opts)
@@ -106,6 +121,12 @@ def main() -> None:
     grid = mmm.plan(arm, path, optimizer="grid")
     grid_wall, grid_cpu = time.perf_counter() - t, time.process_time() - c
     per_loop = loop_cost(arm, path)
+    ga_plan = rows["GA default (pop 48, 4 islands)"][0]
+    print(
+        f"\ndefault whole-path plan ({len(whole)} samples, {whole.settings['time_law']} time law): "
+        f"{whole_wall:.2f} s wall, {whole_cpu:.2f} s CPU (target: under 3 s); "
+        f"sum_k (a2 Ie - a1 Ic): {path_total(whole):.4f}, the GA's {path_total(ga_plan):.4f}"
+    )
 
     print(f"\nstraightforward loop: {1e6 * per_loop:.1f} us (CPU) per candidate")
     print(
