@@ -296,6 +296,25 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------- simulate
+def _compensation_line(strategy: str, settings: dict) -> str:
+    """What the micro cancelled in a simulation (from its strategy and settings)."""
+    if strategy in ("none", "fixed"):
+        return "none (the micro follows the plan)"
+    modes = settings.get("compensated_modes")
+    chosen = modes is not None
+    if not chosen:
+        modes = settings.get("modes")
+    if modes is None:
+        what = "the measured deflection of every mode"
+    else:
+        what = f"the first {modes} flexural mode(s)" if modes else "no flexural mode"
+    if settings.get("macro_error_cancelled"):
+        what += " and the macro joints' tracking error"
+    if chosen:
+        what += " (kept by the closed-loop stability analysis)"
+    return what
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``mmm simulate``: simulate a plan file and write the simulation file.
 
@@ -334,6 +353,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     progress.done(
         f": tip error rms {sim.tip_error_rms * 1e3:.4g} mm, max {sim.tip_error_max * 1e3:.4g} mm"
     )
+    _say(args, f"compensation: {_compensation_line(sim.strategy, sim.settings)}")
     _say(args, f"validity: {sim.validity.get('message', 'not checked')}")
     _say(args, f"wrote {out}")
     return 0

@@ -230,6 +230,22 @@ def test_simulate_writes_a_simulation(plan_file, tmp_path):
     assert sim.strategy == "none" and np.all(np.isfinite(sim.q))
 
 
+def test_simulate_reports_what_was_compensated_and_the_verdict(plan_file, tmp_path, capsys):
+    from mmm.simulation import Simulation
+
+    out = tmp_path / "full.npz"
+    assert main(["simulate", PAPER, str(plan_file), "--out", str(out)]) == 0
+    text = capsys.readouterr()
+    lines = (text.out + text.err).splitlines()
+    sim = Simulation.load(out)
+    comp = next(x for x in lines if x.startswith("compensation:"))
+    r = sim.settings["compensated_modes"]
+    assert f"the first {r} flexural mode(s)" in comp
+    assert ("tracking error" in comp) == sim.settings["macro_error_cancelled"]
+    verdict = next(x for x in lines if x.startswith("validity:"))
+    assert verdict.startswith("validity: valid") == sim.valid
+
+
 def test_simulate_longer_than_the_plan_needs_hold(plan_file, tmp_path, capsys):
     out = tmp_path / "long.npz"
     argv = ["simulate", PAPER, str(plan_file), "--strategy", "none", "--duration", "4.5"]
