@@ -60,6 +60,7 @@ from .kinematics import (
 from .paths import Path
 from .planner import Plan, plan, plan_baseline
 from .simulation import Simulation, SimulationOptions, Simulator, simulate
+from .study import SweepResult, SweepSpec, sweep
 from .viewer import View, view
 
 __all__ = [
@@ -99,6 +100,8 @@ __all__ = [
     "SimulationOptions",
     "Simulator",
     "SingularityWarning",
+    "SweepResult",
+    "SweepSpec",
     "UnreachableError",
     "UrdfError",
     "ValidityWarning",
@@ -116,5 +119,6 @@ __all__ = [
     "plan_baseline",
     "simulate",
     "split_ik",
+    "sweep",
     "view",
 ]

@@ -429,6 +429,47 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------- sweep
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``mmm sweep``: run a design study (docs/sweep.md) and write its table.
+
+    Args:
+        args: the parsed command line (``spec``, ``out``, ``scheduler``, ``workers``,
+            ``serial``, ``no_resume``, ``figure``, ``metric``).
+
+    Returns:
+        The exit status, 0 (failed tasks are rows of the table, not a failure of the command).
+
+    Raises:
+        MmmError: a missing or malformed spec, or a bad ``--out``.
+    """
+    from . import study as sweeping
+
+    spec = sweeping.load_spec(args.spec)
+    scheduler = "serial" if args.serial else args.scheduler
+    if args.figure is not None and Path(args.figure).suffix not in (".png", ".pdf", ".svg"):
+        raise InputError(f"--figure {args.figure!r}: expected a .png, .pdf or .svg file")
+    result = sweeping.sweep(
+        spec,
+        args.out,
+        scheduler=scheduler,
+        workers=args.workers,
+        resume=not args.no_resume,
+        progress=not args.quiet,
+    )
+    _say(
+        args,
+        f"sweep {spec.name!r}: {result.ran + result.skipped} tasks ({result.ran} run, "
+        f"{result.skipped} already in {args.out}), {len(result.table)} rows, "
+        f"{result.failed_rows} failed, {result.wall_time_s:.1f} s on {result.scheduler} "
+        f"({result.workers} worker(s)); wrote {args.out}",
+    )
+    if args.figure is not None:
+        sweeping.plot_strategies(result.table, args.metric, args.figure)
+        _say(args, f"wrote {args.figure}")
+    return 0
+
+
 # ---------------------------------------------------------------------------------- parser
 _EXAMPLES = {
     "info": """examples:
@@ -452,6 +493,11 @@ _EXAMPLES = {
     "reproduce": """examples:
   mmm reproduce --out results/
   mmm reproduce --out /tmp/quick --quick""",
+    "sweep": """examples:
+  mmm sweep examples/sweep_robustness.toml --out robustness.parquet --figure robustness.png
+  mmm sweep study.toml --out study.csv --workers 2
+  mmm sweep study.toml --out study.parquet --scheduler tcp://10.0.0.5:8786
+  mmm sweep study.toml --out study.parquet --serial     # no cluster, this process""",
 }
 
 _DESCRIPTIONS = {
@@ -465,6 +511,9 @@ _DESCRIPTIONS = {
     "view": "Show the arm, a plan and optionally a simulation in meshcat (a live viewer, or a "
     "standalone HTML page with --html).",
     "reproduce": "Reproduce the paper's figures and tables into a folder.",
+    "sweep": "Run a design study (many plans and simulations, declared in a TOML file: "
+    "docs/sweep.md) on a local dask cluster or an existing one, and write one table row per "
+    "task and strategy (.parquet or .csv); a rerun skips the tasks already in the table.",
 }
 
 
@@ -697,6 +746,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--quick", action="store_true", help="fewer samples and generations")
     p.set_defaults(func=cmd_reproduce)
+
+    p = add("sweep")
+    p.add_argument("spec", metavar="SPEC.toml", help="the study (docs/sweep.md)")
+    p.add_argument(
+        "--out", required=True, metavar="FILE", help="the results table (.parquet or .csv)"
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="address of a running dask scheduler (default: a local cluster, one process per core)",
+    )
+    p.add_argument("--workers", type=int, metavar="N", help="local cluster size (default: cores)")
+    p.add_argument("--serial", action="store_true", help="run in this process, no cluster")
+    p.add_argument(
+        "--no-resume", action="store_true", help="rerun every task, even those already in --out"
+    )
+    p.add_argument("--figure", metavar="FILE", help="also draw strategy boxplots (.png/.pdf/.svg)")
+    p.add_argument(
+        "--metric",
+        default="tip_error_rms_m",
+        help="the metric of --figure (default: tip_error_rms_m)",
+    )
+    p.set_defaults(func=cmd_sweep)
     return parser
 
 

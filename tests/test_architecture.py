@@ -29,6 +29,7 @@ LAYERS = {
     "mmm.simulation": 4,
     "mmm.viewer": 5,
     "mmm.reproduce": 6,
+    "mmm.study": 6,
     "mmm.cli": 7,
     "mmm": 8,
 }

@@ -19,7 +19,7 @@ from mmm.cli import build_parser, main
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = str(ROOT / "urdf" / "paper_4dof.urdf")
 CIRCLE = ["--circle", "0.8", "0.2", "--start", "1.0", "0.2"]
-COMMANDS = ("info", "plan", "simulate", "view", "reproduce")
+COMMANDS = ("info", "plan", "simulate", "view", "reproduce", "sweep")
 
 
 def run(*argv, env=None, timeout=300):
