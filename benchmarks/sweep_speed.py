@@ -65,7 +65,11 @@ def main() -> None:
 
     with (
         LocalCluster(
-            n_workers=args.workers, threads_per_worker=1, dashboard_address=None, silence_logs=40
+            n_workers=args.workers,
+            threads_per_worker=1,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=40,
         ) as cluster,
         Client(cluster) as client,
     ):

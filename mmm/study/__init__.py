@@ -6,7 +6,7 @@ run serially or on a dask cluster, and collected into a tidy table (:mod:`.table
 CSV, written atomically, resumable).  :mod:`.plot` draws the common views.
 """
 
-from .plot import plot_metric, plot_strategies
+from .plot import plot_metric, plot_strategies, strategy_table
 from .runner import TIMING_COLUMNS, SweepResult, spec_from, sweep
 from .spec import METRICS, SweepSpec, Task, load_spec
 from .table import read_table, to_frame, write_table
@@ -26,6 +26,7 @@ __all__ = [
     "read_table",
     "run_task",
     "spec_from",
+    "strategy_table",
     "sweep",
     "to_frame",
     "write_table",

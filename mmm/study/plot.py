@@ -12,7 +12,7 @@ from ..errors import InputError
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["plot_metric", "plot_strategies"]
+__all__ = ["plot_metric", "plot_strategies", "strategy_table"]
 
 _SCALE = {"_m": (1e3, "mm"), "_rad": (1.0, "rad"), "_rad_s": (1.0, "rad/s"), "_s": (1.0, "s")}
 
@@ -106,3 +106,28 @@ def plot_metric(
     if filename is not None:
         fig.savefig(filename, dpi=120)
     return fig
+
+
+def strategy_table(df: pd.DataFrame, metric: str = "tip_error_rms_m") -> str:
+    """A Markdown table of ``metric`` per strategy: runs, failed, invalid, median, 90th
+    percentile and max (m metrics in mm)."""
+    _column(df, metric)
+    k, unit = _scaled(metric)
+    lines = [
+        f"| strategy | runs | failed | invalid | median ({unit}) | 90 % ({unit}) | max ({unit}) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    order = [s for s in ("none", "fixed", "tip", "full") if s in set(df["strategy"])]
+    order += sorted(set(df["strategy"]) - set(order))
+    for s in order:
+        part = df[df["strategy"] == s]
+        ok = part[part["error"] == ""]
+        v = k * ok[metric].astype(float).to_numpy()
+        invalid = int((~ok["valid"].astype(bool)).sum()) if "valid" in ok.columns else 0
+        stats = (
+            f"{np.median(v):.3g} | {np.percentile(v, 90):.3g} | {np.max(v):.3g}"
+            if len(v)
+            else "- | - | -"
+        )
+        lines.append(f"| `{s}` | {len(part)} | {len(part) - len(ok)} | {invalid} | {stats} |")
+    return "\n".join(lines)

@@ -103,7 +103,8 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any, str, 
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
             silence_logs=40,
         )
         client = Client(cluster)
