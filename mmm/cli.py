@@ -467,6 +467,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.figure is not None:
         sweeping.plot_strategies(result.table, args.metric, args.figure)
         _say(args, f"wrote {args.figure}")
+    if args.markdown:
+        print(sweeping.strategy_table(result.table, args.metric))
     return 0
 
 
@@ -763,6 +765,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-resume", action="store_true", help="rerun every task, even those already in --out"
     )
     p.add_argument("--figure", metavar="FILE", help="also draw strategy boxplots (.png/.pdf/.svg)")
+    p.add_argument(
+        "--markdown",
+        action="store_true",
+        help="print the --metric per strategy as a Markdown table",
+    )
     p.add_argument(
         "--metric",
         default="tip_error_rms_m",

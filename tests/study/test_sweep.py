@@ -241,9 +241,28 @@ def test_cli_sweep(tmp_path, capsys):
     )
     out = tmp_path / "r.csv"
     assert main(["sweep", str(spec), "--out", str(out), "--serial", "--figure",
-                 str(tmp_path / "f.png")]) == 0  # fmt: skip
+                 str(tmp_path / "f.png"), "--markdown"]) == 0  # fmt: skip
     text = capsys.readouterr()
     assert "1 tasks (1 run, 0 already in" in text.out + text.err
+    assert "| `none` | 1 | 0 | 0 |" in text.out
     assert len(read_table(out)) == 1 and (tmp_path / "f.png").exists()
     assert main(["sweep", str(spec), "--out", str(tmp_path / "r.txt"), "--serial"]) == 2
     assert "expected a .parquet or .csv" in capsys.readouterr().err
+
+
+def test_readme_sweep_table_is_the_committed_study():
+    """README's robustness table is strategy_table of the committed study table (made by the
+    command README shows)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    csv = root / "docs" / "img" / "sweep" / "robustness.csv"
+    text = (root / "README.md").read_text()
+    begin, end = "<!-- sweep:begin -->", "<!-- sweep:end -->"
+    assert begin in text and end in text, "README lacks the sweep table markers"
+    block = text.split(begin, 1)[1].split(end, 1)[0].strip()
+    from mmm.study import strategy_table
+
+    table = read_table(csv)
+    assert block == strategy_table(table)
+    assert len(table) == 800 and set(table["strategy"]) == {"none", "fixed", "tip", "full"}
