@@ -178,6 +178,16 @@ def test_a_local_cluster_gives_the_serial_table(serial):
     pd.testing.assert_frame_equal(_deterministic(par.table), _deterministic(serial.table))
 
 
+def test_an_existing_scheduler_runs_the_same_code_path(serial):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", silence_logs=40) as cluster:  # fmt: skip
+        remote = sweep(small_spec(), scheduler=cluster.scheduler_address, progress=False)
+    assert remote.scheduler == cluster.scheduler_address and remote.workers == 1
+    pd.testing.assert_frame_equal(_deterministic(remote.table), _deterministic(serial.table))
+
+
 @pytest.mark.parametrize("ext", [".parquet", ".csv"])
 def test_a_resumed_run_does_not_recompute_finished_tasks(tmp_path, ext):
     out = tmp_path / f"study{ext}"
