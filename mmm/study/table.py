@@ -43,6 +43,9 @@ def write_table(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
         raise InputError(f"{str(path)!r}: a sweep table is a .parquet or .csv file")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a table is an ordinary file
         with os.fdopen(fd, "wb") as f:
             if path.suffix == ".parquet":
                 df.to_parquet(f, engine="pyarrow", index=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pandas as pd
@@ -216,6 +217,9 @@ def test_a_failed_write_leaves_the_previous_table(tmp_path, monkeypatch):
     df = pd.DataFrame({"task_id": ["a"], "task_index": [0], "run_index": [0], "error": [""]})
     write_table(df, out)
     before = out.read_bytes()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # an ordinary file, not mkstemp's 0600
 
     def boom(*a, **k):
         raise OSError("disk full")
