@@ -120,9 +120,13 @@ class SimulationOptions:
             acceleration, so that the micro does not lag the beams; the measured deflection
             corrects the prediction's error (``Simulator._feedforward``; measured gains in
             docs/dynamics.md).
-        max_correction: largest micro correction of the ``"tip"`` strategy (rad): its folded
-            micro is singular by construction, and its damped one-step correction is scaled
-            down where it would exceed this (:class:`~mmm.simulation.control.SaturatedCompensation`).
+        max_correction: largest micro correction (rad): a correction that would exceed it is
+            scaled down to it (its rate set to zero).  ``"auto"`` (default): 0.3 rad for the
+            ``"tip"`` strategy, whose folded micro is singular by construction
+            (:class:`~mmm.simulation.control.SaturatedCompensation`), no bound for ``"full"``
+            (whose fast folded loop needs none); ``None``: no bound; a number: that bound for
+            both (e.g. 1.5 rad keeps a micro that runs out of reach from spinning: see
+            docs/dynamics.md, "Endpoint compensation").
         shaping: vibration-aware timing (:mod:`mmm.simulation.reference`): ``"zv"`` or
             ``"zvd"`` convolves the plan's time law with an input shaper of the arm's first
             flexural mode (the path is unchanged; the motion lasts half a period or a period
@@ -160,13 +164,22 @@ class SimulationOptions:
     rate_correction: bool = True
     singular_threshold: float = 1e-3
     feedforward: bool = False
-    max_correction: float = 0.3
+    max_correction: float | str | None = "auto"
     shaping: str | None = None
     shaping_frequency: float | None = None
     validity: str = "error"
     validity_limits: ValidityLimits | None = None
 
     def __post_init__(self) -> None:
+        mc = self.max_correction
+        if not (
+            mc is None
+            or mc == "auto"
+            or (not isinstance(mc, bool | str) and np.isfinite(float(mc)) and float(mc) > 0)
+        ):
+            raise SimulationError(
+                f"max_correction = {mc!r}; expected 'auto', None or a bound > 0 rad"
+            )
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise SimulationError(f"dt = {self.dt!r}; expected a control period > 0 s")
         if (
@@ -244,6 +257,10 @@ class SimulationOptions:
         }
         fields.update(changes)
         return cls(**fields)
+
+
+#: the ``"tip"`` strategy's default bound on its micro correction, rad
+TIP_MAX_CORRECTION = 0.3
 
 
 def _gravity_vector(arm: Arm, gravity: Any) -> np.ndarray:
@@ -373,6 +390,11 @@ class Simulator:
         # large angles): it runs the linear correction of the deflection only
         self.macro_error = bool(opts.macro_error) and strategy != "tip"
         self.iterations = 1 if strategy == "tip" else int(opts.iterations)
+        mc = opts.max_correction
+        if mc == "auto":
+            mc = TIP_MAX_CORRECTION if strategy == "tip" else None
+        #: the bound on the micro correction this run applies (rad), ``None`` for none
+        self.max_correction: float | None = None if mc is None else float(mc)
         self.law = self._control_law()
 
     def _control_law(self) -> ControlLaw:
@@ -404,7 +426,7 @@ class Simulator:
                 base, kpd, ref.q, ref.qd, self.gains, arm, maps, filters, C, measure,
                 macro_error=macro_error, iterations=self.iterations,
                 exact_period=int(opts.exact_period),
-                max_correction=opts.max_correction if self.strategy == "tip" else None,
+                max_correction=self.max_correction,
                 singular_threshold=opts.singular_threshold,
             )  # fmt: skip
         if opts.feedforward:
@@ -423,7 +445,7 @@ class Simulator:
         if self.strategy == "tip":
             return SaturatedCompensation(
                 base, kpd, ref.q, D, self.gains, C, arm.micro_idx, opts.rate_correction,
-                max_correction=opts.max_correction,
+                max_correction=np.inf if self.max_correction is None else self.max_correction,
             )  # fmt: skip
         if self.measure is not None and self.disturbance.deflection is None:
             return FoldedCompensation(

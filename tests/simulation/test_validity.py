@@ -9,6 +9,7 @@ import pytest
 
 import mmm
 from mmm.simulation import Gains, SimulationOptions, Simulator, simulate
+from mmm.simulation.simulator import TIP_MAX_CORRECTION
 from mmm.simulation.validity import ValidityLimits, check_validity
 
 
@@ -95,7 +96,7 @@ def test_the_tip_baseline_stays_bounded_near_its_singular_micro(arm, index):
         sim = simulate(arm, plan, strategy="tip", validity="warn")
     assert np.all(np.isfinite(sim.q)) and np.all(np.isfinite(sim.tip))
     corr = np.abs(sim.micro_correction)
-    assert corr.max() <= SimulationOptions().max_correction + 1e-12
+    assert corr.max() <= TIP_MAX_CORRECTION + 1e-12
 
 
 def test_the_fixed_baseline_finds_a_micro_shape_the_macro_can_carry(arm):
@@ -136,3 +137,25 @@ def test_the_limits_lie_where_the_model_still_agrees_with_a_finer_one(arm):
         peak = np.abs(b.eps).max()
         assert np.abs(a.tip - b.tip).max() < 0.02 * peak
     assert peak / 0.5 > 0.05  # the second run bends the links well beyond small deflections
+
+
+def test_a_bounded_correction_keeps_a_full_run_valid_where_the_micro_runs_out_of_reach(arm):
+    """Circle 47 of random_circles(arm, ., 0): the macro lags by centimetres and the micro,
+    asked to cancel it near the edge of its reach, turns by up to 4.7 rad; bounded at 1.5 rad
+    it stays within the bound and the model's range (sweep study, docs/dynamics.md)."""
+    path = mmm.paths.random_circles(arm, 48, 0)[47]
+    plan = mmm.plan(arm, path, seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        free = simulate(arm, plan, validity="warn")
+        bounded = simulate(arm, plan, validity="warn", max_correction=1.5)
+    assert not free.valid and np.abs(free.micro_correction).max() > 3.0
+    assert bounded.valid
+    assert np.abs(bounded.micro_correction).max() <= 1.5 + 1e-9
+    assert bounded.tip_error_rms < free.tip_error_rms
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, "large", True, float("nan")])
+def test_max_correction_is_checked(bad):
+    with pytest.raises(mmm.SimulationError, match="max_correction"):
+        SimulationOptions(max_correction=bad)
