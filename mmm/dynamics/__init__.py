@@ -5,7 +5,8 @@ motion, integrators, deflection measurement, natural frequencies, quasi-static d
 :func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
 """
 
-from .frequencies import natural_frequencies
+from .equilibrium import StaticEquilibrium, static_equilibrium
+from .frequencies import Frequencies, frequency_report, natural_frequencies
 from .measure import (
     DeflectionTrack,
     PlanarMeasure,
@@ -27,16 +28,19 @@ __all__ = [
     "DeflectionTrack",
     "Energy",
     "FlexibleModel",
+    "Frequencies",
     "LinkModes",
     "ModeBasis",
     "PlanarMeasure",
     "SegmentLink",
     "SegmentModel",
+    "StaticEquilibrium",
     "Stepper",
     "TipDeflection",
     "build_segment_model",
     "clamped_modes",
     "deflection_map",
+    "frequency_report",
     "measure_deflection",
     "measured_deflection",
     "natural_frequencies",
@@ -44,4 +48,5 @@ __all__ = [
     "quasi_static_deflection",
     "rotor_inertias",
     "segment_tips",
+    "static_equilibrium",
 ]

@@ -67,7 +67,8 @@ class FlexibleModel:
     joint angles (rad) at which the clamped modes are computed (default ``arm.neutral()``);
     ``tip_load``: ``"body"`` or ``"lumped"`` (:func:`~mmm.dynamics.modes.clamped_modes`);
     ``gravity``: world gravity vector (m/s^2), default none; ``rotor_inertia``: motor rotor
-    inertia (kg m^2) about each joint axis, on its output side (scalar or (nq,), default none).
+    inertia (kg m^2) about each joint axis, on its output side (scalar or (nq,), default none);
+    ``modes``: assumed modes per link and plane (default: the URDF's ``modes``).
 
     Attributes: ``n_joints``, ``n_modes``, ``nx = n_joints + n_modes``, ``K``, ``D`` (nx, nx),
     ``S`` (nx, n_joints), ``basis`` (:class:`~mmm.dynamics.modes.ModeBasis`), ``segments``
@@ -86,6 +87,7 @@ class FlexibleModel:
         tip_load: str = "body",
         gravity: ArrayLike | None = None,
         rotor_inertia: ArrayLike | None = None,
+        modes: int | None = None,
     ) -> None:
         """Build the segment model, the clamped modes and the reduced matrices of ``arm``.
 
@@ -98,17 +100,20 @@ class FlexibleModel:
             gravity: world gravity vector (3,), m/s^2 (default none).
             rotor_inertia: motor rotor inertia about each joint axis, kg m^2: a scalar or
                 (n_joints,) (default none).
+            modes: assumed modes per link and bending plane (default: each link's
+                ``modes`` annotation).
 
         Raises:
             ModelError: ``gravity`` is not a finite (3,) vector.
             SegmentModelError: ``n_segments`` or ``rotor_inertia`` is invalid.
-            ModesError: ``tip_load`` is invalid, or a link has more modes than segments.
+            ModesError: ``tip_load`` or ``modes`` is invalid, or a link has more modes than
+                segments.
             InputError: ``q_basis`` is not a valid joint vector.
         """
         self.arm = arm
         self.rotor_inertia = rotor_inertia
         self.segments: SegmentModel = build_segment_model(arm, n_segments, rotor_inertia)
-        self.basis: ModeBasis = clamped_modes(arm, self.segments, q_basis, tip_load)
+        self.basis: ModeBasis = clamped_modes(arm, self.segments, q_basis, tip_load, modes)
         seg = self.segments
         g = np.zeros(3) if gravity is None else np.asarray(gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
@@ -387,23 +392,40 @@ class FlexibleModel:
             gravity=float(pot),
         )
 
-    def natural_frequencies(self, q: ArrayLike) -> np.ndarray:
+    def natural_frequencies(self, q: ArrayLike, preload: bool = False) -> np.ndarray:
         """Flexural natural frequencies (rad/s, ascending) of the whole arm at joint angles
         ``q`` with every joint locked: eigenvalues of ``K_dd w^2 = M_dd(q)`` over the modes.
 
         Args:
             q: joint angles (n_joints,), rad.
+            preload: linearise about the links' static equilibrium under the model's gravity
+                (:func:`~mmm.dynamics.equilibrium.static_equilibrium`: the sag and the
+                geometric stiffening or softening of the axial load) instead of about the
+                straight links.
 
         Returns:
             Frequencies (n_modes,), rad/s, ascending (empty without modes).
 
         Raises:
             InputError: ``q`` is not a valid joint vector.
+            ModelError: ``preload`` and no stable static equilibrium (the links buckle).
         """
         x = self.state(q)
         if self.n_modes == 0:
             return np.zeros(0)
-        M = self.mass(x)[self.n_joints :, self.n_joints :]
-        Kd = self.K[self.n_joints :, self.n_joints :]
+        if preload:
+            from .equilibrium import static_equilibrium
+
+            eq = static_equilibrium(self, x[: self.n_joints])
+            M, Kd = eq.mass, eq.stiffness
+        else:
+            M = self.mass(x)[self.n_joints :, self.n_joints :]
+            Kd = self.K[self.n_joints :, self.n_joints :]
         w2 = scipy.linalg.eigh(Kd, M, eigvals_only=True)
+        if preload and w2[0] < -1e-9 * abs(w2[-1]):
+            raise ModelError(
+                f"the links buckle under gravity {self.gravity.tolist()} m/s^2 at q = "
+                f"{x[: self.n_joints].tolist()}: the preloaded stiffness has a negative "
+                f"eigenvalue ({w2[0]:.3g} 1/s^2)"
+            )
         return np.sqrt(np.maximum(w2, 0.0))

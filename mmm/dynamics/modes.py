@@ -121,7 +121,11 @@ def _lumped_correction(seg: SegmentModel, lk: SegmentLink, qp: np.ndarray) -> np
 
 
 def clamped_modes(
-    arm: Arm, seg: SegmentModel, q_basis: ArrayLike | None = None, tip_load: str = "body"
+    arm: Arm,
+    seg: SegmentModel,
+    q_basis: ArrayLike | None = None,
+    tip_load: str = "body",
+    modes: int | None = None,
 ) -> ModeBasis:
     """Compute the clamped-with-load modes of every flexible link and the basis ``T``.
 
@@ -135,6 +139,7 @@ def clamped_modes(
         q_basis: joint angles (n_joints,) rad at which the modes are computed (default
             ``arm.neutral()``).
         tip_load: ``"body"`` or ``"lumped"``.
+        modes: modes per link and plane (default: each link's own ``modes`` annotation).
 
     Returns:
         The :class:`ModeBasis`: ``T`` (nv_seg, n_joints + n_modes) and the link modes, each
@@ -147,6 +152,10 @@ def clamped_modes(
     """
     if tip_load not in ("body", "lumped"):
         raise ModesError(f"tip_load = {tip_load!r}; valid: ['body', 'lumped']")
+    if modes is not None and (
+        isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1
+    ):
+        raise ModesError(f"modes = {modes!r}; expected None (the URDF's) or an integer >= 1")
     q_basis = arm.neutral() if q_basis is None else arm.check_q(q_basis, "q_basis")
     qp = seg.configuration(q_basis)
     M0 = pin.crba(seg.model, seg.data, qp).copy()
@@ -155,10 +164,11 @@ def clamped_modes(
     col = 0
     for f, lk in zip(arm.flexible, seg.links, strict=True):
         n_s = seg.n_segments
-        if f.modes > n_s:
+        n_m = f.modes if modes is None else int(modes)
+        if n_m > n_s:
             raise ModesError(
-                f'link "{f.link}": modes={f.modes} but only {n_s} segments; use n_segments >= '
-                f"{f.modes}"
+                f'link "{f.link}": modes={n_m} but only {n_s} segments; use n_segments >= '
+                f"{n_m}"
             )
         for plane in range(lk.v_idx.shape[1]):
             idx = lk.v_idx[:, plane]
@@ -167,8 +177,8 @@ def clamped_modes(
             live = np.diag(M)[idx] > 1e-12 * np.max(np.diag(M)[idx])
             Mi = M[np.ix_(idx[live], idx[live])]
             Ki = np.diag(lk.stiffness[live, plane])
-            w2, vl = scipy.linalg.eigh(Ki, Mi, subset_by_index=[0, f.modes - 1])
-            vec = np.zeros((len(idx), f.modes))
+            w2, vl = scipy.linalg.eigh(Ki, Mi, subset_by_index=[0, n_m - 1])
+            vec = np.zeros((len(idx), n_m))
             vec[live] = vl
             Mi = M[np.ix_(idx, idx)]
             tip = shape_from_angles(vec, lk.dx)[-1]
@@ -183,10 +193,10 @@ def clamped_modes(
                     angles=vec,
                     omega=np.sqrt(np.maximum(w2, 0.0)),
                     modal_mass=mm,
-                    columns=np.arange(col, col + f.modes),
+                    columns=np.arange(col, col + n_m),
                 )
             )
-            col += f.modes
+            col += n_m
     n_modes = col
     T = np.zeros((seg.nv, nq + n_modes))
     T[seg.joint_v, np.arange(nq)] = 1.0
