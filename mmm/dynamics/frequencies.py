@@ -83,7 +83,9 @@ class Frequencies:
         for i, (f, r, e, c) in enumerate(
             zip(self.hz, self.reference_hz, self.error, self.converged, strict=True)
         ):
-            rows.append(f"{i + 1:4d}  {f:9.4g}  {r:12.4g}  {100 * e:8.3g} %  {'yes' if c else 'NO'}")
+            rows.append(
+                f"{i + 1:4d}  {f:9.4g}  {r:12.4g}  {100 * e:8.3g} %  {'yes' if c else 'NO'}"
+            )
         return "\n".join(rows)
 
 
@@ -101,7 +103,9 @@ def _gravity_key(gravity: ArrayLike | None) -> tuple[float, float, float]:
         return (0.0, 0.0, 0.0)
     g = np.asarray(gravity, dtype=float)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise ModelError(f"gravity = {gravity!r}; expected None or a finite world vector (3,) m/s^2")
+        raise ModelError(
+            f"gravity = {gravity!r}; expected None or a finite world vector (3,) m/s^2"
+        )
     return (float(g[0]), float(g[1]), float(g[2]))
 
 
@@ -187,7 +191,5 @@ def natural_frequencies(
         ModesError: a link has more modes than segments.
         ModelError: bad ``gravity`` or ``tolerance``, or the links buckle under ``gravity``.
     """
-    rep = frequency_report(
-        arm, q, n_segments, modes=modes, gravity=gravity, tolerance=tolerance
-    )
+    rep = frequency_report(arm, q, n_segments, modes=modes, gravity=gravity, tolerance=tolerance)
     return rep.omega[rep.converged]

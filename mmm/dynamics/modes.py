@@ -167,8 +167,7 @@ def clamped_modes(
         n_m = f.modes if modes is None else int(modes)
         if n_m > n_s:
             raise ModesError(
-                f'link "{f.link}": modes={n_m} but only {n_s} segments; use n_segments >= '
-                f"{n_m}"
+                f'link "{f.link}": modes={n_m} but only {n_s} segments; use n_segments >= {n_m}'
             )
         for plane in range(lk.v_idx.shape[1]):
             idx = lk.v_idx[:, plane]

@@ -183,6 +183,12 @@ class EndpointCompensation(ControlLaw):
         self.rates = np.zeros((T, m))
         #: the Newton remainder ``r_k`` applied at every step (T, n_micro), rad
         self.remainders = np.zeros((T, m))
+        #: the static sag's part that the modal filter drops, ``(I - F_k) d_s`` (T,
+        #: n_deflection), its correction ``D_k`` of it (T, n_micro) and the rate (gravity
+        #: feed-forward, :meth:`set_static`; ``None`` without)
+        self.static_rest: np.ndarray | None = None
+        self.static_correction: np.ndarray | None = None
+        self.static_rate: np.ndarray | None = None
         self.folded = measure is not None and max_correction is None
         if self.folded:
             self._fold(base, kpd)
@@ -216,6 +222,14 @@ class EndpointCompensation(ControlLaw):
         GW[:, mi, :] = kp * (self.DF @ meas.W)
         self.base_folded, self.KG, self.GW, self.Py = base, KG, GW, Py
 
+    def set_static(self, rest: np.ndarray, correction: np.ndarray, rate: np.ndarray) -> None:
+        """Cancel a static deflection the modal filter drops (gravity sag,
+        :mod:`mmm.simulation.gravity`): ``rest`` (T, n_deflection) joins the filtered
+        deflection, ``correction`` (T, n_micro) rad and ``rate`` rad/s its linear correction.
+        The folded law's ``base_folded`` must carry ``Kp correction + Kd rate`` (the caller
+        adds it)."""
+        self.static_rest, self.static_correction, self.static_rate = rest, correction, rate
+
     def reset(self) -> None:
         """Forget the run's state (the Newton remainder) before another run."""
         m = len(self.micro)
@@ -234,6 +248,9 @@ class EndpointCompensation(ControlLaw):
             ma, nx = self.macro, self.nx
             corr = corr + self.H[k].dot(y[ma] - self.q_plan[k, ma])
             rate = rate + self.H[k].dot(y[nx + ma] - self.qd_plan[k, ma])
+        if self.static_correction is not None and self.static_rate is not None:
+            corr = corr + self.static_correction[k]
+            rate = rate + self.static_rate[k]
         return corr, rate
 
     def command(
@@ -306,6 +323,8 @@ class EndpointCompensation(ControlLaw):
             q[self.macro] = y[self.macro]
         q[mi] += linear + self._rem + self._slope * (k - self._k_rem)
         df = d if self.F is None else self.F[k].dot(d)
+        if self.static_rest is not None:
+            df = df + self.static_rest[k]
         newton = self.arm.newton_micro(
             q,
             df,
@@ -340,6 +359,9 @@ class EndpointCompensation(ControlLaw):
             ma = self.macro
             corr += np.einsum("tij,tj->ti", self.H, states[:, ma] - self.q_plan[:, ma])
             rate += np.einsum("tij,tj->ti", self.H, states[:, nx + ma] - self.qd_plan[:, ma])
+        if self.static_correction is not None and self.static_rate is not None:
+            corr += self.static_correction
+            rate += self.static_rate
         self.corrections, self.rates = corr, rate
 
     def reference(self, deflections: np.ndarray) -> np.ndarray:

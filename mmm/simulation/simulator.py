@@ -61,6 +61,7 @@ from .control import (
     default_rotor_inertia,
 )
 from .disturbance import Disturbance, tip_force_generalized
+from .gravity import StaticSag, static_sag
 from .reference import SHAPERS, Reference, shaped_times
 from .result import Simulation
 from .stability import ModeSelection, select_modes
@@ -138,6 +139,10 @@ class SimulationOptions:
             (default: 10 % of the link length, 0.2 rad).
         singular_threshold: smallest micro singular value (m/rad) below which the compensation
             uses a damped inverse.
+        gravity_compensation: with gravity, compensate the links' static sag
+            (:mod:`mmm.simulation.gravity`): start from the static equilibrium, add the
+            flexible model's gravity torques to the computed torque, and let the micro cancel
+            the whole sag (default; no effect without gravity).
 
     Raises:
         SimulationError: a field out of range (on construction).
@@ -165,6 +170,7 @@ class SimulationOptions:
     shaping_frequency: float | None = None
     validity: str = "error"
     validity_limits: ValidityLimits | None = None
+    gravity_compensation: bool = True
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -373,7 +379,15 @@ class Simulator:
         # large angles): it runs the linear correction of the deflection only
         self.macro_error = bool(opts.macro_error) and strategy != "tip"
         self.iterations = 1 if strategy == "tip" else int(opts.iterations)
+        # --- gravity (issue 15): the static sag along the reference, or None without gravity
+        self.sag: StaticSag | None = None
+        if opts.gravity_compensation and np.any(g_world != 0) and arm.flexible:
+            self.sag = static_sag(
+                model, self.torque, self.reference.q, compensate=strategy == "full"
+            )
         self.law = self._control_law()
+        if self.sag is not None:
+            self._gravity_feedforward(self.law, self.sag)
 
     def _control_law(self) -> ControlLaw:
         arm, fm, opts, ref = self.arm, self.model, self.options, self.reference
@@ -385,7 +399,10 @@ class Simulator:
         base = ref.qdd + kd * ref.qd + kp * ref.q
         if self.strategy not in ("full", "tip"):
             return PlanTracking(base, kpd, ref.q)
-        maps = compensation_maps(arm, ref.q, opts.singular_threshold)
+        # with gravity: linearised at the micro's static compensation of the sag
+        q_lin = ref.q if self.sag is None else self.sag.q
+        maps = compensation_maps(arm, q_lin, opts.singular_threshold)
+        self._maps_deflection = maps.deflection
         if maps.damped:
             warnings.warn(
                 f"strategy {self.strategy!r}: the micro Jacobian is near singular along "
@@ -413,6 +430,32 @@ class Simulator:
             if isinstance(law, EndpointCompensation) and law.folded:
                 law.base_folded = law.base_folded + ff
         return law
+
+    def _gravity_feedforward(self, law: ControlLaw, sag: StaticSag) -> None:
+        """Compensate the static sag (:mod:`mmm.simulation.gravity`): the flexible model's
+        gravity torques on top of the rigid computed torque, and, for the endpoint law, the
+        part of the sag that its modal filter drops, as a micro feed-forward."""
+        off = law.torque_offset
+        law.torque_offset = sag.torque if off is None else off + sag.torque
+        if not isinstance(law, EndpointCompensation):
+            return  # the other laws measure the whole deflection, static part included
+        if law.tip_plan is not None:  # the Newton remainder: aim short of the foreshortening
+            law.tip_plan = law.tip_plan - sag.tip_offset
+        if self.strategy != "full":
+            return
+        # the part of the sag that the modal filter drops, ``(I - F_k) d_s``, joins the
+        # filtered measurement (linear correction and Newton remainder)
+        if law.F is None:
+            return
+        mi = self.arm.micro_idx
+        d_s = sag.deflection
+        rest = d_s - np.einsum("tij,tj->ti", law.F, d_s)
+        c = np.einsum("tij,tj->ti", self._maps_deflection, rest)
+        c_rate = np.gradient(c, self.options.dt, axis=0)
+        law.set_static(rest, c, c_rate)
+        if law.folded:
+            law.base_folded = law.base_folded.copy()
+            law.base_folded[:, mi] += self.gains.kp[mi] * c + self.gains.kd[mi] * c_rate
 
     def _paper_law(
         self, base: np.ndarray, kpd: np.ndarray, maps: CompensationMaps, C: np.ndarray
@@ -575,7 +618,10 @@ class Simulator:
         stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator)
         dist_defl, dist_force = self.disturbance.deflection, self.disturbance.tip_force
         per_step = law.needs_measurement or dist_defl is not None
-        y = np.concatenate([ref.q[0], np.zeros(fm.n_modes), ref.qd[0], np.zeros(fm.n_modes)])
+        # with gravity: from the static equilibrium, the micro at its static compensation
+        q0 = ref.q[0] if self.sag is None else self.sag.q[0]
+        delta0 = np.zeros(fm.n_modes) if self.sag is None else self.sag.delta[0]
+        y = np.concatenate([q0, delta0, ref.qd[0], np.zeros(fm.n_modes)])
         rec_y = np.zeros((T, 2 * nx))
         rec_tau = np.zeros((T, n))
         rec_defl = np.zeros((T, nd))

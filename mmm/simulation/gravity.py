@@ -1,0 +1,129 @@
+"""Gravity feed-forward of the closed loop: the links' static sag along the plan.
+
+Under gravity the links sag (on the paper arm up to 0.1 m at the macro tip, stretched out
+horizontally).  Three terms compensate it (docs/dynamics.md, "Gravity"):
+
+* the run starts from the static equilibrium at the first reference sample (not from straight
+  links, which would drop and ring);
+* the macro feed-forward carries gravity on the *flexible* model: the computed torque uses the
+  rigid model's gravity, and ``torque`` adds the difference to the joint gravity torques of
+  the sagging arm, ``g_q(q, delta_s(q)) - g_rigid(q)``;
+* the micro cancels the static sag whole: the modal filter of the endpoint law keeps the
+  compensated modes only, and ``deflection`` (the sag's ``[eps; alpha]``) gives the part of it
+  the filter drops back as a feed-forward;
+* the exact (Newton) part of the correction aims at the desired tip minus the sag's axial
+  foreshortening (``tip_offset``), which the deflection coordinates do not carry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+from ..dynamics import measured_deflection, segment_tips, static_equilibrium
+
+if TYPE_CHECKING:
+    from ..dynamics import FlexibleModel
+    from .control import ComputedTorque
+
+__all__ = ["StaticSag", "static_sag"]
+
+
+@dataclass(frozen=True)
+class StaticSag:
+    """The links' static equilibrium under gravity at every control step.
+
+    Attributes:
+        delta: modal coordinates of the sag (T, n_modes), m.
+        deflection: its ``[eps; alpha]`` (T, n_deflection), m and rad.
+        torque: joint torques to add to the rigid computed torque (T, n_joints), N m.
+        tip_offset: the sagging segment model's tip minus ``arm.tip(q, eps, alpha)`` of its
+            measured deflection (T, task_dim), m: the beams' axial foreshortening (second
+            order in the sag, about 6 mm at 70 mm of sag), which ``[eps; alpha]`` does not
+            carry.
+        q: the joint angles the sag is solved at (T, n_joints), rad: the reference, with the
+            micro at its static compensation when ``compensate`` (the micro's weight moves
+            with it and changes the sag).
+    """
+
+    delta: np.ndarray
+    deflection: np.ndarray
+    torque: np.ndarray
+    tip_offset: np.ndarray
+    q: np.ndarray
+
+
+def static_sag(
+    fm: FlexibleModel,
+    torque: ComputedTorque,
+    q_ref: np.ndarray,
+    every: int = 20,
+    compensate: bool = False,
+    rounds: int = 3,
+) -> StaticSag:
+    """The static sag along the reference ``q_ref`` (T, n_joints) rad, solved every ``every``
+    control steps (:func:`~mmm.dynamics.static_equilibrium`, joints locked) and interpolated
+    in between by a cubic spline.
+
+    Args:
+        fm: the flexible model (its gravity is the run's).
+        torque: the computed-torque law on the rigid model (same gravity).
+        q_ref: the reference joint angles at every control step (T, n_joints), rad.
+        every: control steps between two equilibrium solves.
+        compensate: solve the sag with the micro at its exact static compensation (a fixed
+            point: sag, compensation of it, sag at the compensated micro, ``rounds`` times).
+        rounds: rounds of that fixed point.
+
+    Returns:
+        The :class:`StaticSag`.
+
+    Raises:
+        ModelError: no static equilibrium at some sample (the links buckle).
+    """
+    T, n = q_ref.shape
+    arm = fm.arm
+    idx = np.unique(np.r_[np.arange(0, T, every), T - 1])
+    seg = fm.segments
+    out = {
+        "delta": np.zeros((len(idx), fm.n_modes)),
+        "deflection": np.zeros((len(idx), arm.n_deflection)),
+        "torque": np.zeros((len(idx), n)),
+        "tip_offset": np.zeros((len(idx), arm.task_dim)),
+        "q": np.zeros((len(idx), n)),
+    }
+    zero = np.zeros(n)
+    micro = arm.micro_idx
+    for j, k in enumerate(idx):
+        q = q_ref[k].copy()
+        target = arm.tip(q_ref[k])
+        for _ in range(rounds if compensate else 1):
+            eq = static_equilibrium(fm, q)
+            x = eq.state
+            defl = np.asarray(measured_deflection(fm, x)).reshape(-1)
+            eps, alpha = arm.split_deflection(defl)
+            tip = segment_tips(fm, x[None])[0] - arm.tip(q, eps, alpha)
+            if compensate:
+                comp = arm.compensate(
+                    q_ref[k], eps, alpha, iterations=20, micro_start=q[micro], warn=False,
+                    target=target - tip,
+                )  # fmt: skip
+                q[micro] = comp.q[micro]
+        g = fm.TT @ pin.computeGeneralizedGravity(seg.model, seg.data, fm.segment_configuration(x))
+        out["delta"][j] = eq.delta
+        out["deflection"][j] = defl
+        out["torque"][j] = g[:n] - torque(x[:n], zero, zero)
+        out["tip_offset"][j] = tip
+        out["q"][j] = x[:n]
+    steps = np.arange(T)
+    if len(idx) < 4:  # too few solves for a spline
+
+        def interp(v: np.ndarray) -> np.ndarray:
+            return np.stack([np.interp(steps, idx, v[:, i]) for i in range(v.shape[1])], 1)
+
+        return StaticSag(**{name: interp(v) for name, v in out.items()})
+    # a C2 interpolation: the micro's feed-forward differentiates it twice
+    return StaticSag(**{name: CubicSpline(idx, v, axis=0)(steps) for name, v in out.items()})
