@@ -23,7 +23,7 @@ from .description import (
     describe,
     example_robot_data_dir,
 )
-from .dynamics import FlexibleModel, natural_frequencies
+from .dynamics import FlexibleModel, Frequencies, frequency_report, natural_frequencies
 from .errors import (
     AnnotationError,
     ArmMismatchError,
@@ -31,6 +31,7 @@ from .errors import (
     CompensationWarning,
     ComposeError,
     InputError,
+    IntegratorWarning,
     InternalError,
     LimitError,
     MissingFileError,
@@ -76,9 +77,11 @@ __all__ = [
     "ComposeError",
     "FlexibleLink",
     "FlexibleModel",
+    "Frequencies",
     "FlexibleSpec",
     "IKSolution",
     "InputError",
+    "IntegratorWarning",
     "InternalError",
     "Jacobians",
     "JointInfo",
@@ -110,6 +113,7 @@ __all__ = [
     "describe",
     "example_robot_data_dir",
     "load",
+    "frequency_report",
     "natural_frequencies",
     "paths",
     "plan",

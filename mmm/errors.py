@@ -18,6 +18,7 @@ __all__ = [
     "CompensationWarning",
     "ComposeError",
     "InputError",
+    "IntegratorWarning",
     "InternalError",
     "LimitError",
     "MissingFileError",
@@ -175,6 +176,11 @@ class BrowserError(MmmError, RuntimeError):
 class CompensationWarning(UserWarning):
     """The closed loop cancels less than asked: the linearised loop would be unstable with
     more (``modes="auto"``, :func:`mmm.simulation.select_modes`)."""
+
+
+class IntegratorWarning(UserWarning):
+    """An integrator used outside the scope it is accurate in (``"rk4-extrapolated"``
+    without a feedback loop: its angular momentum and energy drift open loop)."""
 
 
 class SingularityWarning(UserWarning):

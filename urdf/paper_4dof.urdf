@@ -8,7 +8,10 @@
     E = 70 GPa, I = 30 mm * (3 mm)^3 / 12 = 6.75e-11 m^4 -> EI = 4.725 N m^2,
     rho = 2700 kg/m^3 -> rho_A = 0.243 kg/m (0.1215 kg per link);
     clamped-free first frequency of a bare link 9.9 Hz; the whole arm with its hubs and micro,
-    joints locked and stretched out (q = 0): 0.90, 5.4, 17.9, 60 Hz (mmm info urdf/paper_4dof.urdf).
+    joints locked and stretched out (q = 0): 0.90, 5.4, 17.9 and 47.0 Hz
+    (mmm.frequency_report(arm, arm.neutral(), modes=3); tests/dynamics/test_frequencies.py checks
+    these against the code and an independent FEM; with the 2 modes per link below the fourth
+    comes out at 60 Hz, 28 % high, and mmm.natural_frequencies drops it).
   hubs: elbow motor 0.25 kg, micro base motor 0.12 kg, wrist motor 0.06 kg, payload 0.02 kg.
   micro links: rigid aluminium tubes, 0.04 kg and 0.03 kg.
   Normalisation weights eps_max, alpha_max and joint costs/weights are left at their defaults (1).

@@ -4,7 +4,10 @@
 the model with ``modes`` assumed modes per link and ``n_segments`` segments, and estimates
 each frequency's error against a refined evaluation: one more mode per link, and a
 Richardson extrapolation in the number of segments (the segment chain converges as
-``1 / n_s^2``: ``w* = w(2 n_s) + (w(2 n_s) - w(n_s)) / 3``, both with the extra mode).
+``1 / n_s^2``: ``w* = w(2 n_s) + (w(2 n_s) - w(n_s)) / 3``, both with the extra mode); the
+estimate is ``|w - w*|`` plus the size of that extrapolation.  On the paper arm ``w*`` is within
+0.2 % of an independent beam FEM on the first four modes and every estimate covers the model's
+actual error (tests/dynamics/test_frequencies.py).
 :func:`natural_frequencies` returns the frequencies whose estimate is within a tolerance
 (default 1 %) and drops the others.  With ``gravity`` both evaluations are linearised about
 the links' static equilibrium under gravity (:mod:`mmm.dynamics.equilibrium`).
@@ -46,8 +49,9 @@ class Frequencies:
             vibrates at.
         reference: the refined estimate of the same modes (one more mode per link,
             Richardson-extrapolated in the segment count) (n_modes,), rad/s.
-        error: estimated relative error of ``omega``, ``|omega - reference| / reference``
-            (n_modes,).
+        error: estimated relative error of ``omega`` (n_modes,):
+            ``(|omega - reference| + |w(2 n_s) - w(n_s)| / 3) / reference``, the distance to
+            the refined estimate plus the size of its extrapolation (a bound on its own error).
         tolerance: relative tolerance of :attr:`converged`.
         n_segments: segments per flexible link of the model.
         modes: assumed modes per link and plane (``None``: the URDF's).
@@ -148,12 +152,13 @@ def frequency_report(
     if n == 0:
         return Frequencies(omega, omega.copy(), omega.copy(), float(tolerance), n_segments,
                            modes, preload)  # fmt: skip
-    more = max(f.modes for f in arm.flexible) + 1 if modes is None else modes + 1
+    more = max(f.modes for f in arm.flexible) + 2 if modes is None else modes + 2
     n_fine = max(int(n_segments), more)
     w1 = _model(arm, n_fine, more, gkey).natural_frequencies(q, preload=preload)[:n]
     w2 = _model(arm, 2 * n_fine, more, gkey).natural_frequencies(q, preload=preload)[:n]
     reference = w2 + (w2 - w1) / 3.0
-    error = np.abs(omega - reference) / reference
+    # the estimate also carries the extrapolation's own size, a bound on the reference's error
+    error = (np.abs(omega - reference) + np.abs(w2 - w1) / 3.0) / reference
     return Frequencies(omega, reference, error, float(tolerance), int(n_segments), modes, preload)
 
 

@@ -21,6 +21,15 @@ the RK4 polynomial of the resulting constant-coefficient system
 per step instead of four; second order in ``h`` with a small constant because ``M`` and ``h``
 change slowly compared with the elastic terms (tests/simulation/test_simulate.py measures it against a
 DOP853 reference at ``rtol = 1e-12``).
+
+Scopes: open loop (a :class:`Stepper` integrating the model under given forces, no controller)
+the default is the exact ``"rk4"``: torque-free on the paper arm its angular momentum about
+joint 1 drifts by about 1e-10 kg m^2/s in 2 s (tests/dynamics/test_integrators.py), whereas
+``"rk4-extrapolated"`` drifts by 1e-4 and its energy can grow, because the extrapolated mass
+matrix breaks the symmetry that conserves them.  Inside :func:`mmm.simulate`'s feedback loop
+the PD control holds the state and ``"rk4-extrapolated"`` stays within about 1e-6 rad of RK4,
+so it is the closed-loop default only: constructing it without ``closed_loop=True`` issues an
+:class:`~mmm.errors.IntegratorWarning`.
 """
 
 from __future__ import annotations
@@ -28,11 +37,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NoReturn
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
-from ..errors import ModelError, not_positive_definite
+from ..errors import IntegratorWarning, ModelError, not_positive_definite
 
 if TYPE_CHECKING:
     from .model import FlexibleModel
@@ -53,19 +64,34 @@ class Stepper:
             matrix is not positive definite).
     """
 
-    def __init__(self, fm: FlexibleModel, h: float, method: str = "rk4") -> None:
+    def __init__(
+        self, fm: FlexibleModel, h: float, method: str = "rk4", *, closed_loop: bool = False
+    ) -> None:
         """A stepper of ``fm`` with step ``h``.
 
         Args:
             fm: the flexible model.
             h: step, s.
-            method: one of :data:`METHODS`.
+            method: one of :data:`METHODS` (default ``"rk4"``, exact: the open-loop scheme).
+            closed_loop: the caller closes a feedback loop around the steps (as
+                :func:`mmm.simulate` does); ``"rk4-extrapolated"`` without it warns.
 
         Raises:
             ModelError: ``method`` is not one of :data:`METHODS`.
+
+        Warns:
+            IntegratorWarning: ``"rk4-extrapolated"`` without ``closed_loop``.
         """
         if method not in METHODS:
             raise ModelError(f"method = {method!r}; valid: {list(METHODS)}")
+        if method == "rk4-extrapolated" and not closed_loop:
+            warnings.warn(
+                "method='rk4-extrapolated' is accurate inside a feedback loop only: open loop "
+                "its angular momentum and energy drift (1e-4 kg m^2/s in 2 s on the paper arm); "
+                "use method='rk4', or pass closed_loop=True if a controller closes the loop",
+                IntegratorWarning,
+                stacklevel=2,
+            )
         self.fm, self.h, self.method = fm, float(h), method
         n = fm.nx
         self.n = n

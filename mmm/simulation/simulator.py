@@ -615,7 +615,7 @@ class Simulator:
         n, nx, nd = arm.n_joints, fm.nx, arm.n_deflection
         t = ref.t
         T = len(t)
-        stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator)
+        stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator, closed_loop=True)
         dist_defl, dist_force = self.disturbance.deflection, self.disturbance.tip_force
         per_step = law.needs_measurement or dist_defl is not None
         # with gravity: from the static equilibrium, the micro at its static compensation

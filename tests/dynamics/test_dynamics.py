@@ -283,8 +283,10 @@ def test_measurement_matches_arm_tip_to_second_order():
 def test_natural_frequencies():
     arm = mmm.load(ROOT / "urdf" / "paper_4dof.urdf")
     w = mmm.natural_frequencies(arm, arm.neutral())
-    assert w.shape == (4,) and np.all(np.diff(w) > 0) and w[0] > 0
-    assert np.allclose(w, FlexibleModel(arm, n_segments=20).natural_frequencies(arm.neutral()))
+    # the URDF's two modes per link: the fourth frequency is not converged and is dropped
+    assert w.shape == (3,) and np.all(np.diff(w) > 0) and w[0] > 0
+    w20 = FlexibleModel(arm, n_segments=20).natural_frequencies(arm.neutral())
+    assert np.allclose(w, w20[:3])
     # stiffness x 4 doubles every frequency
     stiff = mmm.load(_paper_xml(**{'EI="4.725"': 'EI="18.9"'}))
     assert np.allclose(mmm.natural_frequencies(stiff, arm.neutral()), 2 * w, rtol=1e-9)
