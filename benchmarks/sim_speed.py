@@ -3,7 +3,9 @@
 10 s of closed-loop tracking ("full" strategy) at the default 1 ms control period, for the
 exact RK4 (default), the extrapolated-terms RK4 and the frozen-mass RK4, each run three times;
 then the accuracy cost of the cheaper integrators against the exact one on the same run, and
-the cost of one step of each.  Run: ``python benchmarks/sim_speed.py`` (prints figures and
+the cost of one step of each; then each accuracy level (``simulate(accuracy=...)``: segment
+count and modes per link, with its stated frequency tolerance) with its real-time factor and
+its distance to the ``"fine"`` run.  Run: ``python benchmarks/sim_speed.py`` (prints figures and
 ratios; no pass/fail).  The machine's load average is printed too: wall-clock figures scale
 with the free CPU; the "per CPU second" figure (simulated time per second of this process's
 CPU time, ``time.process_time``) is what an idle core gives.
@@ -17,7 +19,7 @@ import time
 import numpy as np
 
 import mmm
-from mmm.dynamics import Stepper
+from mmm.dynamics import ACCURACY, Stepper
 from mmm.simulation import default_rotor_inertia, simulate
 
 INTEGRATORS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
@@ -30,6 +32,43 @@ def _per_call(fn, n=5000) -> float:
     for _ in range(n):
         fn()
     return (time.process_time() - t0) / n
+
+
+def _timed(repeats: int, **kw):
+    """The best wall and CPU time of ``repeats`` runs of ``simulate(**kw)``, and the run."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        sim = simulate(**kw)
+        cpus.append(time.process_time() - c0)
+        walls.append(time.perf_counter() - w0)
+    return min(walls), min(cpus), sim
+
+
+def accuracy_levels(arm, plan, repeats: int = 3) -> None:
+    """Real-time factor and accuracy of each accuracy level on the 10 s run."""
+    print("accuracy levels (simulate(accuracy=...), default integrator rk4-extrapolated):")
+    sims = {}
+    for name, level in ACCURACY.items():
+        wall, cpu, sim = _timed(repeats, arm=arm, plan=plan, strategy="full", accuracy=name)
+        sims[name] = sim
+        span = sim.t[-1] - sim.t[0]
+        print(
+            f"  {name:8s} (n_segments={level.n_segments:2d}, {sim.settings['n_modes']} modes; "
+            f"first {level.frequencies} locked frequencies within {100 * level.tolerance:g} %): "
+            f"{span / wall:5.1f}x real time (wall), {span / cpu:5.1f}x per CPU second; "
+            f"tip error rms {1e3 * sim.tip_error_rms:.4f} mm"
+        )
+    fine = sims["fine"]
+    scale = np.abs(fine.eps).max()
+    for name in ("fast", "default"):
+        s = sims[name]
+        print(
+            f"  {name:8s} vs fine: max |eps - eps_fine| {1e3 * np.abs(s.eps - fine.eps).max():.3f} "
+            f"mm ({100 * np.abs(s.eps - fine.eps).max() / scale:.2f} % of the largest "
+            f"deflection), tip error rms {1e3 * s.tip_error_rms:.4f} vs "
+            f"{1e3 * fine.tip_error_rms:.4f} mm"
+        )
 
 
 def main(repeats: int = 3) -> None:
@@ -72,7 +111,7 @@ def main(repeats: int = 3) -> None:
     y = np.concatenate([x, xd])
     f = np.zeros(fm.nx)
     rk4 = Stepper(fm, 1e-3, "rk4")
-    ext = Stepper(fm, 1e-3, "rk4-extrapolated")
+    ext = Stepper(fm, 1e-3, "rk4-extrapolated", closed_loop=True)
     t_acc = _per_call(lambda: rk4.acceleration(y, f))
     t_rk4 = _per_call(lambda: rk4.step(y, f))
     t_ext = _per_call(lambda: ext.step(y, f))
@@ -90,6 +129,7 @@ def main(repeats: int = 3) -> None:
         f"{1e6 * _per_call(lambda: m @ a, 100000):.2f} us with @ on this machine (the "
         "simulator's cost is mostly such calls)"
     )
+    accuracy_levels(arm, plan, repeats)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

@@ -5,6 +5,7 @@ motion, integrators, deflection measurement, natural frequencies, quasi-static d
 :func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
 """
 
+from .accuracy import ACCURACY, AccuracyLevel, accuracy_level
 from .equilibrium import StaticEquilibrium, static_equilibrium
 from .frequencies import Frequencies, frequency_report, natural_frequencies
 from .measure import (
@@ -24,6 +25,8 @@ from .segments import SegmentLink, SegmentModel, build_segment_model, rotor_iner
 from .stepping import METHODS, Stepper
 
 __all__ = [
+    "ACCURACY",
+    "AccuracyLevel",
     "METHODS",
     "DeflectionTrack",
     "Energy",
@@ -37,6 +40,7 @@ __all__ = [
     "StaticEquilibrium",
     "Stepper",
     "TipDeflection",
+    "accuracy_level",
     "build_segment_model",
     "clamped_modes",
     "deflection_map",

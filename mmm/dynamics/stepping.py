@@ -34,10 +34,9 @@ so it is the closed-loop default only: constructing it without ``closed_loop=Tru
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NoReturn
-
-import warnings
 
 import numpy as np
 import pinocchio as pin

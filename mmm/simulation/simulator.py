@@ -30,6 +30,7 @@ import pinocchio as pin
 from scipy.signal import butter, filtfilt
 
 from ..dynamics import (
+    ACCURACY,
     FlexibleModel,
     PlanarMeasure,
     Stepper,
@@ -143,6 +144,11 @@ class SimulationOptions:
             (:mod:`mmm.simulation.gravity`): start from the static equilibrium, add the
             flexible model's gravity torques to the computed torque, and let the micro cancel
             the whole sag (default; no effect without gravity).
+        accuracy: ``"fast"``, ``"default"`` or ``"fine"`` (:data:`mmm.dynamics.ACCURACY`):
+            the model's segment count and modes per link, with a stated tolerance on the
+            locked frequencies (fast: 4 % on the first three, default = ``n_segments=8``:
+            1 %, fine: 0.5 % on the first four); it replaces ``n_segments``.  ``None``
+            (default): ``n_segments`` and the URDF's modes.
 
     Raises:
         SimulationError: a field out of range (on construction).
@@ -171,6 +177,7 @@ class SimulationOptions:
     validity: str = "error"
     validity_limits: ValidityLimits | None = None
     gravity_compensation: bool = True
+    accuracy: str | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -211,6 +218,8 @@ class SimulationOptions:
             )
         if self.shaping is not None and self.shaping not in SHAPERS:
             raise SimulationError(f"shaping = {self.shaping!r}; valid: {[None, *SHAPERS]}")
+        if self.accuracy is not None and self.accuracy not in ACCURACY:
+            raise SimulationError(f"accuracy = {self.accuracy!r}; valid: {[None, *ACCURACY]}")
         if self.validity not in VALIDITY_MODES:
             raise SimulationError(f"validity = {self.validity!r}; valid: {list(VALIDITY_MODES)}")
         if self.extend is not None and self.extend not in EXTEND:
@@ -340,8 +349,12 @@ class Simulator:
         if isinstance(rotor, str) and rotor == "default":
             rotor = default_rotor_inertia(arm)
         if model is None:
+            n_seg, modes = opts.n_segments, None
+            if opts.accuracy is not None:
+                level = ACCURACY[opts.accuracy]
+                n_seg, modes = level.n_segments, level.modes(arm)
             model = FlexibleModel(
-                arm, n_segments=opts.n_segments, gravity=g_world, rotor_inertia=rotor
+                arm, n_segments=n_seg, gravity=g_world, rotor_inertia=rotor, modes=modes
             )
         else:
             arm.check_hash(model.arm.hash, "flexible model")
@@ -734,6 +747,8 @@ class Simulator:
             "dt": opts.dt,
             "substeps": int(opts.substeps),
             "n_segments": fm.segments.n_segments,
+            "accuracy": opts.accuracy,
+            "n_modes": int(fm.n_modes),
             "integrator": opts.integrator,
             "kp": self.gains.kp.tolist(),
             "kd": self.gains.kd.tolist(),

@@ -42,7 +42,7 @@ def paper_arm_fem(n_el: int = 20, g_axial: float = 0.0) -> np.ndarray:
     nd = 2 * (n + 1)
     K = np.zeros((nd, nd))
     M = np.zeros((nd, nd))
-    l = le  # noqa: E741
+    l = le
     ke = EI / l**3 * np.array(
         [[12, 6 * l, -12, 6 * l], [6 * l, 4 * l**2, -6 * l, 2 * l**2],
          [-12, -6 * l, 12, -6 * l], [6 * l, 2 * l**2, -6 * l, 4 * l**2]]
@@ -149,8 +149,8 @@ def test_preloaded_frequencies_are_the_models_own_linearisation(arm):
 def test_static_sag_of_a_cantilever_matches_beam_theory():
     # link 1 of a 2+2 arm whose outboard links are massless: a clamped beam with a payload
     from test_dynamics import EI as EI_b
-    from test_dynamics import L as L_b
     from test_dynamics import RHO_A as RHO_b
+    from test_dynamics import L as L_b
     from test_dynamics import _beam_arm
 
     m_tip = 0.05
