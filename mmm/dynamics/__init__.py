@@ -26,8 +26,8 @@ from .stepping import METHODS, Stepper
 
 __all__ = [
     "ACCURACY",
-    "AccuracyLevel",
     "METHODS",
+    "AccuracyLevel",
     "DeflectionTrack",
     "Energy",
     "FlexibleModel",
