@@ -189,6 +189,10 @@ class EndpointCompensation(ControlLaw):
         self.static_rest: np.ndarray | None = None
         self.static_correction: np.ndarray | None = None
         self.static_rate: np.ndarray | None = None
+        #: the Newton target's change per unit of ``[eps; alpha] - static_deflection``
+        #: (T, task_dim, n_deflection) (the sag's foreshortening, :meth:`set_static`)
+        self.tip_gain: np.ndarray | None = None
+        self.static_deflection: np.ndarray | None = None
         self.folded = measure is not None and max_correction is None
         if self.folded:
             self._fold(base, kpd)
@@ -222,13 +226,22 @@ class EndpointCompensation(ControlLaw):
         GW[:, mi, :] = kp * (self.DF @ meas.W)
         self.base_folded, self.KG, self.GW, self.Py = base, KG, GW, Py
 
-    def set_static(self, rest: np.ndarray, correction: np.ndarray, rate: np.ndarray) -> None:
-        """Cancel a static deflection the modal filter drops (gravity sag,
-        :mod:`mmm.simulation.gravity`): ``rest`` (T, n_deflection) joins the filtered
-        deflection, ``correction`` (T, n_micro) rad and ``rate`` rad/s its linear correction.
-        The folded law's ``base_folded`` must carry ``Kp correction + Kd rate`` (the caller
-        adds it)."""
+    def set_static(
+        self,
+        rest: np.ndarray,
+        correction: np.ndarray,
+        rate: np.ndarray,
+        deflection: np.ndarray | None = None,
+        tip_gain: np.ndarray | None = None,
+    ) -> None:
+        """Cancel a static deflection (gravity sag, :mod:`mmm.simulation.gravity`): ``rest``
+        (T, n_deflection) joins the filtered deflection, ``correction`` (T, n_micro) rad and
+        ``rate`` rad/s join the linear correction; with ``deflection`` (the static
+        ``[eps; alpha]``, (T, n_deflection)) and ``tip_gain`` (T, task_dim, n_deflection) the
+        Newton target moves by ``-tip_gain (d - deflection)``.  The folded law's
+        ``base_folded`` must carry ``Kp correction + Kd rate`` (the caller adds it)."""
         self.static_rest, self.static_correction, self.static_rate = rest, correction, rate
+        self.static_deflection, self.tip_gain = deflection, tip_gain
 
     def reset(self) -> None:
         """Forget the run's state (the Newton remainder) before another run."""
@@ -325,10 +338,13 @@ class EndpointCompensation(ControlLaw):
         df = d if self.F is None else self.F[k].dot(d)
         if self.static_rest is not None:
             df = df + self.static_rest[k]
+        target = self.tip_plan[k]  # type: ignore[index]
+        if self.tip_gain is not None and self.static_deflection is not None:
+            target = target - self.tip_gain[k].dot(d - self.static_deflection[k])
         newton = self.arm.newton_micro(
             q,
             df,
-            self.tip_plan[k],  # type: ignore[index]
+            target,
             self.iterations - 1,
             1e-12,
             self.threshold,

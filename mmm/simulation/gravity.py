@@ -48,6 +48,9 @@ class StaticSag:
         q: the joint angles the sag is solved at (T, n_joints), rad: the reference, with the
             micro at its static compensation when ``compensate`` (the micro's weight moves
             with it and changes the sag).
+        tip_gain: ``d tip_offset / d [eps; alpha]`` at the sag (T, task_dim, n_deflection),
+            m/m and m/rad: the foreshortening of a deflection about the sag is first order
+            in it (``2 eps_s eps``).
     """
 
     delta: np.ndarray
@@ -55,6 +58,7 @@ class StaticSag:
     torque: np.ndarray
     tip_offset: np.ndarray
     q: np.ndarray
+    tip_gain: np.ndarray
 
 
 def static_sag(
@@ -94,6 +98,7 @@ def static_sag(
         "torque": np.zeros((len(idx), n)),
         "tip_offset": np.zeros((len(idx), arm.task_dim)),
         "q": np.zeros((len(idx), n)),
+        "tip_gain": np.zeros((len(idx), arm.task_dim * arm.n_deflection)),
     }
     zero = np.zeros(n)
     micro = arm.micro_idx
@@ -118,12 +123,40 @@ def static_sag(
         out["torque"][j] = g[:n] - torque(x[:n], zero, zero)
         out["tip_offset"][j] = tip
         out["q"][j] = x[:n]
+        out["tip_gain"][j] = _tip_gain(fm, x).reshape(-1)
     steps = np.arange(T)
+    shape = (T, arm.task_dim, arm.n_deflection)
     if len(idx) < 4:  # too few solves for a spline
 
         def interp(v: np.ndarray) -> np.ndarray:
             return np.stack([np.interp(steps, idx, v[:, i]) for i in range(v.shape[1])], 1)
 
-        return StaticSag(**{name: interp(v) for name, v in out.items()})
-    # a C2 interpolation: the micro's feed-forward differentiates it twice
-    return StaticSag(**{name: CubicSpline(idx, v, axis=0)(steps) for name, v in out.items()})
+        res = {name: interp(v) for name, v in out.items()}
+    else:  # a C2 interpolation: the micro's feed-forward differentiates it twice
+        res = {name: CubicSpline(idx, v, axis=0)(steps) for name, v in out.items()}
+    res["tip_gain"] = res["tip_gain"].reshape(shape)
+    return StaticSag(**res)
+
+
+def _offset(fm: FlexibleModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Measured deflection and foreshortening tip offset of the state ``x``."""
+    arm = fm.arm
+    n = arm.n_joints
+    d = np.asarray(measured_deflection(fm, x)).reshape(-1)
+    eps, alpha = arm.split_deflection(d)
+    return d, segment_tips(fm, x[None])[0] - arm.tip(x[:n], eps, alpha)
+
+
+def _tip_gain(fm: FlexibleModel, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """``d tip_offset / d [eps; alpha]`` at ``x`` (task_dim, n_deflection), by central
+    differences over the modal coordinates and the measurement's Jacobian."""
+    n = fm.n_joints
+    cols_d, cols_p = [], []
+    for i in range(fm.n_modes):
+        e = np.zeros_like(x)
+        e[n + i] = h
+        d1, p1 = _offset(fm, x + e)
+        d0, p0 = _offset(fm, x - e)
+        cols_d.append((d1 - d0) / (2 * h))
+        cols_p.append((p1 - p0) / (2 * h))
+    return np.column_stack(cols_p) @ np.linalg.pinv(np.column_stack(cols_d))

@@ -456,19 +456,24 @@ class Simulator:
             law.tip_plan = law.tip_plan - sag.tip_offset
         if self.strategy != "full":
             return
-        # the part of the sag that the modal filter drops, ``(I - F_k) d_s``, joins the
-        # filtered measurement (linear correction and Newton remainder)
-        if law.F is None:
-            return
-        mi = self.arm.micro_idx
+        # the micro's exact static compensation c_s = q_c - q_plan is fed forward and the
+        # linear feedback acts on the dynamic part only: c = c_s + D F (d - d_s) + H e + r.
+        # Its rate: c_s' + D F (d' - d_s'): the maps' change along the plan multiplies the
+        # small dynamic part only (and the modal filter's steps do not jump the correction)
+        dt, mi = self.options.dt, self.arm.micro_idx
         d_s = sag.deflection
-        rest = d_s - np.einsum("tij,tj->ti", law.F, d_s)
-        c = np.einsum("tij,tj->ti", self._maps_deflection, rest)
-        c_rate = np.gradient(c, self.options.dt, axis=0)
-        law.set_static(rest, c, c_rate)
+        c_s = sag.q[:, mi] - self.reference.q[:, mi]
+        c_s1 = np.gradient(c_s, dt, axis=0)
+        c_s2 = np.gradient(c_s1, dt, axis=0)
+        c = c_s - np.einsum("tij,tj->ti", law.DF, d_s)
+        c_rate = c_s1 - np.einsum("tij,tj->ti", law.DF, np.gradient(d_s, dt, axis=0))
+        rest = d_s if law.F is None else d_s - np.einsum("tij,tj->ti", law.F, d_s)
+        law.set_static(rest, c, c_rate, d_s, sag.tip_gain)
+        law.base = law.base.copy()
+        law.base[:, mi] += c_s2
         if law.folded:
             law.base_folded = law.base_folded.copy()
-            law.base_folded[:, mi] += self.gains.kp[mi] * c + self.gains.kd[mi] * c_rate
+            law.base_folded[:, mi] += self.gains.kp[mi] * c + self.gains.kd[mi] * c_rate + c_s2
 
     def _paper_law(
         self, base: np.ndarray, kpd: np.ndarray, maps: CompensationMaps, C: np.ndarray
