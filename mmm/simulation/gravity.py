@@ -17,6 +17,7 @@ horizontally).  Three terms compensate it (docs/dynamics.md, "Gravity"):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -24,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from ..dynamics import measured_deflection, segment_tips, static_equilibrium
+from ..dynamics import measured_deflection, planar_tip_map, segment_tips, static_equilibrium
 
 if TYPE_CHECKING:
     from ..dynamics import FlexibleModel
@@ -67,7 +68,7 @@ def static_sag(
     q_ref: np.ndarray,
     every: int = 20,
     compensate: bool = False,
-    rounds: int = 3,
+    rounds: int = 10,
 ) -> StaticSag:
     """The static sag along the reference ``q_ref`` (T, n_joints) rad, solved every ``every``
     control steps (:func:`~mmm.dynamics.static_equilibrium`, joints locked) and interpolated
@@ -79,8 +80,9 @@ def static_sag(
         q_ref: the reference joint angles at every control step (T, n_joints), rad.
         every: control steps between two equilibrium solves.
         compensate: solve the sag with the micro at its exact static compensation (a fixed
-            point: sag, compensation of it, sag at the compensated micro, ``rounds`` times).
-        rounds: rounds of that fixed point.
+            point: sag, compensation of it, sag at the compensated micro, until the micro
+            moves by less than 1e-10 rad).
+        rounds: most rounds of that fixed point.
 
     Returns:
         The :class:`StaticSag`.
@@ -102,28 +104,36 @@ def static_sag(
     }
     zero = np.zeros(n)
     micro = arm.micro_idx
+    fast = planar_tip_map(fm, arm.plane)
+
+    def tips(X: np.ndarray) -> np.ndarray:
+        return fast(X) if fast is not None else segment_tips(fm, X)
+
     for j, k in enumerate(idx):
         q = q_ref[k].copy()
         target = arm.tip(q_ref[k])
-        for _ in range(rounds if compensate else 1):
+        change = np.inf
+        for _ in range(rounds + 1):
             eq = static_equilibrium(fm, q)
             x = eq.state
-            defl = np.asarray(measured_deflection(fm, x)).reshape(-1)
+            defl, tip = _offset(fm, x, tips)
+            if not compensate or change < 1e-10:
+                break
             eps, alpha = arm.split_deflection(defl)
-            tip = segment_tips(fm, x[None])[0] - arm.tip(q, eps, alpha)
-            if compensate:
-                comp = arm.compensate(
-                    q_ref[k], eps, alpha, iterations=20, micro_start=q[micro], warn=False,
-                    target=target - tip,
-                )  # fmt: skip
-                q[micro] = comp.q[micro]
+            comp = arm.compensate(
+                q_ref[k], eps, alpha, iterations=20, micro_start=q[micro], warn=False,
+                target=target - tip,
+            )  # fmt: skip
+            change = float(np.max(np.abs(comp.q[micro] - q[micro])))
+            q[micro] = comp.q[micro]
         g = fm.TT @ pin.computeGeneralizedGravity(seg.model, seg.data, fm.segment_configuration(x))
         out["delta"][j] = eq.delta
         out["deflection"][j] = defl
         out["torque"][j] = g[:n] - torque(x[:n], zero, zero)
         out["tip_offset"][j] = tip
         out["q"][j] = x[:n]
-        out["tip_gain"][j] = _tip_gain(fm, x).reshape(-1)
+        if compensate:
+            out["tip_gain"][j] = _tip_gain(fm, x, tips).reshape(-1)
     steps = np.arange(T)
     shape = (T, arm.task_dim, arm.n_deflection)
     if len(idx) < 4:  # too few solves for a spline
@@ -138,16 +148,20 @@ def static_sag(
     return StaticSag(**res)
 
 
-def _offset(fm: FlexibleModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _offset(
+    fm: FlexibleModel, x: np.ndarray, tips: Callable[[np.ndarray], np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
     """Measured deflection and foreshortening tip offset of the state ``x``."""
     arm = fm.arm
     n = arm.n_joints
     d = np.asarray(measured_deflection(fm, x)).reshape(-1)
     eps, alpha = arm.split_deflection(d)
-    return d, segment_tips(fm, x[None])[0] - arm.tip(x[:n], eps, alpha)
+    return d, tips(x[None])[0] - arm.tip(x[:n], eps, alpha)
 
 
-def _tip_gain(fm: FlexibleModel, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
+def _tip_gain(
+    fm: FlexibleModel, x: np.ndarray, tips: Callable[[np.ndarray], np.ndarray], h: float = 1e-6
+) -> np.ndarray:
     """``d tip_offset / d [eps; alpha]`` at ``x`` (task_dim, n_deflection), by central
     differences over the modal coordinates and the measurement's Jacobian."""
     n = fm.n_joints
@@ -155,8 +169,8 @@ def _tip_gain(fm: FlexibleModel, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
     for i in range(fm.n_modes):
         e = np.zeros_like(x)
         e[n + i] = h
-        d1, p1 = _offset(fm, x + e)
-        d0, p0 = _offset(fm, x - e)
+        d1, p1 = _offset(fm, x + e, tips)
+        d0, p0 = _offset(fm, x - e, tips)
         cols_d.append((d1 - d0) / (2 * h))
         cols_p.append((p1 - p0) / (2 * h))
     return np.column_stack(cols_p) @ np.linalg.pinv(np.column_stack(cols_d))
