@@ -121,6 +121,7 @@ def frequency_report(
     modes: int | None = None,
     gravity: ArrayLike | None = None,
     tolerance: float = TOLERANCE,
+    joints: str = "locked",
 ) -> Frequencies:
     """Locked-joint frequencies of ``arm`` at ``q`` with a per-mode error estimate.
 
@@ -132,6 +133,8 @@ def frequency_report(
         gravity: world gravity vector (3,), m/s^2: linearise about the links' static
             equilibrium under it (preload: sag and axial stiffening); ``None``: straight links.
         tolerance: relative error beyond which a mode is not :attr:`~Frequencies.converged`.
+        joints: ``"locked"`` (default), ``"free"`` or ``"macro-free"`` (torque-free joints,
+            no rotor inertia; :meth:`~mmm.dynamics.FlexibleModel.natural_frequencies`).
 
     Returns:
         The :class:`Frequencies`.
@@ -147,15 +150,15 @@ def frequency_report(
     gkey = _gravity_key(gravity)
     preload = gravity is not None
     base = _model(arm, n_segments, modes, gkey)
-    omega = base.natural_frequencies(q, preload=preload)
+    omega = base.natural_frequencies(q, preload=preload, joints=joints)
     n = len(omega)
     if n == 0:
         return Frequencies(omega, omega.copy(), omega.copy(), float(tolerance), n_segments,
                            modes, preload)  # fmt: skip
     more = max(f.modes for f in arm.flexible) + 2 if modes is None else modes + 2
     n_fine = max(int(n_segments), more)
-    w1 = _model(arm, n_fine, more, gkey).natural_frequencies(q, preload=preload)[:n]
-    w2 = _model(arm, 2 * n_fine, more, gkey).natural_frequencies(q, preload=preload)[:n]
+    w1 = _model(arm, n_fine, more, gkey).natural_frequencies(q, preload, joints)[:n]
+    w2 = _model(arm, 2 * n_fine, more, gkey).natural_frequencies(q, preload, joints)[:n]
     reference = w2 + (w2 - w1) / 3.0
     # the estimate also carries the extrapolation's own size, a bound on the reference's error
     error = (np.abs(omega - reference) + np.abs(w2 - w1) / 3.0) / reference
@@ -170,6 +173,7 @@ def natural_frequencies(
     modes: int | None = None,
     gravity: ArrayLike | None = None,
     tolerance: float = TOLERANCE,
+    joints: str = "locked",
 ) -> np.ndarray:
     """Natural frequencies (rad/s, ascending) of ``arm`` at joint angles ``q`` (rad), all joints
     locked, that are converged within ``tolerance``: the modes of the
@@ -186,6 +190,7 @@ def natural_frequencies(
         gravity: world gravity vector (3,), m/s^2, to linearise about the static equilibrium
             under it (default: straight links, no preload).
         tolerance: relative error estimate beyond which a mode is dropped.
+        joints: ``"locked"`` (default), ``"free"`` or ``"macro-free"`` (torque-free joints).
 
     Returns:
         Frequencies (n_converged,), rad/s, ascending (empty for a rigid arm).
@@ -196,5 +201,7 @@ def natural_frequencies(
         ModesError: a link has more modes than segments.
         ModelError: bad ``gravity`` or ``tolerance``, or the links buckle under ``gravity``.
     """
-    rep = frequency_report(arm, q, n_segments, modes=modes, gravity=gravity, tolerance=tolerance)
+    rep = frequency_report(
+        arm, q, n_segments, modes=modes, gravity=gravity, tolerance=tolerance, joints=joints
+    )
     return rep.omega[rep.converged]

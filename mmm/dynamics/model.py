@@ -392,9 +392,11 @@ class FlexibleModel:
             gravity=float(pot),
         )
 
-    def natural_frequencies(self, q: ArrayLike, preload: bool = False) -> np.ndarray:
+    def natural_frequencies(
+        self, q: ArrayLike, preload: bool = False, joints: str = "locked"
+    ) -> np.ndarray:
         """Flexural natural frequencies (rad/s, ascending) of the whole arm at joint angles
-        ``q`` with every joint locked: eigenvalues of ``K_dd w^2 = M_dd(q)`` over the modes.
+        ``q``: with every joint locked, eigenvalues of ``K_dd w^2 = M_dd(q)`` over the modes.
 
         Args:
             q: joint angles (n_joints,), rad.
@@ -402,17 +404,44 @@ class FlexibleModel:
                 (:func:`~mmm.dynamics.equilibrium.static_equilibrium`: the sag and the
                 geometric stiffening or softening of the axial load) instead of about the
                 straight links.
+            joints: ``"locked"`` (default), ``"free"`` (every joint torque-free: the modal
+                mass is condensed, ``M_dd - M_dq M_qq^-1 M_qd``) or ``"macro-free"`` (macro
+                joints free, micro locked); the model's rotor inertias count.
 
         Returns:
             Frequencies (n_modes,), rad/s, ascending (empty without modes).
 
         Raises:
             InputError: ``q`` is not a valid joint vector.
-            ModelError: ``preload`` and no stable static equilibrium (the links buckle).
+            ModelError: bad ``joints``; ``preload`` with free joints (they would fall) or
+                with no stable static equilibrium (the links buckle).
         """
+        if joints not in ("locked", "free", "macro-free"):
+            raise ModelError(f"joints = {joints!r}; valid: ['locked', 'free', 'macro-free']")
+        if preload and joints != "locked":
+            raise ModelError(
+                f"preload with joints = {joints!r}: a free joint under gravity is not in "
+                "equilibrium; use joints='locked'"
+            )
         x = self.state(q)
         if self.n_modes == 0:
             return np.zeros(0)
+        if joints != "locked":
+            n = self.n_joints
+            free = np.arange(n) if joints == "free" else np.asarray(self.arm.macro_idx)
+            Mx = self.mass(x)
+            d = np.arange(n, self.nx)
+            Mqq = Mx[np.ix_(free, free)]
+            Mqd = Mx[np.ix_(free, d)]
+            try:
+                M_eff = Mx[np.ix_(d, d)] - Mqd.T @ np.linalg.solve(Mqq, Mqd)
+            except np.linalg.LinAlgError:
+                raise ModelError(
+                    f"joints = {joints!r}: the free joints' inertia is singular (a joint with "
+                    "nothing outboard); free fewer joints or give them rotor inertia"
+                ) from None
+            w2 = scipy.linalg.eigh(self.K[np.ix_(d, d)], M_eff, eigvals_only=True)
+            return np.sqrt(np.maximum(w2, 0.0))
         if preload:
             from .equilibrium import static_equilibrium
 

@@ -103,7 +103,9 @@ class SimulationOptions:
             extrapolated to its midpoint; second order, about 2x faster than exact RK4 and
             within 1e-6 rad of it in closed loop), ``"rk4"`` (exact RK4, four CRBA + RNEA per
             step) or ``"rk4-frozen-mass"`` (first order; kept for comparison); see
-            :mod:`mmm.dynamics.stepping` and docs/dynamics.md.
+            :mod:`mmm.dynamics.stepping` and docs/dynamics.md.  ``"rk4-extrapolated"`` is
+            the closed-loop default only (open loop its momentum and energy drift; a bare
+            :class:`~mmm.dynamics.Stepper` defaults to ``"rk4"``).
         iterations: 1 = the linear one-step compensation (paper eq. 11) only; ``k > 1``
             (default 2) adds ``k - 1`` warm-started Newton steps on the exact deflected
             kinematics every ``exact_period`` steps (:mod:`mmm.simulation.compensation`).
@@ -415,7 +417,6 @@ class Simulator:
         # with gravity: linearised at the micro's static compensation of the sag
         q_lin = ref.q if self.sag is None else self.sag.q
         maps = compensation_maps(arm, q_lin, opts.singular_threshold)
-        self._maps_deflection = maps.deflection
         if maps.damped:
             warnings.warn(
                 f"strategy {self.strategy!r}: the micro Jacobian is near singular along "
@@ -446,8 +447,10 @@ class Simulator:
 
     def _gravity_feedforward(self, law: ControlLaw, sag: StaticSag) -> None:
         """Compensate the static sag (:mod:`mmm.simulation.gravity`): the flexible model's
-        gravity torques on top of the rigid computed torque, and, for the endpoint law, the
-        part of the sag that its modal filter drops, as a micro feed-forward."""
+        gravity torques on top of the rigid computed torque (every law); for the endpoint law
+        of ``"full"`` the micro's exact static compensation as a feed-forward (with its rate
+        and acceleration), the feedback on the dynamic part of the deflection, and the sag's
+        foreshortening in the Newton target."""
         off = law.torque_offset
         law.torque_offset = sag.torque if off is None else off + sag.torque
         if not isinstance(law, EndpointCompensation):

@@ -185,3 +185,48 @@ def test_stated_frequencies_in_readme_and_urdf_are_the_codes(arm):
         text = (ROOT / path).read_text()
         text = re.sub(r"\s+", " ", text)
         assert phrase in text, f"{path} does not state {phrase}"
+
+
+def test_joints_free_hub_beam_against_the_frequency_equation():
+    # joint 1 free with a hub inertia J_h (its rotor), link 1 a free beam on it, nothing
+    # outboard: (J_h b^3 / (rho_A L^3)) (1 + cos b cosh b) + (sin b cosh b - cos b sinh b) = 0
+    from scipy.optimize import brentq
+    from test_dynamics import EI as EI_b
+    from test_dynamics import RHO_A as RHO_b
+    from test_dynamics import L as L_b
+    from test_dynamics import _beam_arm
+
+    J_h = RHO_b * L_b**3
+    arm = _beam_arm(modes=4)
+
+    def det(b):
+        return (J_h * b**3 / (RHO_b * L_b**3)) * (1 + np.cos(b) * np.cosh(b)) + (
+            np.sin(b) * np.cosh(b) - np.cos(b) * np.sinh(b)
+        )
+
+    grid = np.linspace(0.5, 8.0, 400)
+    vals = det(grid)
+    roots = [
+        brentq(det, a, b) for a, b, va, vb in zip(grid, grid[1:], vals, vals[1:]) if va * vb < 0
+    ]
+    theory = np.array(roots[:2]) ** 2 * np.sqrt(EI_b / (RHO_b * L_b**4))
+    fm = FlexibleModel(arm, n_segments=40, rotor_inertia=[J_h, 1.0, 1.0, 1.0])
+    w = fm.natural_frequencies(arm.neutral(), joints="macro-free")[:2]
+    assert np.allclose(w, theory, rtol=0.01)
+    # locked, the same beam is clamped: lower (clamped-free b = 1.875 < 2.01)
+    assert fm.natural_frequencies(arm.neutral())[0] < 0.9 * w[0]
+
+
+def test_joints_free_truncation_is_flagged():
+    # De Luca & Siciliano's arm, macro joints free: the URDF's modes put the fourth frequency
+    # 48 % high, and the report says so; more modes per link converge it
+    arm = mmm.load(ROOT / "urdf" / "deluca_2link.urdf")
+    rep = frequency_report(arm, arm.neutral(), joints="macro-free")
+    assert np.all(rep.converged[:3]) and not rep.converged[3]
+    rep4 = frequency_report(arm, arm.neutral(), joints="macro-free", modes=4)
+    assert rep4.converged[3]
+    assert abs(rep4.reference[3] - rep.reference[3]) / rep4.reference[3] < 0.005
+    with pytest.raises(mmm.ModelError, match="singular"):
+        frequency_report(arm, arm.neutral(), joints="free")
+    with pytest.raises(mmm.ModelError, match="joints"):
+        frequency_report(arm, arm.neutral(), joints="loose")
