@@ -207,7 +207,9 @@ def test_joints_free_hub_beam_against_the_frequency_equation():
     grid = np.linspace(0.5, 8.0, 400)
     vals = det(grid)
     roots = [
-        brentq(det, a, b) for a, b, va, vb in zip(grid, grid[1:], vals, vals[1:]) if va * vb < 0
+        brentq(det, a, b)
+        for a, b, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:], strict=True)
+        if va * vb < 0
     ]
     theory = np.array(roots[:2]) ** 2 * np.sqrt(EI_b / (RHO_b * L_b**4))
     fm = FlexibleModel(arm, n_segments=40, rotor_inertia=[J_h, 1.0, 1.0, 1.0])
