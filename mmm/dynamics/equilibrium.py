@@ -85,29 +85,37 @@ def static_equilibrium(
     x = fm.state(q)
     n = fm.n_joints
     K = fm.K[n:, n:]
-    it = 0
+    # a modal coordinate is a tip deflection: beyond the longest link the sag left the model
+    bound = 2.0 * max((f.length for f in fm.arm.flexible), default=1.0)
+    iterations = 0
     residual = 0.0
-    for it in range(1, max_iterations + 1):  # noqa: B007 (reported)
+    converged = False
+    while iterations < max_iterations:
+        iterations += 1
         g, dg = _gravity_terms(fm, x)
         r = K @ x[n:] + g[n:]
-        residual = float(np.max(np.abs(r))) if r.size else 0.0
-        step = np.linalg.solve(K + dg[n:, n:], -r) if r.size else r
+        residual = float(np.max(np.abs(r), initial=0.0))
+        try:
+            step = np.linalg.solve(K + dg[n:, n:], -r) if r.size else r
+        except np.linalg.LinAlgError:
+            break  # singular stiffness: at the buckling load
         x[n:] += step
-        if not np.all(np.isfinite(x)) or np.max(np.abs(x[n:]), initial=0.0) > 1e3:
+        if not np.all(np.isfinite(x)) or np.max(np.abs(x[n:]), initial=0.0) > bound:
             break
         if np.max(np.abs(step), initial=0.0) <= tol:
+            converged = True
             break
-    else:
+    if not converged and iterations >= max_iterations:
         raise ModelError(
             f"no static equilibrium under gravity {fm.gravity.tolist()} m/s^2 at q = "
             f"{np.asarray(q).tolist()} after {max_iterations} Newton steps (modal force "
             f"{residual:.3g} N left); the links buckle or sag beyond the model"
         )
-    if not np.all(np.isfinite(x)) or np.max(np.abs(x[n:]), initial=0.0) > 1e3:
+    if not converged:
         raise ModelError(
             f"no static equilibrium under gravity {fm.gravity.tolist()} m/s^2 at q = "
-            f"{np.asarray(q).tolist()}: Newton diverged; the links buckle or sag beyond the "
-            "model"
+            f"{np.asarray(q).tolist()}: Newton diverged (modal coordinates beyond {bound:g} m "
+            "or a singular stiffness); the links buckle or sag beyond the model"
         )
     g, dg = _gravity_terms(fm, x)
     r = K @ x[n:] + g[n:]
@@ -118,5 +126,5 @@ def static_equilibrium(
         stiffness=0.5 * ((K + dg[n:, n:]) + (K + dg[n:, n:]).T),
         mass=M,
         residual=float(np.max(np.abs(r), initial=0.0)),
-        iterations=it,
+        iterations=iterations,
     )

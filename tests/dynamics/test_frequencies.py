@@ -232,3 +232,16 @@ def test_joints_free_truncation_is_flagged():
         frequency_report(arm, arm.neutral(), joints="free")
     with pytest.raises(mmm.ModelError, match="joints"):
         frequency_report(arm, arm.neutral(), joints="loose")
+
+
+def test_buckling_and_collapse_are_errors():
+    from test_dynamics import _paper_xml
+
+    soft = mmm.load(_paper_xml(**{'EI="4.725"': 'EI="0.05"'}))
+    # standing up, the straight arm is an equilibrium whose stiffness is not positive
+    with pytest.raises(mmm.ModelError, match="buckle"):
+        frequency_report(soft, soft.neutral(), gravity=(-9.81, 0.0, 0.0))
+    # across the arm, it sags beyond any small-deflection model
+    fm = FlexibleModel(soft, n_segments=8, gravity=[0.0, -9.81, 0.0])
+    with pytest.raises(mmm.ModelError, match="equilibrium"):
+        static_equilibrium(fm, soft.neutral())
