@@ -1,8 +1,10 @@
 """Flexible-link dynamics on Pinocchio: segment model, assumed modes, reduced equations of
 motion, integrators, deflection measurement, natural frequencies, quasi-static deflection.
 
-:class:`FlexibleModel` is the entry point; :func:`natural_frequencies` the locked-joint modes;
-:func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
+:class:`FlexibleModel` is the entry point; :func:`natural_frequencies` the converged
+locked-joint modes (:func:`frequency_report`: with per-mode error estimates, optionally about
+the static equilibrium under gravity, :func:`static_equilibrium`); :data:`ACCURACY` the
+accuracy levels; :func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
 """
 
 from .accuracy import ACCURACY, AccuracyLevel, accuracy_level
