@@ -4,7 +4,8 @@ motion, integrators, deflection measurement, natural frequencies, quasi-static d
 :class:`FlexibleModel` is the entry point; :func:`natural_frequencies` the converged
 locked-joint modes (:func:`frequency_report`: with per-mode error estimates, optionally about
 the static equilibrium under gravity, :func:`static_equilibrium`); :data:`ACCURACY` the
-accuracy levels; :func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.  See docs/dynamics.md.
+accuracy levels; :func:`measure_deflection` measures ``eps``, ``alpha`` from a modal state.
+See docs/dynamics.md.
 """
 
 from .accuracy import ACCURACY, AccuracyLevel, accuracy_level
