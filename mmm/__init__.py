@@ -23,7 +23,7 @@ from .description import (
     describe,
     example_robot_data_dir,
 )
-from .dynamics import FlexibleModel, natural_frequencies
+from .dynamics import FlexibleModel, Frequencies, frequency_report, natural_frequencies
 from .errors import (
     AnnotationError,
     ArmMismatchError,
@@ -31,6 +31,7 @@ from .errors import (
     CompensationWarning,
     ComposeError,
     InputError,
+    IntegratorWarning,
     InternalError,
     LimitError,
     MissingFileError,
@@ -78,8 +79,10 @@ __all__ = [
     "FlexibleLink",
     "FlexibleModel",
     "FlexibleSpec",
+    "Frequencies",
     "IKSolution",
     "InputError",
+    "IntegratorWarning",
     "InternalError",
     "Jacobians",
     "JointInfo",
@@ -112,6 +115,7 @@ __all__ = [
     "compose",
     "describe",
     "example_robot_data_dir",
+    "frequency_report",
     "load",
     "natural_frequencies",
     "paths",

@@ -30,6 +30,7 @@ import pinocchio as pin
 from scipy.signal import butter, filtfilt
 
 from ..dynamics import (
+    ACCURACY,
     FlexibleModel,
     PlanarMeasure,
     Stepper,
@@ -61,6 +62,7 @@ from .control import (
     default_rotor_inertia,
 )
 from .disturbance import Disturbance, tip_force_generalized
+from .gravity import StaticSag, static_sag
 from .reference import SHAPERS, Reference, shaped_times
 from .result import Simulation
 from .stability import ModeSelection, select_modes
@@ -101,7 +103,9 @@ class SimulationOptions:
             extrapolated to its midpoint; second order, about 2x faster than exact RK4 and
             within 1e-6 rad of it in closed loop), ``"rk4"`` (exact RK4, four CRBA + RNEA per
             step) or ``"rk4-frozen-mass"`` (first order; kept for comparison); see
-            :mod:`mmm.dynamics.stepping` and docs/dynamics.md.
+            :mod:`mmm.dynamics.stepping` and docs/dynamics.md.  ``"rk4-extrapolated"`` is
+            the closed-loop default only (open loop its momentum and energy drift; a bare
+            :class:`~mmm.dynamics.Stepper` defaults to ``"rk4"``).
         iterations: 1 = the linear one-step compensation (paper eq. 11) only; ``k > 1``
             (default 2) adds ``k - 1`` warm-started Newton steps on the exact deflected
             kinematics every ``exact_period`` steps (:mod:`mmm.simulation.compensation`).
@@ -142,6 +146,15 @@ class SimulationOptions:
             (default: 10 % of the link length, 0.2 rad).
         singular_threshold: smallest micro singular value (m/rad) below which the compensation
             uses a damped inverse.
+        gravity_compensation: with gravity, compensate the links' static sag
+            (:mod:`mmm.simulation.gravity`): start from the static equilibrium, add the
+            flexible model's gravity torques to the computed torque, and let the micro cancel
+            the whole sag (default; no effect without gravity).
+        accuracy: ``"fast"``, ``"default"`` or ``"fine"`` (:data:`mmm.dynamics.ACCURACY`):
+            the model's segment count and modes per link, with a stated tolerance on the
+            locked frequencies (fast: 4 % on the first three, default = ``n_segments=8``:
+            1 %, fine: 0.5 % on the first four); it replaces ``n_segments``.  ``None``
+            (default): ``n_segments`` and the URDF's modes.
 
     Raises:
         SimulationError: a field out of range (on construction).
@@ -169,6 +182,8 @@ class SimulationOptions:
     shaping_frequency: float | None = None
     validity: str = "error"
     validity_limits: ValidityLimits | None = None
+    gravity_compensation: bool = True
+    accuracy: str | None = None
 
     def __post_init__(self) -> None:
         mc = self.max_correction
@@ -218,6 +233,8 @@ class SimulationOptions:
             )
         if self.shaping is not None and self.shaping not in SHAPERS:
             raise SimulationError(f"shaping = {self.shaping!r}; valid: {[None, *SHAPERS]}")
+        if self.accuracy is not None and self.accuracy not in ACCURACY:
+            raise SimulationError(f"accuracy = {self.accuracy!r}; valid: {[None, *ACCURACY]}")
         if self.validity not in VALIDITY_MODES:
             raise SimulationError(f"validity = {self.validity!r}; valid: {list(VALIDITY_MODES)}")
         if self.extend is not None and self.extend not in EXTEND:
@@ -351,8 +368,12 @@ class Simulator:
         if isinstance(rotor, str) and rotor == "default":
             rotor = default_rotor_inertia(arm)
         if model is None:
+            n_seg, modes = opts.n_segments, None
+            if opts.accuracy is not None:
+                level = ACCURACY[opts.accuracy]
+                n_seg, modes = level.n_segments, level.modes(arm)
             model = FlexibleModel(
-                arm, n_segments=opts.n_segments, gravity=g_world, rotor_inertia=rotor
+                arm, n_segments=n_seg, gravity=g_world, rotor_inertia=rotor, modes=modes
             )
         else:
             arm.check_hash(model.arm.hash, "flexible model")
@@ -395,7 +416,15 @@ class Simulator:
             mc = TIP_MAX_CORRECTION if strategy == "tip" else None
         #: the bound on the micro correction this run applies (rad), ``None`` for none
         self.max_correction: float | None = None if mc is None else float(mc)
+        # --- gravity (issue 15): the static sag along the reference, or None without gravity
+        self.sag: StaticSag | None = None
+        if opts.gravity_compensation and np.any(g_world != 0) and arm.flexible:
+            self.sag = static_sag(
+                model, self.torque, self.reference.q, compensate=strategy == "full"
+            )
         self.law = self._control_law()
+        if self.sag is not None:
+            self._gravity_feedforward(self.law, self.sag)
 
     def _control_law(self) -> ControlLaw:
         arm, fm, opts, ref = self.arm, self.model, self.options, self.reference
@@ -407,7 +436,9 @@ class Simulator:
         base = ref.qdd + kd * ref.qd + kp * ref.q
         if self.strategy not in ("full", "tip"):
             return PlanTracking(base, kpd, ref.q)
-        maps = compensation_maps(arm, ref.q, opts.singular_threshold)
+        # with gravity: linearised at the micro's static compensation of the sag
+        q_lin = ref.q if self.sag is None else self.sag.q
+        maps = compensation_maps(arm, q_lin, opts.singular_threshold)
         if maps.damped:
             warnings.warn(
                 f"strategy {self.strategy!r}: the micro Jacobian is near singular along "
@@ -435,6 +466,39 @@ class Simulator:
             if isinstance(law, EndpointCompensation) and law.folded:
                 law.base_folded = law.base_folded + ff
         return law
+
+    def _gravity_feedforward(self, law: ControlLaw, sag: StaticSag) -> None:
+        """Compensate the static sag (:mod:`mmm.simulation.gravity`): the flexible model's
+        gravity torques on top of the rigid computed torque (every law); for the endpoint law
+        of ``"full"`` the micro's exact static compensation as a feed-forward (with its rate
+        and acceleration), the feedback on the dynamic part of the deflection, and the sag's
+        foreshortening in the Newton target."""
+        off = law.torque_offset
+        law.torque_offset = sag.torque if off is None else off + sag.torque
+        if not isinstance(law, EndpointCompensation):
+            return  # the other laws measure the whole deflection, static part included
+        if law.tip_plan is not None:  # the Newton remainder: aim short of the foreshortening
+            law.tip_plan = law.tip_plan - sag.tip_offset
+        if self.strategy != "full":
+            return
+        # the micro's exact static compensation c_s = q_c - q_plan is fed forward and the
+        # linear feedback acts on the dynamic part only: c = c_s + D F (d - d_s) + H e + r.
+        # Its rate: c_s' + D F (d' - d_s'): the maps' change along the plan multiplies the
+        # small dynamic part only (and the modal filter's steps do not jump the correction)
+        dt, mi = self.options.dt, self.arm.micro_idx
+        d_s = sag.deflection
+        c_s = sag.q[:, mi] - self.reference.q[:, mi]
+        c_s1 = np.gradient(c_s, dt, axis=0)
+        c_s2 = np.gradient(c_s1, dt, axis=0)
+        c = c_s - np.einsum("tij,tj->ti", law.DF, d_s)
+        c_rate = c_s1 - np.einsum("tij,tj->ti", law.DF, np.gradient(d_s, dt, axis=0))
+        rest = d_s if law.F is None else d_s - np.einsum("tij,tj->ti", law.F, d_s)
+        law.set_static(rest, c, c_rate, d_s, sag.tip_gain)
+        law.base = law.base.copy()
+        law.base[:, mi] += c_s2
+        if law.folded:
+            law.base_folded = law.base_folded.copy()
+            law.base_folded[:, mi] += self.gains.kp[mi] * c + self.gains.kd[mi] * c_rate + c_s2
 
     def _paper_law(
         self, base: np.ndarray, kpd: np.ndarray, maps: CompensationMaps, C: np.ndarray
@@ -594,10 +658,13 @@ class Simulator:
         n, nx, nd = arm.n_joints, fm.nx, arm.n_deflection
         t = ref.t
         T = len(t)
-        stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator)
+        stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator, closed_loop=True)
         dist_defl, dist_force = self.disturbance.deflection, self.disturbance.tip_force
         per_step = law.needs_measurement or dist_defl is not None
-        y = np.concatenate([ref.q[0], np.zeros(fm.n_modes), ref.qd[0], np.zeros(fm.n_modes)])
+        # with gravity: from the static equilibrium, the micro at its static compensation
+        q0 = ref.q[0] if self.sag is None else self.sag.q[0]
+        delta0 = np.zeros(fm.n_modes) if self.sag is None else self.sag.delta[0]
+        y = np.concatenate([q0, delta0, ref.qd[0], np.zeros(fm.n_modes)])
         rec_y = np.zeros((T, 2 * nx))
         rec_tau = np.zeros((T, n))
         rec_defl = np.zeros((T, nd))
@@ -710,6 +777,8 @@ class Simulator:
             "dt": opts.dt,
             "substeps": int(opts.substeps),
             "n_segments": fm.segments.n_segments,
+            "accuracy": opts.accuracy,
+            "n_modes": int(fm.n_modes),
             "integrator": opts.integrator,
             "kp": self.gains.kp.tolist(),
             "kd": self.gains.kd.tolist(),
