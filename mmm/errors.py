@@ -24,6 +24,7 @@ __all__ = [
     "MmmError",
     "ModelError",
     "ModesError",
+    "OutputError",
     "PathError",
     "PlanFileError",
     "SegmentModelError",
@@ -141,6 +142,11 @@ class LimitError(MmmError, ValueError):
         self.value = value
         self.limit = limit
         self.minimum_duration = minimum_duration
+
+
+class OutputError(MmmError, OSError):
+    """An output that cannot be written: missing or read-only folder, unknown extension, an
+    existing directory, a full disk, or a result too large for memory."""
 
 
 class ArmMismatchError(MmmError, ValueError):

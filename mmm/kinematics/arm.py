@@ -22,7 +22,6 @@ batched chains (:attr:`Arm.planar_chain`, :attr:`Arm.serial_chain`) are tested a
 
 from __future__ import annotations
 
-import hashlib
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ from ..description.model import ArmDescription, FlexibleLink, JointInfo
 from ..errors import ArmMismatchError, InputError, InternalError, SingularityWarning
 from ..linalg import checked_array, damped_pinv, wrap_angle
 from .compensability import compensability_from_jacobians
+from .fingerprint import fingerprint
 from .planar import PlanarChain
 from .reach import Reach, ReachGeometry, Workspace, reach, reach_geometry, workspace
 from .serial import BatchKinematics, SerialChain
@@ -233,14 +233,12 @@ class Arm:
         """Length of the deflection vector ``[eps; alpha]`` (2 * planes * n_flexible)."""
         return 2 * self.planes_per_link * len(self.flexible)
 
-    @property
+    @cached_property
     def hash(self) -> str:
-        """SHA-256 of the URDF text and annotations: identifies the arm in saved plans."""
-        h = hashlib.sha256()
-        h.update(self.urdf_xml.encode())
-        h.update(b"\0")
-        h.update(self.description.annotation_text.encode())
-        return h.hexdigest()
+        """Canonical fingerprint of the arm (SHA-256 hex over the parsed model: joint placements,
+        axes, limits, inertias, frames and annotations; :mod:`mmm.kinematics.fingerprint`):
+        identifies the arm in saved plans and simulations."""
+        return fingerprint(self.description)
 
     def check_hash(self, arm_hash: str | None, what: str = "plan") -> None:
         """Raise :class:`~mmm.errors.ArmMismatchError` unless ``arm_hash`` is this arm's.
