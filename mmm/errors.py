@@ -29,6 +29,7 @@ __all__ = [
     "PlanFileError",
     "SegmentModelError",
     "SimulationError",
+    "SimulationFileError",
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
@@ -172,6 +173,11 @@ class ModesError(MmmError, ValueError):
 
 class SimulationError(MmmError, ValueError):
     """Bad simulation request (strategy, duration, gains, disturbance) or a diverged run."""
+
+
+class SimulationFileError(MmmError, ValueError):
+    """A simulation file that cannot be read (not a simulation, truncated, old format,
+    checksum mismatch)."""
 
 
 class BrowserError(MmmError, RuntimeError):

@@ -23,6 +23,7 @@ from typing import IO, Any
 from .errors import InputError, OutputError
 
 __all__ = [
+    "array_checksum",
     "atomic_save",
     "atomic_write",
     "atomic_write_bytes",
@@ -212,3 +213,27 @@ def write_npz(fh: IO[bytes], arrays: dict[str, Any], compress: bool = False) -> 
             info.compress_type = method
             info.external_attr = 0o644 << 16
             zf.writestr(info, buf.getvalue())
+
+
+def array_checksum(arrays: dict[str, Any], order: Collection[str]) -> str:
+    """SHA-256 of named arrays, as ``"sha256:<hex>"``: each array's name, shape and float64
+    little-endian C-order bytes, in ``order``.  Text files that write floats with ``repr``
+    (JSON, the CSV plans) round-trip exactly, so the checksum of the values read back matches.
+
+    Args:
+        arrays: name -> array of numbers.
+        order: the names to include, in this order.
+
+    Returns:
+        ``"sha256:"`` followed by 64 hex digits.
+    """
+    import hashlib
+
+    import numpy as np
+
+    h = hashlib.sha256()
+    for name in order:
+        a = np.ascontiguousarray(np.asarray(arrays[name], dtype="<f8"))
+        h.update(f"{name}{list(a.shape)}".encode())
+        h.update(a.tobytes())
+    return "sha256:" + h.hexdigest()

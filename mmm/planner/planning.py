@@ -347,6 +347,7 @@ def _finish(
     if len(q) > 1:
         d = arm.joint_difference(q[1:], q[:-1])
         ie[1:] = lam * (d * d) @ arm.weights
+    timings = {k: settings.pop(k) for k in list(settings) if k.endswith("_time_s")}
     return Plan(
         arm_hash=arm.hash,
         path=path,
@@ -359,6 +360,8 @@ def _finish(
         mean_fitness_history=mean_h,
         strategy=strategy,
         settings=settings,
+        joint_names=arm.joint_names,
+        timings=timings,
     )
 
 

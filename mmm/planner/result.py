@@ -3,25 +3,25 @@
 A plan stores per sample the joint vector ``q`` (rad, unwrapped so that it is continuous), the
 division point, the IK branches, ``Ic`` and ``Ie``, and the optimiser's fitness history.
 ``plan.save(name)`` picks the format from the extension: ``.json`` (everything, text),
-``.npz`` (arrays + JSON metadata) or ``.csv`` (one row per sample, metadata in a ``#`` header);
-:meth:`Plan.load` reads all three back.
+``.npz`` (arrays + JSON metadata) or ``.csv`` (one row per sample, metadata in a
+``<name>.meta.json`` sidecar); :meth:`Plan.load` reads all three back and checks them
+(:mod:`mmm.planner.plan_file`, docs/files.md).
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import json
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path as FsPath
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._version import __version__
-from ..errors import MissingFileError, PlanFileError
+from ..errors import ArmMismatchError, MmmError, PlanFileError
 from ..paths import AT_REST, Path
+from .plan_file import read_plan, write_plan
 from .timing import MotionProfile, motion_profile
 
 if TYPE_CHECKING:
@@ -30,17 +30,6 @@ if TYPE_CHECKING:
     from ..kinematics import Arm
 
 __all__ = ["Plan"]
-
-_FORMATS = (".json", ".npz", ".csv")
-_ARRAYS = (
-    "q",
-    "division_points",
-    "branches",
-    "compensability",
-    "energy",
-    "fitness_history",
-    "mean_fitness_history",
-)
 
 
 def _version() -> str:
@@ -71,6 +60,9 @@ class Plan:
         strategy: ``"full"``, ``"fixed"`` or ``"tip"``.
         settings: the planner's options.
         mmm_version: version of mmm that made the plan.
+        joint_names: the arm's joint names, macro first (the columns of ``q``).
+        timings: wall-clock times of the planning (``planning_time_s``, s); not written to
+            files unless asked for (:meth:`save`), so that files are deterministic.
 
     The joint motion between the samples is the cubic spline of
     :func:`mmm.planner.timing.joint_spline` (at rest at both ends when the path's time law is
@@ -90,6 +82,8 @@ class Plan:
     strategy: str = "full"
     settings: dict = field(default_factory=dict)
     mmm_version: str = field(default_factory=_version)
+    joint_names: tuple[str, ...] = ()
+    timings: dict = field(default_factory=dict, compare=False)
 
     @property
     def t(self) -> np.ndarray:
@@ -155,153 +149,119 @@ class Plan:
         )
 
     # ------------------------------------------------------------------ files
-    def _meta(self) -> dict:
-        return {
-            "format": "mmm-plan",
-            "arm_hash": self.arm_hash,
-            "strategy": self.strategy,
-            "settings": self.settings,
-            "mmm_version": self.mmm_version,
-            "path": {"kind": self.path.kind, "params": self.path.params},
-        }
+    def save(self, filename: str | PathLike[str], timings: bool = False) -> FsPath:
+        """Write the plan atomically; the format follows the extension (docs/files.md).
 
-    def save(self, filename: str | PathLike[str]) -> FsPath:
-        """Write the plan; the format follows the extension (.json, .npz, .csv).
+        ``.json`` (everything, text), ``.npz`` (arrays + a ``meta`` JSON member) or ``.csv``
+        (one row per sample, header ``t,<joint>...,<joint>_vel...,p_x,...``; the metadata in
+        the sidecar ``<name>.meta.json``).  The same plan gives the same bytes.
 
         Args:
             filename: where to write.
+            timings: also write :attr:`timings` (wall-clock times: the bytes then differ
+                between runs).
 
         Returns:
             The path written.
 
         Raises:
             PlanFileError: the extension is none of .json, .npz, .csv.
+            OutputError: the file cannot be written (missing folder, full disk, ...); the
+                previous file, if any, is unchanged.
         """
-        fn = FsPath(filename)
-        ext = fn.suffix.lower()
-        if ext == ".json":
-            d = self._meta()
-            d["path"] = self.path.to_dict()
-            d.update({k: np.asarray(getattr(self, k)).tolist() for k in _ARRAYS})
-            fn.write_text(json.dumps(d))
-        elif ext == ".npz":
-            # Any values: numpy's stub would take a str-keyed dict of arrays for allow_pickle
-            arrays: dict[str, Any] = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
-            np.savez(
-                fn,
-                meta=np.array(json.dumps(self._meta())),
-                points=self.path.points,
-                t=self.path.t,
-                **arrays,
-            )
-        elif ext == ".csv":
-            fn.write_text(self._csv())
-        else:
-            raise PlanFileError(f"cannot save a plan as {fn.name!r}; valid extensions: {_FORMATS}")
-        return fn
-
-    def _csv(self) -> str:
-        buf = io.StringIO()
-        buf.write("# " + json.dumps(self._meta()) + "\n")
-        n, d = self.path.points.shape
-        nq = self.q.shape[1]
-        G = self.fitness_history.shape[1]
-        header = ["t"] + [f"p{k}" for k in range(d)] + [f"q{k}" for k in range(nq)]
-        header += [f"pM{k}" for k in range(d)] + ["branch_macro", "branch_micro", "Ic", "Ie"]
-        header += [f"best{g}" for g in range(G)] + [f"mean{g}" for g in range(G)]
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(header)
-        for i in range(n):
-            row = [self.t[i], *self.path.points[i], *self.q[i], *self.division_points[i]]
-            row += [int(self.branches[i, 0]), int(self.branches[i, 1])]
-            row += [self.compensability[i], self.energy[i]]
-            row += [*self.fitness_history[i], *self.mean_fitness_history[i]]
-            w.writerow([repr(float(x)) if isinstance(x, float | np.floating) else x for x in row])
-        return buf.getvalue()
+        return write_plan(self, filename, timings=timings)
 
     @classmethod
-    def load(cls, filename: str | PathLike[str]) -> Plan:
-        """Read a plan written by :meth:`save` (.json, .npz or .csv).
+    def load(cls, filename: str | PathLike[str], arm: Arm | None = None) -> Plan:
+        """Read and check a plan written by :meth:`save` (.json, .npz or .csv + sidecar).
+
+        The metadata (format version, sample count, joint names, task dimension) and the
+        arrays' checksum are checked; with ``arm``, :meth:`verify` is called too.
 
         Args:
             filename: the plan file.
+            arm: the arm to verify the plan against (``None``: no arm check).
 
         Returns:
             The plan.
 
         Raises:
-            MissingFileError: the file does not exist.
-            PlanFileError: the extension is none of .json, .npz, .csv, or the file is not a
-                valid plan.
+            MissingFileError: the file (or a CSV plan's sidecar) does not exist.
+            PlanFileError: the file is not a valid plan (the message says what is wrong).
+            ArmMismatchError: with ``arm``: the plan does not fit that arm.
         """
-        fn = FsPath(filename)
-        ext = fn.suffix.lower()
-        if not fn.exists():
-            raise MissingFileError(f"plan file {str(fn)!r} does not exist")
+        d = read_plan(filename)
+        meta, a = d["meta"], d["arrays"]
         try:
-            if ext == ".json":
-                d = json.loads(fn.read_text())
-                path = Path.from_dict(d["path"])
-                arrays = {k: np.array(d[k], dtype=float) for k in _ARRAYS}
-                meta = d
-            elif ext == ".npz":
-                with np.load(fn, allow_pickle=False) as z:
-                    meta = json.loads(str(z["meta"]))
-                    path = Path(z["points"], z["t"], meta["path"]["kind"], meta["path"]["params"])
-                    arrays = {k: np.array(z[k]) for k in _ARRAYS}
-            elif ext == ".csv":
-                meta, path, arrays = cls._read_csv(fn.read_text())
-            else:
-                raise PlanFileError(
-                    f"cannot load a plan from {fn.name!r}; valid extensions: {_FORMATS}"
-                )
-        except (KeyError, ValueError, json.JSONDecodeError) as exc:
-            if isinstance(exc, PlanFileError):
-                raise
-            raise PlanFileError(f"{str(fn)!r} is not a valid mmm plan file: {exc}") from exc
-        G = arrays["fitness_history"].reshape(len(path), -1)
-        return cls(
+            path = Path(a["points"], a["t"], meta["path"]["kind"], meta["path"]["params"])
+        except MmmError as exc:
+            raise PlanFileError(f"plan file {str(filename)!r}: bad path: {exc}") from None
+        plan = cls(
             arm_hash=meta["arm_hash"],
             path=path,
-            q=arrays["q"].reshape(len(path), -1),
-            division_points=arrays["division_points"].reshape(len(path), -1),
-            branches=arrays["branches"].astype(int).reshape(len(path), 2),
-            compensability=arrays["compensability"].reshape(-1),
-            energy=arrays["energy"].reshape(-1),
-            fitness_history=G,
-            mean_fitness_history=arrays["mean_fitness_history"].reshape(G.shape),
+            q=a["q"],
+            division_points=a["division_points"],
+            branches=a["branches"].astype(int),
+            compensability=a["compensability"],
+            energy=a["energy"],
+            fitness_history=a["fitness_history"],
+            mean_fitness_history=a["mean_fitness_history"],
             strategy=meta["strategy"],
             settings=meta["settings"],
             mmm_version=meta["mmm_version"],
+            joint_names=tuple(meta["joint_names"]),
+            timings=dict(meta.get("timings", {})),
         )
+        if arm is not None:
+            plan.verify(arm, source=str(filename))
+        return plan
 
-    @staticmethod
-    def _read_csv(text: str) -> tuple[dict, Path, dict[str, np.ndarray]]:
-        lines = text.splitlines()
-        if not lines or not lines[0].startswith("# "):
-            raise PlanFileError("CSV plan lacks its '# {...}' metadata header line")
-        meta = json.loads(lines[0][2:])
-        rows = list(csv.reader(lines[1:]))
-        header, body = rows[0], np.array([[float(x) for x in r] for r in rows[1:]])
+    def verify(self, arm: Arm, tol: float = 1e-6, source: str = "", force: bool = False) -> None:
+        """Check that the plan fits ``arm``: fingerprint, joint names, task dimension, and
+        every sample's tip (forward kinematics of ``q``) within ``tol`` of the path.
 
-        def cols(prefix: str) -> np.ndarray:
-            idx = [
-                i
-                for i, h in enumerate(header)
-                if h.startswith(prefix) and h[len(prefix) :].isdigit()
-            ]
-            return body[:, idx]
+        Args:
+            arm: the arm.
+            tol: largest accepted tip distance from the path, m.
+            source: the plan's file name (for the messages).
+            force: only warn (``UserWarning``) about a different fingerprint or a tip off the
+                path; the joints and task dimension must still match.
 
-        path = Path(
-            cols("p"), body[:, header.index("t")], meta["path"]["kind"], meta["path"]["params"]
+        Raises:
+            ArmMismatchError: the plan does not fit ``arm``.
+        """
+        what = f"plan {source!r}" if source else "plan"
+        names = tuple(self.joint_names) or tuple(f"q{k}" for k in range(self.q.shape[1]))
+        if self.q.shape[1] != arm.n_joints or (
+            self.joint_names and names != tuple(arm.joint_names)
+        ):
+            raise ArmMismatchError(
+                f"the {what} has joints {list(names)}, but arm {arm.name!r} has "
+                f"{list(arm.joint_names)}"
+            )
+        if self.path.dim != arm.task_dim:
+            raise ArmMismatchError(
+                f"the {what} has {self.path.dim}-D points, but arm {arm.name!r} has a "
+                f"{arm.task_dim}-D task space"
+            )
+        problems = []
+        if self.arm_hash != arm.hash:
+            problems.append(
+                f"the {what} was made for arm fingerprint {self.arm_hash[:12]}..., but arm "
+                f"{arm.name!r} has {arm.hash[:12]}..."
+            )
+        err = np.linalg.norm(arm.batch.tip(self.q) - self.path.points, axis=1)
+        if err.max() > tol:
+            i = int(np.argmax(err))
+            problems.append(
+                f"the {what}'s joint angles put the tip {err[i]:.3g} m off its path at sample "
+                f"{i} (tolerance {tol:g} m)"
+            )
+        if not problems:
+            return
+        if force:
+            warnings.warn("; ".join(problems) + " (used anyway: --force)", stacklevel=2)
+            return
+        raise ArmMismatchError(
+            "; ".join(problems) + "; plan the path again for this arm (or pass --force)"
         )
-        arrays = {
-            "q": cols("q"),
-            "division_points": cols("pM"),
-            "branches": body[:, [header.index("branch_macro"), header.index("branch_micro")]],
-            "compensability": body[:, header.index("Ic")],
-            "energy": body[:, header.index("Ie")],
-            "fitness_history": cols("best"),
-            "mean_fitness_history": cols("mean"),
-        }
-        return meta, path, arrays

@@ -249,7 +249,7 @@ def _case_numbers(plan: Plan) -> dict[str, Any]:
         "joint_motion_per_joint_rad": dq.sum(axis=0).tolist(),
         "max_joint_speed_rad_s": float((dq / dt[:, None]).max()),
         "sum_Ie": float(np.sum(plan.energy)),
-        "planning_time_s": float(plan.settings.get("planning_time_s", 0.0)),
+        "planning_time_s": float(plan.timings.get("planning_time_s", 0.0)),
         "evaluations": int(plan.settings.get("evaluations", 0)),
     }
 

@@ -62,7 +62,7 @@ from .control import (
 )
 from .disturbance import Disturbance, tip_force_generalized
 from .reference import SHAPERS, Reference, shaped_times
-from .result import Simulation
+from .result import Simulation, check_memory
 from .stability import ModeSelection, select_modes
 from .validity import MODES as VALIDITY_MODES
 from .validity import ValidityLimits, check_validity
@@ -360,6 +360,8 @@ class Simulator:
         self.gains = Gains(kp, kd)
         self.gravity = g_world
         self.duration = duration
+        steps = int(round(duration / opts.dt)) + 1
+        check_memory(steps, arm.n_joints, model.n_modes, arm.n_deflection, arm.task_dim)
         self.reference = Reference.from_samples(
             t_plan, q_samples, plan.path.points, opts.dt, duration, at_rest=time_law in AT_REST
         )
@@ -732,6 +734,7 @@ class Simulator:
             settings=settings,
             wall_time=wall,
             validity=validity.to_dict(),
+            joint_names=arm.joint_names,
         )
 
 

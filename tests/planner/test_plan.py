@@ -181,11 +181,13 @@ def test_file_errors_and_arm_mismatch(tmp_path, full):
         mmm.Plan.load(tmp_path / "missing.json")
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "mmm-plan"}')
-    with pytest.raises(PlanFileError, match="not a valid"):
+    with pytest.raises(PlanFileError, match="format version 1"):
         mmm.Plan.load(bad)
     other = mmm.load(ROOT / "urdf" / "spatial_6dof.urdf")
     with pytest.raises(mmm.ArmMismatchError, match="hash"):
         full.check_arm(other)
+    with pytest.raises(mmm.ArmMismatchError, match="joints"):
+        full.verify(other)
 
 
 def test_spatial_arm_plan(tmp_path):
