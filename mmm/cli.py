@@ -10,22 +10,28 @@ one line asking for a report and exits with status 1.  ``--debug`` shows the tra
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 import numpy as np
 
 from . import paths, reproduce
 from ._version import __version__
 from .dynamics import natural_frequencies
-from .errors import InputError, InternalError, MissingFileError, MmmError
+from .errors import InputError, InternalError, MissingFileError, MmmError, OutputError
+from .files import check_output
 from .kinematics import load
 from .planner import OPTIMIZERS, Plan, plan_baseline
 from .planner import plan as make_plan
+from .planner.plan_file import FORMATS as PLAN_FORMATS
+from .planner.plan_file import sidecar_of
 from .planner.timing import DEFAULT_MAX_ACCELERATION
 from .simulation import Simulation, simulate
 from .simulation.validity import MODES as VALIDITY_MODES
@@ -97,11 +103,28 @@ class Progress:
 
 def _say(args: argparse.Namespace, *parts: object) -> None:
     if not args.quiet:
-        print(*parts)
+        try:
+            print(*parts, flush=True)
+        except BrokenPipeError:  # the reader is gone (``| head``): finish the work quietly
+            _silence_stdout()
+            args.quiet = True
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null (after a broken pipe), so that its final flush is quiet."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - no real stdout
+        pass
+    finally:
+        os.close(devnull)
 
 
 def _existing(path: str, what: str) -> Path:
     p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{what} {str(p)!r} is a directory, not a file")
     if not p.is_file():
         raise MissingFileError(f"{what} {str(p)!r} does not exist")
     return p
@@ -115,9 +138,17 @@ def _load_arm(args: argparse.Namespace) -> Arm:
     return load(args.urdf, annotations=annotations, package_dirs=args.package_dir or None)
 
 
-def _load_plan(path: str, arm: Arm) -> Plan:
+def _load_plan(path: str, arm: Arm, force: bool = False) -> Plan:
+    """Load and verify a plan (fingerprint, joints, tip on path); ``force``: warn instead
+    about another arm's fingerprint or a tip off the path."""
     plan = Plan.load(_existing(path, "plan file"))
-    plan.check_arm(arm)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plan.verify(arm, source=path, force=force)
+    for w in caught:
+        print(f"mmm: warning: {w.message}", file=sys.stderr)
+    if force and plan.arm_hash != arm.hash:
+        plan = dataclasses.replace(plan, arm_hash=arm.hash)
     return plan
 
 
@@ -231,12 +262,81 @@ def _make_path(args: argparse.Namespace) -> TaskPath:
     )
 
 
+def _strict_float(text: str) -> float:
+    """``float(text)`` for a plain decimal number: no ``_`` separators, no complex."""
+    t = text.strip()
+    if "_" in t or not t:
+        raise ValueError(t)
+    return float(t)
+
+
+def number(
+    minimum: float | None = None,
+    *,
+    strict: bool = False,
+    finite: bool = True,
+    what: str = "a number",
+) -> Any:
+    """An argparse ``type`` for a strictly parsed float (``1e-3``, ``0.5``; not ``1_000``).
+
+    Args:
+        minimum: the smallest valid value (``None``: any).
+        strict: the value must be strictly greater than ``minimum``.
+        finite: refuse ``inf`` (``nan`` is always refused).
+        what: what the value is (for the message), e.g. ``"seconds"``.
+
+    Returns:
+        A function ``str -> float`` raising :class:`argparse.ArgumentTypeError`.
+    """
+    bound = ""
+    if minimum is not None:
+        bound = f" {'>' if strict else '>='} {minimum:g}"
+
+    def parse(text: str) -> float:
+        try:
+            value = _strict_float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"invalid value {text!r}: expected {what}{bound}"
+            ) from None
+        bad = np.isnan(value) or (finite and not np.isfinite(value))
+        if minimum is not None and not bad:
+            bad = value <= minimum if strict else value < minimum
+        if bad:
+            raise argparse.ArgumentTypeError(f"invalid value {text!r}: expected {what}{bound}")
+        return value
+
+    return parse
+
+
+def integer(minimum: int = 0, what: str = "an integer") -> Any:
+    """An argparse ``type`` for a decimal integer ``>= minimum`` (no ``_``, no ``1.5``).
+
+    Args:
+        minimum: the smallest valid value.
+        what: what the value is (for the message).
+
+    Returns:
+        A function ``str -> int`` raising :class:`argparse.ArgumentTypeError`.
+    """
+
+    def parse(text: str) -> int:
+        t = text.strip()
+        if not (t.lstrip("+-").isdigit() and t.isascii()) or int(t) < minimum:
+            raise argparse.ArgumentTypeError(
+                f"invalid value {text!r}: expected {what} >= {minimum}"
+            )
+        return int(t)
+
+    return parse
+
+
 def _duration(text: str) -> float | str:
     """``--duration``: seconds (> 0) or ``auto``."""
     if text.strip().lower() == "auto":
         return "auto"
     try:
-        value = float(text)
+        value = _strict_float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"invalid duration {text!r}: expected seconds > 0 or 'auto'"
@@ -263,6 +363,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     Raises:
         MmmError: a missing or malformed input, or an unreachable path.
     """
+    out = check_output(args.out, PLAN_FORMATS, "plan")
+    if out.suffix.lower() == ".csv":
+        check_output(sidecar_of(out), (".json",), "plan metadata")
     arm = _load_arm(args)
     path = _make_path(args)
     paths.check_reachable(arm, path)
@@ -286,7 +389,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
         )
     else:
         plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
-    out = Path(args.out)
     plan.save(out)
     ic = np.asarray(plan.compensability, dtype=float)
     ie = np.asarray(plan.energy, dtype=float)
@@ -309,8 +411,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     Raises:
         MmmError: a missing or malformed input, a plan of another arm, or a diverged run.
     """
+    out = check_output(args.out, (".npz",), "simulation")
     arm = _load_arm(args)
-    plan = _load_plan(args.plan, arm)
+    plan = _load_plan(args.plan, arm, force=args.force)
+    span = float(plan.t[-1] - plan.t[0])
+    duration = span if args.duration is None else args.duration
+    if duration > span + 1e-9 and not args.hold:
+        raise InputError(
+            f"--duration {duration:g} s is longer than the plan's {span:g} s; add --hold to hold "
+            f"its last configuration, or give --duration <= {span:g}"
+        )
+    steps = round(duration / args.dt)
+    if steps < 10:
+        raise InputError(
+            f"--dt {args.dt:g} s gives only {steps} step(s) over {duration:g} s; give --dt <= "
+            f"{duration / 10:g} s (at least 10 steps)"
+        )
     progress = Progress(f"simulating ({args.strategy})", args.quiet)
 
     def report(fraction: float, t: float | None = None) -> None:
@@ -329,7 +445,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         validity=args.validity,
         feedforward=args.feedforward,
     )
-    out = Path(args.out)
     sim.save(out)
     progress.done(
         f": tip error rms {sim.tip_error_rms * 1e3:.4g} mm, max {sim.tip_error_max * 1e3:.4g} mm"
@@ -353,12 +468,22 @@ def cmd_view(args: argparse.Namespace) -> int:
     Raises:
         MmmError: a missing or malformed input, or a plan or simulation of another arm.
     """
+    if args.html:
+        check_output(args.html, (".html", ".htm"), "page", "--html")
     arm = _load_arm(args)
-    plan = _load_plan(args.plan, arm) if args.plan else None
+    plan = _load_plan(args.plan, arm, force=args.force) if args.plan else None
     sim = None
     if args.sim:
         sim = Simulation.load(_existing(args.sim, "simulation file"))
-        sim.check_arm(arm)
+        if sim.arm_hash != arm.hash:
+            if not args.force:
+                sim.check_arm(arm)
+            print(
+                f"mmm: warning: simulation {args.sim!r} was made for another arm fingerprint "
+                "(used anyway: --force)",
+                file=sys.stderr,
+            )
+            sim = dataclasses.replace(sim, arm_hash=arm.hash)
     progress = Progress("building the scene", args.quiet)
     v = view(
         arm,
@@ -400,6 +525,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         The exit status, 0.
     """
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {str(out)!r} exists and is a file; give a folder")
+    parent = next((p for p in out.absolute().parents if p.exists()), Path("/"))
+    if not out.exists() and not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {str(out)!r}: folder {str(parent)!r} is not writable")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {str(out)!r} is not writable")
     out.mkdir(parents=True, exist_ok=True)
     options: dict[str, bool] = {}
     if args.quick:
@@ -448,8 +580,8 @@ _DESCRIPTIONS = {
 }
 
 
-def _common(debug_default: Any = argparse.SUPPRESS) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(add_help=False)
+def _common(debug_default: Any = argparse.SUPPRESS) -> _Parser:
+    p = _Parser(add_help=False)
     p.add_argument(
         "-q", "--quiet", action="store_true", default=debug_default, help="print nothing but errors"
     )
@@ -473,20 +605,33 @@ def _arm_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: ``mmm plan: error: ... (see --help)``."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` on one line and exit with status 2.
+
+        Args:
+            message: argparse's message.
+        """
+        text = " ".join(message.split())
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {text} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``mmm`` argument parser with its sub-commands.
 
     Returns:
         The parser; each sub-command sets ``func`` to its ``cmd_*`` function.
     """
-    parser = argparse.ArgumentParser(
+    parser: argparse.ArgumentParser = _Parser(
         prog="mmm",
         parents=[_common(False)],
         description="mmm: flexible macro-micro manipulators (plan, simulate, view).",
         epilog="Run 'mmm COMMAND --help' for a command's options and examples.",
     )
     parser.add_argument("--version", action="version", version=f"mmm {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     common = _common()
 
     def add(name: str) -> argparse.ArgumentParser:
@@ -509,22 +654,27 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument(
         "--circle",
         nargs="+",
-        type=float,
+        type=number(what="metres"),
         metavar="C",
         help="circle centre CX CY [CZ] (m); needs --start",
     )
     g.add_argument(
         "--start",
         nargs="+",
-        type=float,
+        type=number(what="metres"),
         metavar="S",
         help="first point of the circle SX SY [SZ] (m)",
     )
-    g.add_argument("--turns", type=float, default=1.0, help="circle revolutions (default 1)")
+    g.add_argument(
+        "--turns",
+        type=number(0, strict=True, what="revolutions"),
+        default=1.0,
+        help="circle revolutions (default 1)",
+    )
     g.add_argument(
         "--line",
         nargs="+",
-        type=float,
+        type=number(what="metres"),
         metavar="X",
         help="straight line X0 Y0 X1 Y1 (or 6 numbers in 3-D), m",
     )
@@ -535,7 +685,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument(
         "--samples",
-        type=int,
+        type=integer(2, "a sample count"),
         default=None,
         help="samples along the path (default 120; waypoints: as given)",
     )
@@ -555,10 +705,17 @@ def build_parser() -> argparse.ArgumentParser:
         "starts and ends at rest)",
     )
     o = p.add_argument_group("planner")
-    o.add_argument("--a1", type=float, default=1.0, help="weight of compensability Ic")
-    o.add_argument("--a2", type=float, default=1.0, help="weight of energy Ie")
-    o.add_argument("--lam", type=float, default=2.5, help="energy scale lambda of eq. (33)")
-    o.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    o.add_argument(
+        "--a1", type=number(0, what="a weight"), default=1.0, help="weight of compensability Ic"
+    )
+    o.add_argument("--a2", type=number(0, what="a weight"), default=1.0, help="weight of energy Ie")
+    o.add_argument(
+        "--lam",
+        type=number(0, strict=True, what="a scale"),
+        default=2.5,
+        help="energy scale lambda of eq. (33)",
+    )
+    o.add_argument("--seed", type=integer(0, "a seed"), default=0, help="random seed (default 0)")
     o.add_argument(
         "--optimizer",
         choices=OPTIMIZERS,
@@ -568,14 +725,14 @@ def build_parser() -> argparse.ArgumentParser:
     lim = p.add_argument_group("joint limits (checked on the planned motion)")
     lim.add_argument(
         "--max-velocity",
-        type=float,
+        type=number(0, strict=True, finite=False, what="rad/s"),
         default=None,
         metavar="RAD_S",
         help="joint velocity limit for every joint, rad/s (default: the URDF's <limit velocity>)",
     )
     lim.add_argument(
         "--max-acceleration",
-        type=float,
+        type=number(0, strict=True, finite=False, what="rad/s^2"),
         default=DEFAULT_MAX_ACCELERATION,
         metavar="RAD_S2",
         help="joint acceleration limit for every joint, rad/s^2 (default %(default)g)",
@@ -603,7 +760,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="full",
         help="micro compensation strategy (default full)",
     )
-    p.add_argument("--dt", type=float, default=1e-3, help="time step, s (default 1e-3)")
+    p.add_argument(
+        "--dt",
+        type=number(0, strict=True, what="seconds"),
+        default=1e-3,
+        help="time step, s (default 1e-3)",
+    )
     p.add_argument(
         "--integrator",
         choices=("rk4-extrapolated", "rk4", "rk4-frozen-mass"),
@@ -612,7 +774,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--duration",
-        type=float,
+        type=number(0, strict=True, what="seconds"),
         default=None,
         help="simulated time, s (default: the plan's span; longer needs --hold)",
     )
@@ -633,6 +795,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="add the model's predicted deflection as feed-forward of the micro correction",
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="use a plan made for another arm (or whose joints leave its path), with a warning",
+    )
     p.add_argument("--out", required=True, metavar="FILE", help="output simulation (.npz)")
     p.set_defaults(func=cmd_simulate)
 
@@ -647,8 +814,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-open", action="store_true", help="do not open a browser")
     p.add_argument(
+        "--force",
+        action="store_true",
+        help="use a plan or simulation made for another arm, with a warning",
+    )
+    p.add_argument(
         "--exaggeration",
-        type=float,
+        type=number(0, what="a display factor"),
         default=None,
         help="display factor for deflections (default: automatic)",
     )
@@ -660,14 +832,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--at",
-        type=float,
+        type=number(0, what="seconds"),
         default=None,
         metavar="SECONDS",
         help="show this moment of the motion, paused (default: play from the start)",
     )
     p.add_argument(
         "--timeout",
-        type=float,
+        type=number(0, what="seconds"),
         default=None,
         help="live viewer: stop the server after this many seconds (default: Ctrl-C)",
     )
@@ -716,7 +888,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             raise
         return _bug(exc)
-    except (MmmError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except BrokenPipeError:  # stdout closed by its reader (``mmm info | head -1``): quiet
+        _silence_stdout()
+        return 0
+    except (MmmError, OSError) as exc:  # the input's or the machine's problem, not mmm's
         if args.debug:
             raise
         print(f"mmm: error: {_one_line(exc)}", file=sys.stderr)

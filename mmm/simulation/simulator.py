@@ -360,7 +360,7 @@ class Simulator:
         self.gains = Gains(kp, kd)
         self.gravity = g_world
         self.duration = duration
-        steps = int(round(duration / opts.dt)) + 1
+        steps = round(duration / opts.dt) + 1
         check_memory(steps, arm.n_joints, model.n_modes, arm.n_deflection, arm.task_dim)
         self.reference = Reference.from_samples(
             t_plan, q_samples, plan.path.points, opts.dt, duration, at_rest=time_law in AT_REST
