@@ -152,9 +152,16 @@ _ARM_KEYS = ("macro", "micro", "division_frame", "tip_frame")
 
 
 def _number(element: str, attribute: str, raw: Any, kind: str) -> float:
+    # numbers mean numbers: a real int/float (TOML) or a plain decimal string (URDF); no
+    # booleans, no "4_725" digit separators, no complex
+    ok = isinstance(raw, int | float) and not isinstance(raw, bool)
+    if isinstance(raw, str):
+        ok = "_" not in raw and raw.strip() != ""
     try:
-        value = float(raw)
+        value = float(raw) if ok else math.nan
     except (TypeError, ValueError):
+        ok = False
+    if not ok:
         raise AnnotationError(
             f"{element}: attribute {attribute}={raw!r} is not a number",
             element=element,
@@ -207,7 +214,7 @@ def _flexible(link: str, attrs: Mapping[str, Any], element: str) -> FlexibleSpec
     if "modes" in attrs:
         raw = attrs["modes"]
         try:
-            modes = int(str(raw))
+            modes = None if isinstance(raw, bool | float) or "_" in str(raw) else int(str(raw))
         except ValueError:
             modes = None
         if modes is None or modes < 1 or str(modes) != str(raw).strip():
@@ -365,9 +372,13 @@ def parse_sidecar(path: str | Path) -> Annotations:
             f"annotation file {str(path)!r}: unsupported format {path.suffix!r}; valid: ['.toml']"
         )
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise AnnotationError(
+            f"annotation file {str(path)!r} is not UTF-8 text (a binary file?)"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
-        raise AnnotationError(f"{path}: not valid TOML: {exc}") from None
+        raise AnnotationError(f"{path}: not valid TOML: {_one_line(exc)}") from None
     valid_tables = ("arm", "flexible", "joint")
     for key in doc:
         if key not in valid_tables:
@@ -376,6 +387,20 @@ def parse_sidecar(path: str | Path) -> Annotations:
                 element=f"[{key}]",
                 valid=list(valid_tables),
             )
+    for key in valid_tables:
+        if key in doc and not isinstance(doc[key], dict):
+            raise AnnotationError(
+                f"{path}: [{key}] must be a table, got {type(doc[key]).__name__} {doc[key]!r}",
+                element=f"[{key}]",
+            )
+    for key in ("flexible", "joint"):
+        for name, entry in doc.get(key, {}).items():
+            if not isinstance(entry, dict):
+                raise AnnotationError(
+                    f"{path}: [{key}.{name}] must be a table of attributes (e.g. "
+                    f"[{key}.{name}] then 'EI = 4.7'), got {entry!r}",
+                    element=f"[{key}.{name}]",
+                )
     arm = _arm(doc.get("arm", {}), f"{path} [arm]")
     flexible = {
         link: _flexible(link, dict(attrs), f"{path} [flexible.{link}]")
@@ -386,3 +411,7 @@ def parse_sidecar(path: str | Path) -> Annotations:
         for name, attrs in doc.get("joint", {}).items()
     }
     return Annotations(arm=arm, flexible=flexible, joints=joints, sources=(str(path),))
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())

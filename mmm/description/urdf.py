@@ -69,10 +69,26 @@ def example_robot_data_dir() -> Path:
     raise MmmError("example-robot-data is installed but its robots/ folder was not found")
 
 
-def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
+def _number(text: str, where: str) -> float:
+    """A finite decimal number of a URDF attribute (``where`` names it in the message)."""
+    try:
+        if "_" in text:
+            raise ValueError(text)
+        value = float(text)
+    except ValueError:
+        raise UrdfError(f"{where}={text!r} is not a number") from None
+    if not np.isfinite(value):
+        raise UrdfError(f"{where}={text!r} must be finite")
+    return value
+
+
+def _floats(text: str | None, n: int, where: str, default: float = 0.0) -> np.ndarray:
     if text is None:
         return np.full(n, default)
-    return np.array([float(x) for x in text.split()])
+    parts = text.split()
+    if len(parts) != n:
+        raise UrdfError(f"{where}={text!r} must hold {n} numbers")
+    return np.array([_number(x, where) for x in parts])
 
 
 def link_inertials(root: etree._Element) -> dict[str, LinkInertial | None]:
@@ -91,15 +107,23 @@ def link_inertials(root: etree._Element) -> dict[str, LinkInertial | None]:
         if iner is None:
             out[link.get("name")] = None
             continue
+        where = f"link {link.get('name')!r}: <inertial>"
         mass_el = iner.find("mass")
-        mass = float(mass_el.get("value")) if mass_el is not None else 0.0
+        mass = 0.0
+        if mass_el is not None:
+            mass = _number(mass_el.get("value", "0"), f"{where} <mass value")
+            if mass < 0:
+                raise UrdfError(f"{where} <mass value={mass:g}> must be >= 0 (kg)")
         origin = iner.find("origin")
-        com = _floats(origin.get("xyz") if origin is not None else None, 3)
-        rpy = _floats(origin.get("rpy") if origin is not None else None, 3)
+        com = _floats(origin.get("xyz") if origin is not None else None, 3, f"{where} <origin xyz")
+        rpy = _floats(origin.get("rpy") if origin is not None else None, 3, f"{where} <origin rpy")
         I = np.zeros((3, 3))
         i_el = iner.find("inertia")
         if i_el is not None:
-            g = {k: float(i_el.get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            g = {
+                k: _number(i_el.get(k, "0"), f"{where} <inertia {k}")
+                for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            }
             I = np.array(
                 [
                     [g["ixx"], g["ixy"], g["ixz"]],
@@ -129,9 +153,20 @@ def read_source(source: str | Path) -> tuple[str, str | None]:
         isinstance(source, str) and not source.lstrip().startswith("<")
     ):
         path = Path(source)
+        if path.is_dir():
+            raise UrdfError(f"URDF file {str(path)!r} is a directory, not a file")
         if not path.is_file():
             raise MissingFileError(f"URDF file {str(path)!r} does not exist")
-        return path.read_text(), str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise UrdfError(
+                f"URDF file {str(path)!r} is not UTF-8 text (byte {exc.start}: a binary or "
+                "Latin-1 file?); save it as UTF-8"
+            ) from None
+        if "\0" in text:
+            raise UrdfError(f"URDF file {str(path)!r} holds NUL bytes: a binary file?")
+        return text, str(path)
     if isinstance(source, str):
         return source, None
     raise UrdfError(f"expected a URDF path or XML string, got {type(source).__name__}")

@@ -2,7 +2,7 @@
 
 What goes in: every Pinocchio joint (name, type, axis, parent by name, placement, position and
 velocity/effort limits), every body inertia (mass, centre of mass, rotational inertia), every
-frame (name, type, parent joint by name, placement), the mmm partition (macro/micro joints,
+body frame and the division and tip frames (name, type, parent joint by name, placement), the mmm partition (macro/micro joints,
 division and tip frames, joint costs and weights) and every flexible link's annotations (length,
 EI, EI_z, rho_A, modes, damping, eps_max, alpha_max, tip point, beam frame, beam inertia).
 Joints and frames are keyed by name and sorted, and numbers are written with 12 significant
@@ -81,7 +81,10 @@ def canonical_model(d: ArmDescription) -> dict[str, Any]:
         joints[names[jid]] = entry
     frames = {}
     for f in model.frames:
-        if f.name == "universe":
+        # bodies and the arm's own frames: frames of fixed joints are an artefact of how the
+        # URDF is written (a composed arm's mount joint), not of the mechanism
+        keep = f.type == pin.FrameType.BODY or f.name in (d.division_frame, d.tip_frame)
+        if f.name == "universe" or not keep:
             continue
         frames[f"{f.name}/{f.type}"] = {
             "parent": names[f.parentJoint],
