@@ -90,9 +90,17 @@ def checked_array(
         ``value`` as a float array of shape ``shape``.
 
     Raises:
-        error: ``value`` has another shape or contains NaN or inf.
+        error: ``value`` is not real numbers (complex, booleans, text), has another shape or
+            contains NaN or inf.
     """
-    arr = np.asarray(value, dtype=float)
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "iuf":
+        what = {"c": "complex", "b": "boolean", "U": "text", "S": "bytes", "O": "objects"}
+        raise error(
+            f"{name} holds {what.get(raw.dtype.kind, raw.dtype.name)} values; expected real "
+            f"numbers of shape {shape}{expected}"
+        )
+    arr = raw.astype(float)
     if arr.shape != shape:
         raise error(f"{name} has shape {arr.shape}; expected {shape}{expected}")
     if not np.all(np.isfinite(arr)):

@@ -401,6 +401,14 @@ def parse_sidecar(path: str | Path) -> Annotations:
                     f"[{key}.{name}] then 'EI = 4.7'), got {entry!r}",
                     element=f"[{key}.{name}]",
                 )
+            for attr, value in entry.items():
+                if isinstance(value, str | bool) and attr != "link":
+                    raise AnnotationError(
+                        f"{path} [{key}.{name}]: attribute {attr}={value!r} is not a number "
+                        "(write it without quotes, e.g. EI = 4.725)",
+                        element=f"[{key}.{name}]",
+                        attribute=attr,
+                    )
     arm = _arm(doc.get("arm", {}), f"{path} [arm]")
     flexible = {
         link: _flexible(link, dict(attrs), f"{path} [flexible.{link}]")

@@ -2,9 +2,10 @@
 
 What goes in: every Pinocchio joint (name, type, axis, parent by name, placement, position and
 velocity/effort limits), every body inertia (mass, centre of mass, rotational inertia), every
-body frame and the division and tip frames (name, type, parent joint by name, placement), the mmm partition (macro/micro joints,
-division and tip frames, joint costs and weights) and every flexible link's annotations (length,
-EI, EI_z, rho_A, modes, damping, eps_max, alpha_max, tip point, beam frame, beam inertia).
+body frame and the division and tip frames (name, type, parent joint by name, placement), the
+mmm partition (macro/micro joints, division and tip frames, joint costs and weights) and every
+flexible link's annotations (length, EI, EI_z, rho_A, modes, damping, eps_max, alpha_max, tip
+point, beam frame, beam inertia).
 Joints and frames are keyed by name and sorted, and numbers are written with 12 significant
 digits, so comments, whitespace, attribute or element order and URDF-inline versus sidecar
 annotations give the same fingerprint, while any physical change (a length, a mass, an

@@ -154,12 +154,18 @@ def plan(
     t_start = time.perf_counter()
     ev = make_evaluator(arm, options.get("evaluator", "auto"))
     bits = options.get("bits", 7 if arm.task_dim == 2 else 4)
-    warm_start = bool(options.get("warm_start", True))
+    warm_start = options.get("warm_start", True)
+    if not isinstance(warm_start, bool | np.bool_):
+        raise InputError(f"warm_start = {warm_start!r}; expected True or False")
+    warm_start = bool(warm_start)
     ga_opts = GAOptions(**{k: options[k] for k in (*_GA_KEYS, "warm_fraction") if k in options})
     first_pop = int(options.get("first_population", max(384, ga_opts.population)))
     ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
     rng = np.random.default_rng(seed)
-    refine = bool(options.get("refine", True))
+    refine = options.get("refine", True)
+    if not isinstance(refine, bool | np.bool_):
+        raise InputError(f"refine = {refine!r}; expected True or False")
+    refine = bool(refine)
     if optimizer == "path":
         return _plan_whole_path(
             arm, path, ev, a1, a2, lam, seed, rng, bits, ga_opts, first_pop, refine, options,
