@@ -74,6 +74,8 @@ def describe(
         ann = ann.merged(side)
         annotation_text = Path(annotations).read_text()
     root = etree.fromstring(xml.encode())
+    if root.tag != "robot":
+        raise UrdfError(f"{name} is not a URDF: its root element is <{root.tag}>, expected <robot>")
     tree = urdf_tree(root, name)
     if package_dirs:
         check_package_uris(root, package_dirs, name)

@@ -252,8 +252,8 @@ class Arm:
         """
         if arm_hash != self.hash:
             raise ArmMismatchError(
-                f"the {what} was made for arm hash {str(arm_hash)[:12]}..., but arm "
-                f"{self.name!r} has hash {self.hash[:12]}...; make the {what} again for this arm"
+                f"the {what} was made for another arm (hash {str(arm_hash)[:12]}...) than arm "
+                f"{self.name!r} (hash {self.hash[:12]}...); make the {what} again for this arm"
             )
 
     def __repr__(self) -> str:

@@ -247,8 +247,8 @@ class Plan:
         problems = []
         if self.arm_hash != arm.hash:
             problems.append(
-                f"the {what} was made for arm fingerprint {self.arm_hash[:12]}..., but arm "
-                f"{arm.name!r} has {arm.hash[:12]}..."
+                f"the {what} was made for another arm (hash {self.arm_hash[:12]}...) than "
+                f"arm {arm.name!r} (hash {arm.hash[:12]}...; the fingerprint of its parsed model)"
             )
         err = np.linalg.norm(arm.batch.tip(self.q) - self.path.points, axis=1)
         if err.max() > tol:
