@@ -4,6 +4,7 @@ one-line message that names the culprit.  (Issue 13, "Trustworthy files and erro
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import re
 from collections.abc import Callable
@@ -26,7 +27,7 @@ CIRCLE = ["--circle", "0.8", "0.2", "--start", "1.0", "0.2"]
 
 # ---------------------------------------------------------------------------------- files
 @pytest.fixture(scope="module")
-def files(tmp_path_factory) -> dict[str, Any]:  # noqa: PLR0915 - one place builds every file
+def files(tmp_path_factory) -> dict[str, Any]:
     d = tmp_path_factory.mktemp("bad")
     xml = PAPER.read_text()
     plain = re.sub(r"<mmm:[^>]*/>", "", xml)
@@ -154,6 +155,10 @@ def files(tmp_path_factory) -> dict[str, Any]:  # noqa: PLR0915 - one place buil
 
 
 # ---------------------------------------------------------------------------------- the table
+def _simulate_argv(key: str, f: dict[str, Any]) -> list[str]:
+    return ["simulate", str(PAPER), f[key], "--out", str(f["dir"] / "s.npz")]
+
+
 # (id, argv builder, key words of the one-line message)
 CLI: list[tuple[str, Callable[[dict[str, Any]], list[str]], list[str]]] = [
     # URDF files
@@ -235,11 +240,7 @@ CLI: list[tuple[str, Callable[[dict[str, Any]], list[str]], list[str]]] = [
     *[
         (
             f"plan-{key}",
-            (
-                lambda key: (
-                    lambda f: ["simulate", str(PAPER), f[key], "--out", str(f["dir"] / "s.npz")]
-                )
-            )(key),
+            functools.partial(_simulate_argv, key),
             words,
         )
         for key, words in [
