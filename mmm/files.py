@@ -29,6 +29,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output",
+    "save_figure",
     "write_npz",
 ]
 
@@ -237,3 +238,18 @@ def array_checksum(arrays: dict[str, Any], order: Collection[str]) -> str:
         h.update(f"{name}{list(a.shape)}".encode())
         h.update(a.tobytes())
     return "sha256:" + h.hexdigest()
+
+
+def save_figure(fig: Any, filename: str | os.PathLike[str], **kwargs: Any) -> Path:
+    """``fig.savefig`` through :func:`atomic_write` (format from the extension).
+
+    Args:
+        fig: a matplotlib figure.
+        filename: the image file (``.png``, ``.pdf``, ``.svg``, ...).
+        **kwargs: passed to ``savefig`` (``dpi``, ...).
+
+    Returns:
+        The path written.
+    """
+    fmt = Path(filename).suffix.lstrip(".").lower() or "png"
+    return atomic_save(filename, lambda fh: fig.savefig(fh, format=fmt, **kwargs))

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import paths
 from ..errors import SingularityWarning
+from ..files import save_figure
 from ..planner import plan as make_plan
 from ..simulation import simulate
 from .scenario import paper_arm, reproduction_path
@@ -141,5 +142,5 @@ def _plot(sims: dict[str, Simulation], filename: str | os.PathLike[str]) -> None
     ax2.set_xlabel("time (s)")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(filename, dpi=120)
+    save_figure(fig, filename, dpi=120)
     plt.close(fig)

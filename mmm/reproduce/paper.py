@@ -25,6 +25,7 @@ import numpy as np
 
 from .. import paths
 from ..errors import SingularityWarning, UnreachableError
+from ..files import atomic_write_text, save_figure
 from ..planner import plan as make_plan
 from ..planner import plan_baseline
 from . import closed_loop
@@ -153,7 +154,7 @@ def _fig1(arm: Arm, plans: dict[str, Plan], path: Path, fn: FsPath, n_snap: int)
     axes[0].set_ylabel("y (m)")
     axes[0].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"Fig. 1 analogue: planned arm configurations ({_VARIANT})", fontsize=10)
-    fig.savefig(fn, dpi=110)
+    save_figure(fig, fn, dpi=110)
 
 
 def _fig2(arm: Arm, plans: dict[str, Plan], fn: FsPath) -> None:
@@ -167,7 +168,7 @@ def _fig2(arm: Arm, plans: dict[str, Plan], fn: FsPath) -> None:
     axes[0].set_ylabel("joint angle (rad, unwrapped)")
     axes[0].legend(fontsize=7)
     fig.suptitle(f"Fig. 2 analogue: planned joint angles ({_VARIANT})", fontsize=10)
-    fig.savefig(fn, dpi=110)
+    save_figure(fig, fn, dpi=110)
 
 
 def _fig3(plans: dict[str, Plan], fn: FsPath) -> None:
@@ -179,7 +180,7 @@ def _fig3(plans: dict[str, Plan], fn: FsPath) -> None:
     ax.set_ylabel("compensability Ic (eq. 32)")
     ax.legend(fontsize=8)
     ax.set_title(f"Fig. 3 analogue: compensability ({_VARIANT})", fontsize=9)
-    fig.savefig(fn, dpi=110)
+    save_figure(fig, fn, dpi=110)
 
 
 def _fig4(plan: Plan, samples: list[int], fn: FsPath) -> None:
@@ -195,7 +196,7 @@ def _fig4(plan: Plan, samples: list[int], fn: FsPath) -> None:
     ax.legend(fontsize=7)
     ax.set_title("Fig. 4 analogue: GA fitness per generation (case a; sample 0: a1=1, a2=0)",
                  fontsize=9)  # fmt: skip
-    fig.savefig(fn, dpi=110)
+    save_figure(fig, fn, dpi=110)
 
 
 def _fig5(
@@ -235,7 +236,7 @@ def _fig5(
         f"{DISTURBANCE_FREQUENCY:g} t) on [eps; alpha] ({_VARIANT})",
         fontsize=10,
     )
-    fig.savefig(fn, dpi=110)
+    save_figure(fig, fn, dpi=110)
 
 
 def _case_numbers(plan: Plan) -> dict[str, Any]:
@@ -444,7 +445,7 @@ def run(
     if simulate:
         summary.update(closed_loop.run(out, summary, arm=arm, plan=plans["a"], seed=seed))
     summary["wall_time_s"] = time.perf_counter() - t0
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=1))
+    atomic_write_text(out / "summary.json", json.dumps(_jsonable(summary), indent=1))
     return summary
 
 

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from ..dynamics import DeflectionTrack, quasi_static_deflection
 from ..errors import InputError
+from ..files import atomic_write_text
 from .scene import Frames, build_scene, compensate_track
 from .window import ServerWindow
 
@@ -372,7 +373,7 @@ def view(
     )
     if html is not None:
         out = Path(html)
-        out.write_text(scene.window.get_scene())
+        atomic_write_text(out, scene.window.get_scene())
         url = out.resolve().as_uri()
         if open_browser:
             open_in_browser(url)

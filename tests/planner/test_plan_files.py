@@ -1,0 +1,128 @@
+"""The plan and simulation file schemas (docs/files.md), read with plain json / numpy / csv
+(and pandas when installed), and byte-identical files for the same seed."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mmm
+from mmm.planner.plan_file import FORMAT_VERSION, UNITS, csv_columns, sidecar_of
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "urdf" / "paper_4dof.urdf"
+FAST = {"optimizer": "ga", "generations": 5, "population": 16}
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return mmm.load(PAPER)
+
+
+@pytest.fixture(scope="module")
+def path():
+    return mmm.paths.circle((0.8, 0.2), (1.0, 0.2), samples=15, duration=2.0)
+
+
+@pytest.fixture(scope="module")
+def plan(arm, path):
+    return mmm.plan(arm, path, seed=3, **FAST)
+
+
+def test_json_schema_with_plain_json(tmp_path, plan, arm):
+    d = json.loads(plan.save(tmp_path / "p.json").read_text())
+    assert d["format"] == "mmm-plan" and d["format_version"] == FORMAT_VERSION
+    assert d["joint_names"] == list(arm.joint_names)
+    assert d["n_samples"] == len(plan) and d["task_dim"] == 2
+    assert d["arm_hash"] == arm.hash
+    assert d["units"]["q"].startswith("rad") and d["units"]["t"] == "s"
+    assert set(UNITS) <= set(d)  # every array is there, with its unit
+    assert np.array(d["q"]).shape == (len(plan), arm.n_joints)
+    assert np.array_equal(np.array(d["qd"]), plan.velocities)
+    assert np.array_equal(np.array(d["t"]), plan.t)
+    assert np.array_equal(np.array(d["points"]), plan.path.points)
+    assert "planning_time_s" not in json.dumps(d)  # timings are not deterministic content
+
+
+def test_npz_schema_with_plain_numpy(tmp_path, plan, arm):
+    with np.load(plan.save(tmp_path / "p.npz"), allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        assert meta["joint_names"] == list(arm.joint_names)
+        assert set(UNITS) | {"meta"} == set(z.files)
+        assert np.array_equal(z["q"], plan.q) and np.array_equal(z["qd"], plan.velocities)
+        assert z["branches"].dtype.kind == "i"
+
+
+def test_csv_header_and_sidecar_with_numpy_and_csv(tmp_path, plan, arm):
+    fn = plan.save(tmp_path / "p.csv")
+    meta = json.loads(sidecar_of(fn).read_text())
+    assert sidecar_of(fn).name == "p.meta.json" and meta["n_samples"] == len(plan)
+    header = fn.read_text().splitlines()[0].split(",")
+    names = list(arm.joint_names)
+    assert header[: 1 + 2 * len(names)] == ["t", *names, *(f"{j}_vel" for j in names)]
+    assert header[1 + 2 * len(names) : 3 + 2 * len(names)] == ["p_x", "p_y"]
+    assert header == csv_columns(names, 2, plan.fitness_history.shape[1])
+    g = np.genfromtxt(fn, delimiter=",", names=True)
+    assert g.shape == (len(plan),)
+    assert np.array_equal(g["t"], plan.t)
+    for k, j in enumerate(names):
+        assert np.array_equal(g[j], plan.q[:, k])
+        assert np.array_equal(g[f"{j}_vel"], plan.velocities[:, k])
+    assert np.array_equal(g["p_x"], plan.path.points[:, 0])
+    rows = list(csv.DictReader(fn.open()))
+    assert len(rows) == len(plan) and float(rows[4]["Ic"]) == plan.compensability[4]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pandas") is None, reason="pandas not installed")
+def test_csv_with_pandas(tmp_path, plan, arm):  # pragma: no cover - pandas is optional
+    import pandas as pd
+
+    df = pd.read_csv(plan.save(tmp_path / "p.csv"))
+    assert list(df.columns[:3]) == ["t", *arm.joint_names[:2]]
+    assert np.array_equal(df["joint1"].to_numpy(), plan.q[:, 0])
+
+
+@pytest.mark.parametrize("ext", [".json", ".npz", ".csv"])
+def test_same_seed_gives_byte_identical_files(tmp_path, arm, path, plan, ext):
+    again = mmm.plan(arm, path, seed=3, **FAST)
+    assert again.timings["planning_time_s"] > 0  # timed, but not written
+    a, b = plan.save(tmp_path / f"a{ext}"), again.save(tmp_path / f"b{ext}")
+    assert a.read_bytes() == b.read_bytes()
+    if ext == ".csv":
+        assert sidecar_of(a).read_bytes() == sidecar_of(b).read_bytes()
+    other = mmm.plan(arm, path, seed=4, **FAST).save(tmp_path / f"c{ext}")
+    assert other.read_bytes() != a.read_bytes()
+
+
+def test_timings_only_on_request(tmp_path, plan):
+    d = json.loads(plan.save(tmp_path / "t.json", timings=True).read_text())
+    assert d["timings"]["planning_time_s"] == plan.timings["planning_time_s"]
+    assert mmm.Plan.load(tmp_path / "t.json").timings == plan.timings
+
+
+@pytest.mark.parametrize("ext", [".json", ".npz", ".csv"])
+def test_round_trip_checks_the_arm(tmp_path, plan, arm, ext):
+    back = mmm.Plan.load(plan.save(tmp_path / f"r{ext}"), arm=arm)
+    assert back.joint_names == arm.joint_names
+    assert np.array_equal(back.q, plan.q)
+    assert np.array_equal(back.velocities, plan.velocities)
+
+
+def test_simulation_schema_with_plain_numpy(tmp_path, plan, arm):
+    sim = mmm.simulate(arm, plan, dt=2e-3, duration=0.1)
+    assert "samples" in repr(sim) and len(repr(sim)) < 200  # a short repr
+    with np.load(sim.save(tmp_path / "s.npz"), allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        assert meta["format"] == "mmm-simulation" and meta["format_version"] == 2
+        assert meta["joint_names"] == list(arm.joint_names)
+        assert meta["n_samples"] == len(sim.t) == len(z["t"])
+        assert meta["units"]["tau"].startswith("N m")
+        assert np.array_equal(z["q"], sim.q)
+    back = mmm.Simulation.load(tmp_path / "s.npz")
+    assert back.joint_names == arm.joint_names and np.array_equal(back.tip, sim.tip)
+    assert back.tip_error_rms == sim.tip_error_rms
