@@ -235,7 +235,7 @@ def test_simulate_longer_than_the_plan_needs_hold(plan_file, tmp_path, capsys):
     argv = ["simulate", PAPER, str(plan_file), "--strategy", "none", "--duration", "4.5"]
     assert main([*argv, "--out", str(out), "-q"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("mmm: error:") and "extend" in err and len(err.splitlines()) == 1
+    assert err.startswith("mmm: error:") and "--hold" in err and len(err.splitlines()) == 1
     assert not out.exists()
     assert main([*argv, "--hold", "--out", str(out), "-q"]) == 0
     from mmm.simulation import Simulation
