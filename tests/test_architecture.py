@@ -20,6 +20,7 @@ PACKAGE = ROOT / "mmm"
 LAYERS = {
     "mmm._version": 0,
     "mmm.errors": 0,
+    "mmm.files": 0,
     "mmm.linalg": 0,
     "mmm.paths": 0,
     "mmm.description": 1,
@@ -32,8 +33,8 @@ LAYERS = {
     "mmm.cli": 7,
     "mmm": 8,
 }
-# inside the bottom layer: errors first, then linalg, then paths
-BOTTOM_ORDER = ["mmm._version", "mmm.errors", "mmm.linalg", "mmm.paths"]
+# inside the bottom layer: errors first, then files, linalg, then paths
+BOTTOM_ORDER = ["mmm._version", "mmm.errors", "mmm.files", "mmm.linalg", "mmm.paths"]
 
 
 def _module_name(path: Path) -> str:

@@ -126,3 +126,10 @@ def test_simulation_schema_with_plain_numpy(tmp_path, plan, arm):
     back = mmm.Simulation.load(tmp_path / "s.npz")
     assert back.joint_names == arm.joint_names and np.array_equal(back.tip, sim.tip)
     assert back.tip_error_rms == sim.tip_error_rms
+
+
+def test_docs_show_the_csv_header_mmm_writes(arm):
+    text = (ROOT / "docs" / "files.md").read_text()
+    assert ",".join(csv_columns(list(arm.joint_names), 2, 0)) in text
+    for key, unit in UNITS.items():
+        assert f"`{key}`" in text, key
