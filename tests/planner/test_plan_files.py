@@ -131,5 +131,5 @@ def test_simulation_schema_with_plain_numpy(tmp_path, plan, arm):
 def test_docs_show_the_csv_header_mmm_writes(arm):
     text = (ROOT / "docs" / "files.md").read_text()
     assert ",".join(csv_columns(list(arm.joint_names), 2, 0)) in text
-    for key, unit in UNITS.items():
+    for key in UNITS:
         assert f"`{key}`" in text, key
