@@ -641,6 +641,24 @@ API: list[tuple[str, Callable[[dict[str, Any]], Any], type[Exception], list[str]
         mmm.AnnotationError,
         ["EI"],
     ),
+    (
+        "view-fps-zero",
+        lambda f: mmm.view(mmm.load(PAPER), f["plan"], html=f["dir"] / "v.html", fps=0),
+        mmm.InputError,
+        ["fps", "> 0"],
+    ),
+    (
+        "sidecar-is-dir",
+        lambda f: mmm.load(f["plain"], annotations=f["dir"]),
+        mmm.AnnotationError,
+        ["directory"],
+    ),
+    (
+        "simulate-duration-memory",
+        lambda f: mmm.simulate(mmm.load(PAPER), f["plan"], duration=1e6, extend="hold"),
+        mmm.OutputError,
+        ["GB", "memory"],
+    ),
 ]
 
 

@@ -365,6 +365,8 @@ def parse_sidecar(path: str | Path) -> Annotations:
             entry.
     """
     path = Path(path)
+    if path.is_dir():
+        raise AnnotationError(f"annotation file {str(path)!r} is a directory, not a file")
     if not path.is_file():
         raise MissingFileError(f"annotation file {str(path)!r} does not exist")
     if path.suffix.lower() != ".toml":

@@ -312,6 +312,8 @@ def view(
     if not np.isfinite(exaggeration) or exaggeration < 0:
         raise InputError(f"exaggeration = {exaggeration!r}; expected a finite number >= 0")
 
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or not (0 < fps < np.inf):
+        raise InputError(f"fps = {fps!r}; expected a frame rate > 0 (Hz)")
     # animation frames at a fixed rate
     duration = float(t[-1] - t[0]) if n > 1 else 0.0
     if duration > 0:
