@@ -883,7 +883,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "plan" and args.samples is None and args.waypoints is None:
         args.samples = 120
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed stdout shows here, inside the error handling
+        return status
     except InternalError as exc:
         if args.debug:
             raise

@@ -6,7 +6,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import os
 import re
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -699,3 +702,29 @@ def test_out_is_checked_before_planning(files, capsys, monkeypatch):
         ["plan", str(PAPER), *CIRCLE, "--out", str(files["dir"] / "x.xlsx")], capsys
     )
     assert status == 2 and "planning started" not in err
+
+
+def _closed_stdout_run(*argv: str) -> subprocess.CompletedProcess[bytes]:
+    """The real console script with a stdout whose reader is already gone."""
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        return subprocess.run(
+            [sys.executable, "-c", "import sys; from mmm.cli import main; sys.exit(main())", *argv],
+            stdout=w,
+            stderr=subprocess.PIPE,
+            timeout=300,
+        )
+    finally:
+        os.close(w)
+
+
+def test_a_closed_stdout_ends_quietly_with_status_0(tmp_path):
+    r = _closed_stdout_run("info", str(PAPER))  # mmm info ARM | head -1
+    assert r.returncode == 0 and r.stderr == b"", r.stderr.decode()
+    out = tmp_path / "p.json"
+    argv = ["plan", str(PAPER), *CIRCLE, "--samples", "8", "--optimizer", "grid", "--out", str(out)]
+    r = _closed_stdout_run(*argv)  # mmm plan ... | true: the plan is written, status 0
+    assert r.returncode == 0, r.stderr.decode()
+    assert "Traceback" not in r.stderr.decode() and "BrokenPipe" not in r.stderr.decode()
+    assert len(mmm.Plan.load(out, arm=mmm.load(PAPER))) == 8
