@@ -126,6 +126,13 @@ class Path:
         """Number of samples N."""
         return len(self.points)
 
+    def __repr__(self) -> str:
+        law = self.params.get("time_law", "constant")
+        return (
+            f"Path({self.kind!r}, {len(self)} samples over {self.duration:g} s, "
+            f"{self.dim}-D, time law {law!r})"
+        )
+
     @property
     def dim(self) -> int:
         """Task-space dimension (2 planar, 3 spatial)."""

@@ -133,3 +133,9 @@ def test_docs_show_the_csv_header_mmm_writes(arm):
     assert ",".join(csv_columns(list(arm.joint_names), 2, 0)) in text
     for key in UNITS:
         assert f"`{key}`" in text, key
+
+
+def test_short_reprs(plan):
+    for r in (repr(plan), repr(plan.path)):
+        assert len(r) < 120 and "array" not in r and "\n" not in r
+    assert "15 samples" in repr(plan.path)
