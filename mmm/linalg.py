@@ -7,7 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["DampedInverse", "checked_array", "damped_pinv", "wrap_angle"]
+__all__ = [
+    "DampedInverse",
+    "checked_array",
+    "checked_real",
+    "damped_pinv",
+    "is_real",
+    "wrap_angle",
+]
 
 
 @dataclass(frozen=True)
@@ -106,3 +113,38 @@ def checked_array(
     if not np.all(np.isfinite(arr)):
         raise error(f"{name} = {arr.tolist()} contains NaN or inf")
     return arr
+
+
+def is_real(value: object) -> bool:
+    """Whether ``value`` is a real number: an ``int``/``float`` or numpy integer/floating
+    scalar, not a ``bool``, a string, a complex or a container.
+
+    Args:
+        value: anything.
+
+    Returns:
+        True for real numbers (NaN and inf included: check finiteness separately).
+    """
+    if isinstance(value, bool | np.bool_):
+        return False
+    return isinstance(value, int | float | np.integer | np.floating)
+
+
+def checked_real(value: object, name: str, error: type[Exception], expected: str) -> float:
+    """``value`` as a float if it is a real number (:func:`is_real`), else raise ``error``.
+
+    Args:
+        value: the argument.
+        name: its name (for the message).
+        error: the exception class to raise.
+        expected: what would be valid (for the message), e.g. ``"a control period > 0 s"``.
+
+    Returns:
+        ``float(value)`` (range and finiteness are the caller's to check).
+
+    Raises:
+        error: ``value`` is a bool, a string, a complex, a container, ...
+    """
+    if not is_real(value):
+        raise error(f"{name} = {value!r} ({type(value).__name__}); expected {expected}")
+    return float(value)  # type: ignore[arg-type]

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import PathError, UnreachableError
+from .linalg import is_real
 
 __all__ = [
     "AT_REST",
@@ -327,13 +328,16 @@ def _polyline(
 def _times(samples: int, duration: float) -> np.ndarray:
     if int(samples) != samples or samples < 2:
         raise PathError(f"samples = {samples!r}; expected an integer >= 2")
-    if not (np.isfinite(duration) and duration > 0):
+    if not (is_real(duration) and np.isfinite(duration) and duration > 0):
         raise PathError(f"duration = {duration!r} s; expected a positive number")
     return np.linspace(0.0, float(duration), int(samples))
 
 
 def _vec(v: ArrayLike, name: str) -> np.ndarray:
-    arr = np.asarray(v, dtype=float)
+    raw = np.asarray(v)
+    if raw.dtype.kind not in "iuf":
+        raise PathError(f"{name} = {raw.tolist()!r}; expected 2 or 3 real coordinates (m)")
+    arr = raw.astype(float)
     if arr.shape not in ((2,), (3,)) or not np.all(np.isfinite(arr)):
         raise PathError(
             f"{name} = {np.asarray(v).tolist()}; expected 2 or 3 finite coordinates (m)"
@@ -382,7 +386,7 @@ def circle(
     radius = float(np.linalg.norm(r_vec))
     if radius < 1e-12:
         raise PathError(f"start {s.tolist()} coincides with center {c.tolist()}: zero radius")
-    if not (np.isfinite(turns) and turns != 0):
+    if not (is_real(turns) and np.isfinite(turns) and turns != 0):
         raise PathError(f"turns = {turns!r}; expected a non-zero number of revolutions")
     t = _times(samples, duration)
     phi = 2 * np.pi * turns * path_fraction(t / t[-1], law)

@@ -158,6 +158,10 @@ def files(tmp_path_factory) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------- the table
+def _plan_with(kwargs: dict[str, Any], f: dict[str, Any]) -> Any:
+    return mmm.plan(mmm.load(PAPER), f["plan"].path, optimizer="grid", **kwargs)
+
+
 def _simulate_argv(key: str, f: dict[str, Any]) -> list[str]:
     return ["simulate", str(PAPER), f[key], "--out", str(f["dir"] / "s.npz")]
 
@@ -655,6 +659,49 @@ API: list[tuple[str, Callable[[dict[str, Any]], Any], type[Exception], list[str]
         lambda f: mmm.load(f["plain"], annotations=f["dir"]),
         mmm.AnnotationError,
         ["directory"],
+    ),
+    *[
+        (f"plan-{name}", functools.partial(_plan_with, {key: value}), mmm.InputError, [key])
+        for name, key, value in [
+            ("a1-text", "a1", "1"),
+            ("a1-bool", "a1", True),
+            ("a1-complex", "a1", 1 + 2j),
+            ("lam-dict", "lam", {}),
+            ("seed-text", "seed", "x"),
+            ("seed-float", "seed", 1.5),
+            ("seed-bool", "seed", True),
+        ]
+    ],
+    (
+        "path-duration-complex",
+        lambda f: mmm.paths.circle((0.8, 0.2), (1.0, 0.2), duration=2j),
+        mmm.PathError,
+        ["duration"],
+    ),
+    (
+        "path-center-complex",
+        lambda f: mmm.paths.circle(np.array([0.8 + 1j, 0.2]), (1.0, 0.2)),
+        mmm.PathError,
+        ["center", "real"],
+    ),
+    (
+        "path-turns-text",
+        lambda f: mmm.paths.circle((0.8, 0.2), (1.0, 0.2), turns="1"),
+        mmm.PathError,
+        ["turns"],
+    ),
+    (
+        "simulate-dt-text",
+        lambda f: mmm.simulate(mmm.load(PAPER), f["plan"], dt="0.001"),
+        mmm.SimulationError,
+        ["dt", "str"],
+    ),
+    ("plan-load-int", lambda f: mmm.Plan.load(3), mmm.PlanFileError, ["file name"]),
+    (
+        "view-exaggeration-text",
+        lambda f: mmm.view(mmm.load(PAPER), html=f["dir"] / "v.html", exaggeration="2"),
+        mmm.InputError,
+        ["exaggeration", "str"],
     ),
     (
         "simulate-duration-memory",

@@ -15,6 +15,7 @@ import csv
 import io
 import json
 import math
+import os
 import zipfile
 from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any
@@ -406,6 +407,8 @@ def read_plan(filename: str | PathLike[str]) -> dict[str, Any]:
         MissingFileError: the file (or a CSV's sidecar) does not exist.
         PlanFileError: anything else wrong with the file, named in the message.
     """
+    if not isinstance(filename, str | os.PathLike):
+        raise PlanFileError(f"plan file {filename!r}: expected a file name (str or path)")
     fn = FsPath(filename)
     if fn.is_dir():
         raise PlanFileError(f"plan file {str(fn)!r} is a directory, not a file")

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError, InternalError
+from ..linalg import checked_real
 from ..paths import AT_REST, Path, check_reachable
 from .baseline import fixed_micro, fixed_micro_search, tip_division
 from .evaluators import make_evaluator
@@ -60,7 +61,7 @@ _VALID = {
 
 
 def _check_weight(name: str, v: float, positive: bool = False) -> float:
-    v = float(v)
+    v = checked_real(v, name, InputError, f"a finite number {'>' if positive else '>='} 0")
     if not math.isfinite(v) or v < 0 or (positive and v == 0):
         raise InputError(f"{name} = {v!r}; expected a finite number {'>' if positive else '>='} 0")
     return v
@@ -161,6 +162,11 @@ def plan(
     ga_opts = GAOptions(**{k: options[k] for k in (*_GA_KEYS, "warm_fraction") if k in options})
     first_pop = int(options.get("first_population", max(384, ga_opts.population)))
     ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
+    if not (
+        isinstance(seed, np.random.Generator)
+        or (isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed >= 0)
+    ):
+        raise InputError(f"seed = {seed!r}; expected an integer >= 0 or a numpy Generator")
     rng = np.random.default_rng(seed)
     refine = options.get("refine", True)
     if not isinstance(refine, bool | np.bool_):

@@ -44,6 +44,7 @@ from ..errors import (
     SingularityWarning,
     ValidityWarning,
 )
+from ..linalg import checked_real
 from ..paths import AT_REST
 from ..planner import plan_baseline
 from .compensation import EndpointCompensation, modal_filters
@@ -167,6 +168,9 @@ class SimulationOptions:
     validity_limits: ValidityLimits | None = None
 
     def __post_init__(self) -> None:
+        checked_real(self.dt, "dt", SimulationError, "a control period > 0 s")
+        if self.duration is not None:
+            checked_real(self.duration, "duration", SimulationError, "None or seconds > 0")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise SimulationError(f"dt = {self.dt!r}; expected a control period > 0 s")
         if (

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 from ..dynamics import DeflectionTrack, quasi_static_deflection
 from ..errors import InputError
 from ..files import atomic_write_text
+from ..linalg import checked_real
 from .scene import Frames, build_scene, compensate_track
 from .window import ServerWindow
 
@@ -308,7 +309,7 @@ def view(
     auto = exaggeration is None
     if exaggeration is None:
         exaggeration = auto_exaggeration(arm, source.eps)
-    exaggeration = float(exaggeration)
+    exaggeration = checked_real(exaggeration, "exaggeration", InputError, "a number >= 0")
     if not np.isfinite(exaggeration) or exaggeration < 0:
         raise InputError(f"exaggeration = {exaggeration!r}; expected a finite number >= 0")
 
