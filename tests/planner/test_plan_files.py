@@ -139,3 +139,19 @@ def test_short_reprs(plan):
     for r in (repr(plan), repr(plan.path)):
         assert len(r) < 120 and "array" not in r and "\n" not in r
     assert "15 samples" in repr(plan.path)
+
+
+def test_memory_estimate_bounds_the_real_result(plan, arm):
+    from mmm.simulation.result import check_memory, memory_estimate
+
+    sim = mmm.simulate(arm, plan, dt=2e-3, duration=0.2)
+    real = sum(np.asarray(getattr(sim, k)).nbytes for k in mmm.Simulation._ARRAYS)
+    n_modes = sim.modal.shape[1]
+    est = memory_estimate(len(sim.t), arm.n_joints, n_modes, arm.n_deflection, arm.task_dim)
+    assert real <= est <= 20 * real
+    assert memory_estimate(2 * len(sim.t), arm.n_joints, n_modes, 4, 2) == 2 * memory_estimate(
+        len(sim.t), arm.n_joints, n_modes, 4, 2
+    )
+    assert check_memory(100, 4, 4, 4, 2, available=10**9) == memory_estimate(100, 4, 4, 4, 2)
+    with pytest.raises(mmm.OutputError, match="GB"):
+        check_memory(10**9, 4, 4, 4, 2, available=10**9)
