@@ -725,6 +725,9 @@ def test_api_bad_input_raises_mmm_error(files, call, error, words):
 
 def test_the_table_is_large_enough():
     assert len(CLI) + len(API) >= 60
+    # docs/cli.md says "a table of more than 100 cases"
+    assert len(CLI) + len(API) > 100
+    assert "more than 100 cases" in (ROOT / "docs" / "cli.md").read_text()
 
 
 def test_force_uses_another_arms_plan_with_a_warning(files, capsys):
