@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -87,11 +88,16 @@ def test_a_save_killed_half_way_leaves_the_previous_file_intact(tmp_path, ext):
 
 
 CONCURRENT = """
-import sys
+import os, sys, time
+from pathlib import Path
 from tests.test_files import _baseline_plan
 plan = _baseline_plan(seed=int(sys.argv[2]), samples=int(sys.argv[3]))
+target = Path(sys.argv[1])
+(target.parent / f"ready{sys.argv[2]}").touch()
+while not (target.parent / "go").exists():  # both writers start together
+    time.sleep(0.001)
 for _ in range(int(sys.argv[4])):
-    plan.save(sys.argv[1])
+    plan.save(target)
 """
 
 
@@ -99,17 +105,23 @@ def test_two_concurrent_writers_leave_one_complete_file(tmp_path):
     target = tmp_path / "plan.npz"
     procs = [
         subprocess.Popen(
-            [sys.executable, "-c", textwrap.dedent(CONCURRENT), str(target), str(seed), n, "15"],
+            [sys.executable, "-c", textwrap.dedent(CONCURRENT), str(target), str(seed), n, "100"],
             cwd=ROOT,
             stderr=subprocess.PIPE,
         )
         for seed, n in ((0, "300"), (1, "200"))
     ]
+    while not all((tmp_path / f"ready{k}").exists() for k in (0, 1)):
+        assert all(p.poll() is None for p in procs), "a writer died before it started"
+        time.sleep(0.01)
+    (tmp_path / "go").touch()
     arm = mmm.load(PAPER)
+    reads = 0
     while any(p.poll() is None for p in procs):  # a reader during the writes: always whole
         if target.exists():
             plan = mmm.Plan.load(target, arm=arm)
             assert len(plan) in (300, 200)
+            reads += 1
     for p in procs:
         assert p.wait() == 0, p.stderr.read() if p.stderr else ""
     final = mmm.Plan.load(target, arm=arm)
@@ -117,6 +129,7 @@ def test_two_concurrent_writers_leave_one_complete_file(tmp_path):
     expected.save(tmp_path / "expected.npz")
     assert target.read_bytes() == (tmp_path / "expected.npz").read_bytes()
     assert [p.name for p in tmp_path.iterdir() if p.suffix == ".tmp"] == []
+    assert reads > 0  # the reader saw the file while both wrote
 
 
 def test_full_disk_is_an_output_error_and_keeps_the_old_file(tmp_path, monkeypatch):
