@@ -393,7 +393,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
     ic = np.asarray(plan.compensability, dtype=float)
     ie = np.asarray(plan.energy, dtype=float)
     progress.done(f": mean Ic {np.mean(ic):.4g}, total Ie {np.sum(ie):.4g}")
-    _say(args, f"wrote {out} ({len(path)} samples, strategy {plan.strategy}, arm {arm.hash[:12]})")
+    side = f" + {sidecar_of(out).name}" if out.suffix.lower() == ".csv" else ""
+    _say(
+        args,
+        f"wrote {out}{side} ({len(path)} samples, strategy {plan.strategy}, arm {arm.hash[:12]})",
+    )
     return 0
 
 

@@ -704,6 +704,12 @@ API: list[tuple[str, Callable[[dict[str, Any]], Any], type[Exception], list[str]
         ["exaggeration", "str"],
     ),
     (
+        "simulate-dt-longer-than-plan",
+        lambda f: mmm.simulate(mmm.load(PAPER), f["plan"], dt=5.0),
+        mmm.SimulationError,
+        ["dt", "sample"],
+    ),
+    (
         "simulate-duration-memory",
         lambda f: mmm.simulate(mmm.load(PAPER), f["plan"], duration=1e6, extend="hold"),
         mmm.OutputError,

@@ -365,6 +365,11 @@ class Simulator:
         self.gravity = g_world
         self.duration = duration
         steps = round(duration / opts.dt) + 1
+        if steps < 3:
+            raise SimulationError(
+                f"dt = {opts.dt:g} s gives {steps} sample(s) over {duration:g} s; give dt <= "
+                f"{duration / 2:g} s"
+            )
         check_memory(steps, arm.n_joints, model.n_modes, arm.n_deflection, arm.task_dim)
         self.reference = Reference.from_samples(
             t_plan, q_samples, plan.path.points, opts.dt, duration, at_rest=time_law in AT_REST
