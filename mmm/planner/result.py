@@ -231,10 +231,9 @@ class Plan:
             ArmMismatchError: the plan does not fit ``arm``.
         """
         what = f"plan {source!r}" if source else "plan"
-        names = tuple(self.joint_names) or tuple(f"q{k}" for k in range(self.q.shape[1]))
-        if self.q.shape[1] != arm.n_joints or (
-            self.joint_names and names != tuple(arm.joint_names)
-        ):
+        generic = tuple(f"q{k}" for k in range(self.q.shape[1]))  # a plan made without names
+        names = tuple(self.joint_names) or generic
+        if self.q.shape[1] != arm.n_joints or names not in (generic, tuple(arm.joint_names)):
             raise ArmMismatchError(
                 f"the {what} has joints {list(names)}, but arm {arm.name!r} has "
                 f"{list(arm.joint_names)}"

@@ -155,3 +155,14 @@ def test_memory_estimate_bounds_the_real_result(plan, arm):
     assert check_memory(100, 4, 4, 4, 2, available=10**9) == memory_estimate(100, 4, 4, 4, 2)
     with pytest.raises(mmm.OutputError, match="GB"):
         check_memory(10**9, 4, 4, 4, 2, available=10**9)
+
+
+def test_a_plan_made_without_joint_names_round_trips(tmp_path, plan, arm):
+    import dataclasses
+
+    bare = dataclasses.replace(plan, joint_names=())
+    back = mmm.Plan.load(bare.save(tmp_path / "bare.csv"), arm=arm)
+    assert back.joint_names == ("q0", "q1", "q2", "q3")
+    renamed = dataclasses.replace(plan, joint_names=("a", "b", "c", "d"))
+    with pytest.raises(mmm.ArmMismatchError, match="joints"):
+        mmm.Plan.load(renamed.save(tmp_path / "renamed.json"), arm=arm)
