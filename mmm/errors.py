@@ -25,10 +25,12 @@ __all__ = [
     "MmmError",
     "ModelError",
     "ModesError",
+    "OutputError",
     "PathError",
     "PlanFileError",
     "SegmentModelError",
     "SimulationError",
+    "SimulationFileError",
     "SingularityWarning",
     "UnreachableError",
     "UrdfError",
@@ -144,6 +146,11 @@ class LimitError(MmmError, ValueError):
         self.minimum_duration = minimum_duration
 
 
+class OutputError(MmmError, OSError):
+    """An output that cannot be written: missing or read-only folder, unknown extension, an
+    existing directory, a full disk, or a result too large for memory."""
+
+
 class ArmMismatchError(MmmError, ValueError):
     """A plan, simulation, model or file made for another arm than the one given."""
 
@@ -167,6 +174,11 @@ class ModesError(MmmError, ValueError):
 
 class SimulationError(MmmError, ValueError):
     """Bad simulation request (strategy, duration, gains, disturbance) or a diverged run."""
+
+
+class SimulationFileError(MmmError, ValueError):
+    """A simulation file that cannot be read (not a simulation, truncated, old format,
+    checksum mismatch)."""
 
 
 class BrowserError(MmmError, RuntimeError):

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError, InternalError
+from ..linalg import checked_real
 from ..paths import AT_REST, Path, check_reachable
 from .baseline import fixed_micro, fixed_micro_search, tip_division
 from .evaluators import make_evaluator
@@ -60,7 +61,7 @@ _VALID = {
 
 
 def _check_weight(name: str, v: float, positive: bool = False) -> float:
-    v = float(v)
+    v = checked_real(v, name, InputError, f"a finite number {'>' if positive else '>='} 0")
     if not math.isfinite(v) or v < 0 or (positive and v == 0):
         raise InputError(f"{name} = {v!r}; expected a finite number {'>' if positive else '>='} 0")
     return v
@@ -154,12 +155,23 @@ def plan(
     t_start = time.perf_counter()
     ev = make_evaluator(arm, options.get("evaluator", "auto"))
     bits = options.get("bits", 7 if arm.task_dim == 2 else 4)
-    warm_start = bool(options.get("warm_start", True))
+    warm_start = options.get("warm_start", True)
+    if not isinstance(warm_start, bool | np.bool_):
+        raise InputError(f"warm_start = {warm_start!r}; expected True or False")
+    warm_start = bool(warm_start)
     ga_opts = GAOptions(**{k: options[k] for k in (*_GA_KEYS, "warm_fraction") if k in options})
     first_pop = int(options.get("first_population", max(384, ga_opts.population)))
     ga_first = GAOptions(**{**ga_opts.__dict__, "population": first_pop})
+    if not (
+        isinstance(seed, np.random.Generator)
+        or (isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed >= 0)
+    ):
+        raise InputError(f"seed = {seed!r}; expected an integer >= 0 or a numpy Generator")
     rng = np.random.default_rng(seed)
-    refine = bool(options.get("refine", True))
+    refine = options.get("refine", True)
+    if not isinstance(refine, bool | np.bool_):
+        raise InputError(f"refine = {refine!r}; expected True or False")
+    refine = bool(refine)
     if optimizer == "path":
         return _plan_whole_path(
             arm, path, ev, a1, a2, lam, seed, rng, bits, ga_opts, first_pop, refine, options,
@@ -347,6 +359,7 @@ def _finish(
     if len(q) > 1:
         d = arm.joint_difference(q[1:], q[:-1])
         ie[1:] = lam * (d * d) @ arm.weights
+    timings = {k: settings.pop(k) for k in list(settings) if k.endswith("_time_s")}
     return Plan(
         arm_hash=arm.hash,
         path=path,
@@ -359,6 +372,8 @@ def _finish(
         mean_fitness_history=mean_h,
         strategy=strategy,
         settings=settings,
+        joint_names=arm.joint_names,
+        timings=timings,
     )
 
 

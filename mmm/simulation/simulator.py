@@ -45,6 +45,7 @@ from ..errors import (
     SingularityWarning,
     ValidityWarning,
 )
+from ..linalg import checked_real
 from ..paths import AT_REST
 from ..planner import plan_baseline
 from .compensation import EndpointCompensation, modal_filters
@@ -64,7 +65,7 @@ from .control import (
 from .disturbance import Disturbance, tip_force_generalized
 from .gravity import StaticSag, static_sag
 from .reference import SHAPERS, Reference, shaped_times
-from .result import Simulation
+from .result import Simulation, check_memory
 from .stability import ModeSelection, select_modes
 from .validity import MODES as VALIDITY_MODES
 from .validity import ValidityLimits, check_validity
@@ -195,6 +196,9 @@ class SimulationOptions:
             raise SimulationError(
                 f"max_correction = {mc!r}; expected 'auto', None or a bound > 0 rad"
             )
+        checked_real(self.dt, "dt", SimulationError, "a control period > 0 s")
+        if self.duration is not None:
+            checked_real(self.duration, "duration", SimulationError, "None or seconds > 0")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise SimulationError(f"dt = {self.dt!r}; expected a control period > 0 s")
         if (
@@ -398,6 +402,13 @@ class Simulator:
         self.gains = Gains(kp, kd)
         self.gravity = g_world
         self.duration = duration
+        steps = round(duration / opts.dt) + 1
+        if steps < 3:
+            raise SimulationError(
+                f"dt = {opts.dt:g} s gives {steps} sample(s) over {duration:g} s; give dt <= "
+                f"{duration / 2:g} s"
+            )
+        check_memory(steps, arm.n_joints, model.n_modes, arm.n_deflection, arm.task_dim)
         self.reference = Reference.from_samples(
             t_plan, q_samples, plan.path.points, opts.dt, duration, at_rest=time_law in AT_REST
         )
@@ -823,6 +834,7 @@ class Simulator:
             settings=settings,
             wall_time=wall,
             validity=validity.to_dict(),
+            joint_names=arm.joint_names,
         )
 
 

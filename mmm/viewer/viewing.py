@@ -26,6 +26,8 @@ from numpy.typing import ArrayLike
 
 from ..dynamics import DeflectionTrack, quasi_static_deflection
 from ..errors import InputError
+from ..files import atomic_write_text
+from ..linalg import checked_real
 from .scene import Frames, build_scene, compensate_track
 from .window import ServerWindow
 
@@ -307,10 +309,12 @@ def view(
     auto = exaggeration is None
     if exaggeration is None:
         exaggeration = auto_exaggeration(arm, source.eps)
-    exaggeration = float(exaggeration)
+    exaggeration = checked_real(exaggeration, "exaggeration", InputError, "a number >= 0")
     if not np.isfinite(exaggeration) or exaggeration < 0:
         raise InputError(f"exaggeration = {exaggeration!r}; expected a finite number >= 0")
 
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or not (0 < fps < np.inf):
+        raise InputError(f"fps = {fps!r}; expected a frame rate > 0 (Hz)")
     # animation frames at a fixed rate
     duration = float(t[-1] - t[0]) if n > 1 else 0.0
     if duration > 0:
@@ -372,7 +376,7 @@ def view(
     )
     if html is not None:
         out = Path(html)
-        out.write_text(scene.window.get_scene())
+        atomic_write_text(out, scene.window.get_scene())
         url = out.resolve().as_uri()
         if open_browser:
             open_in_browser(url)
