@@ -14,11 +14,15 @@ from ..errors import MissingFileError
 __all__ = ["bundled", "bundled_names"]
 
 _REPO_URDF = Path(__file__).resolve().parents[2] / "urdf"
+# installed from a wheel: the files sit in mmm/urdf/ (a namespace package, no __init__.py, so
+# importlib.resources gives a MultiplexedPath whose str() is not a folder)
+_WHEEL_URDF = Path(__file__).resolve().parents[1] / "urdf"
 
 
 def _folder() -> Path:
-    if _REPO_URDF.is_dir():
-        return _REPO_URDF
+    for folder in (_REPO_URDF, _WHEEL_URDF):
+        if folder.is_dir():
+            return folder
     return Path(str(resources.files("mmm.urdf")))
 
 
