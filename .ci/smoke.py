@@ -28,7 +28,7 @@ with tempfile.TemporaryDirectory() as tmp:
     steps = [
         ["info", urdf],
         ["plan", urdf, "--circle", "0.8", "0.2", "--start", "1.0", "0.2", "--samples", "20",
-         "--duration", "1", "--out", str(t / "plan.json")],  # fmt: skip
+         "--duration", "4", "--out", str(t / "plan.json")],  # fmt: skip
         ["simulate", urdf, str(t / "plan.json"), "--out", str(t / "sim.npz")],
         ["view", urdf, str(t / "plan.json"), "--html", str(t / "view.html"), "--no-open"],
     ]

@@ -20,7 +20,7 @@ _WHEEL_URDF = Path(__file__).resolve().parents[1] / "urdf"
 
 
 def _folder() -> Path:
-    for folder in (_REPO_URDF, _WHEEL_URDF):
+    for folder in (_WHEEL_URDF, _REPO_URDF):
         if folder.is_dir():
             return folder
     return Path(str(resources.files("mmm.urdf")))
