@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable
 from pathlib import Path as _FsPath
 from typing import TYPE_CHECKING, Any
 
@@ -19,7 +20,7 @@ from .. import paths
 from ..errors import SingularityWarning
 from ..planner import plan as make_plan
 from ..simulation import simulate
-from .scenario import paper_arm, reproduction_path
+from .scenario import VARIANT, paper_arm, reproduction_path
 
 if TYPE_CHECKING:
     from ..kinematics import Arm
@@ -27,11 +28,19 @@ if TYPE_CHECKING:
     from ..planner import Plan
     from ..simulation import Simulation
 
-__all__ = ["STRATEGIES", "run"]
+__all__ = ["STRATEGIES", "STRATEGY_COLORS", "run"]
 
 STRATEGIES = ("none", "fixed", "tip", "full")
 #: the label of mmm's own plan in the figure: the whole-path optimiser, s-curve time law
 WHOLE_PATH = "full, whole-path plan"
+#: one colour per strategy, the same in both panels of the figure
+STRATEGY_COLORS = {
+    "none": "0.35",
+    "fixed": "tab:purple",
+    "tip": "tab:red",
+    "full": "tab:blue",
+    WHOLE_PATH: "tab:green",
+}
 
 
 def _path_from_summary(summary: dict[str, Any]) -> Path:
@@ -58,6 +67,8 @@ def run(
     arm: Arm | None = None,
     plan: Plan | None = None,
     seed: int = 0,
+    fmt: str = "png",
+    step: Callable[[str], object] | None = None,
 ) -> dict[str, Any]:
     """Simulate the four strategies; returns ``{"simulation": {...}}`` for ``summary.json``.
 
@@ -69,6 +80,8 @@ def run(
         arm: reuse the caller's arm (default: the paper arm).
         plan: reuse the caller's plan (default: ``mmm.plan(arm, path, seed=seed)``).
         seed: random seed of the planning and of the ``"fixed"`` baseline.
+        fmt: the figure's file format (``png``, ``pdf`` or ``svg``).
+        step: called with a short description after each simulation, plan and the figure.
 
     Returns:
         ``{"simulation": {...}}``: per strategy the metrics of
@@ -92,15 +105,24 @@ def run(
             warnings.simplefilter("ignore", SingularityWarning)
             sims[strategy] = simulate(arm, plan, strategy=strategy, seed=seed)
         sims[strategy].save(out / f"sim_{strategy}.npz")
+        if step is not None:
+            step(f"closed-loop simulation, strategy {strategy}")
     # beside the paper's plan, mmm's own: the whole-path plan of the same circle, starting and
     # ending at rest (s-curve time law)
     own_path = plan.path.retimed(plan.path.duration, time_law="s-curve")
     own = make_plan(arm, own_path, seed=seed)
+    if step is not None:
+        step("whole-path plan, s-curve")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SingularityWarning)
         sims[WHOLE_PATH] = simulate(arm, own, strategy="full", seed=seed)
     sims[WHOLE_PATH].save(out / "sim_full_whole_path.npz")
-    _plot(sims, out / "sim_tip_error.png")
+    if step is not None:
+        step("closed-loop simulation, whole-path plan")
+    figure = f"sim_tip_error.{fmt}"
+    _plot(arm, sims, out / figure)
+    if step is not None:
+        step("closed-loop figure")
     first = sims["full"]
     result = {
         "simulation": {
@@ -110,36 +132,43 @@ def run(
                 k: first.settings[k] for k in ("dt", "substeps", "n_segments", "kp", "kd")
             },
             "real_time_factor": float(np.mean([s.real_time_factor for s in sims.values()])),
-            "figure": "sim_tip_error.png",
+            "figure": figure,
             "path": {"kind": plan.path.kind, "params": plan.path.params},
         }
     }
     return result
 
 
-def _plot(sims: dict[str, Simulation], filename: str | os.PathLike[str]) -> None:
-    import matplotlib
+def _plot(arm: Arm, sims: dict[str, Simulation], filename: str | os.PathLike[str]) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig = Figure(figsize=(9, 7.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for s, sim in sims.items():
         ax1.semilogy(
             sim.t,
             np.maximum(1e3 * sim.tip_error, 1e-4),
+            color=STRATEGY_COLORS.get(s),
+            lw=1,
             label=f"{s}: rms {1e3 * sim.tip_error_rms:.2f} mm, max {1e3 * sim.tip_error_max:.2f} mm",
         )
-    ax1.set_ylabel("tip error (mm)")
-    ax1.set_title("Closed-loop tracking on the flexible paper arm (assumed-modes model)")
-    ax1.legend(fontsize=8)
+    ax1.set_ylabel("tip error (mm, log scale)")
+    ax1.set_title("(a) tip error |p - p_desired| (mm), per compensation strategy", fontsize=9)
+    ax1.legend(fontsize=7, ncols=2, title="strategy (colour)", title_fontsize=7)
+    styles = ("-", "--", ":", "-.")
+    names = [arm.joint_names[arm.n_macro + j] for j in range(arm.n_micro)]
     for s in ("tip", "full"):
         c = sims[s].micro_correction
         for j in range(c.shape[1]):
-            ax2.plot(sims[s].t, c[:, j], label=f"{s}: micro joint {j + 1}")
+            ax2.plot(sims[s].t, c[:, j], styles[j % len(styles)], color=STRATEGY_COLORS[s], lw=1,
+                     label=f"{s}: {names[j] if j < len(names) else j + 1}")  # fmt: skip
     ax2.set_ylabel("micro correction (rad)")
-    ax2.set_xlabel("time (s)")
-    ax2.legend(fontsize=8)
-    fig.tight_layout()
+    ax2.set_xlabel("t (s)")
+    ax2.set_title("(b) micro joint correction (rad): colour = strategy, line style = micro joint",
+                  fontsize=9)  # fmt: skip
+    ax2.legend(fontsize=7, ncols=2)
+    fig.suptitle("Closed-loop tracking on the flexible paper arm (assumed-modes model, 1 ms "
+                 f"control)\n{VARIANT}", fontsize=10)  # fmt: skip
     fig.savefig(filename, dpi=120)
-    plt.close(fig)
