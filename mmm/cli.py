@@ -4,13 +4,15 @@ User errors (a missing file, an unreachable path, malformed annotations, a plan 
 arm: every :class:`mmm.MmmError`) print one line ``mmm: error: ...`` on stderr and exit with
 status 2; a bug of mmm (:class:`mmm.InternalError`, or any other unexpected exception) prints
 one line asking for a report and exits with status 1.  ``--debug`` shows the traceback instead.
-``--quiet`` silences everything but errors.
+``--quiet`` silences everything but errors, ``--verbose`` shows the library's log messages
+(the ``mmm`` logger).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 import time
 from collections.abc import Sequence
@@ -35,64 +37,108 @@ if TYPE_CHECKING:
     from .kinematics import Arm
     from .paths import Path as TaskPath
 
-__all__ = ["Progress", "build_parser", "main"]
+__all__ = ["Progress", "build_parser", "main", "table"]
 
 EXIT_USER_ERROR = 2
 EXIT_BUG = 1
 
 
 class Progress:
-    """A one-line progress bar on stderr (``done``/``total`` items); silent when ``quiet``.
+    """Progress of a long command on stderr: a tqdm bar with ETA on a terminal, a plain line
+    every ``interval`` s (with the ETA) when the stream is piped; silent when ``quiet``.
 
-    Call it as ``progress(done, total)``: it can be passed to functions that report progress.
+    Call it as ``progress(done, total)`` (or ``progress(done, total, note)``): it can be passed
+    to functions that report progress (:func:`mmm.plan`, :func:`mmm.reproduce.run`).
 
     Args:
         label: the text before the bar.
         quiet: print nothing.
         stream: where to print (default: ``sys.stderr``).
+        interval: seconds between two plain lines when the stream is not a terminal.
     """
 
-    def __init__(self, label: str, quiet: bool = False, stream: TextIO | None = None) -> None:
+    def __init__(
+        self,
+        label: str,
+        quiet: bool = False,
+        stream: TextIO | None = None,
+        interval: float = 5.0,
+    ) -> None:
         self.label = label
         self.quiet = quiet
         self.stream = stream if stream is not None else sys.stderr
+        self.interval = float(interval)
         self.start = time.perf_counter()
-        self._last = -1
+        self._last_line = -np.inf
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._bar: Any = None
 
-    def __call__(self, done: Any, total: int | None = None) -> None:
-        """Show the progress (at most every 10 % when the stream is not a terminal).
+    def __call__(self, done: Any, total: int | None = None, note: str | None = None) -> None:
+        """Show the progress.
 
         Args:
             done: items done (a number, with ``total``), or anything shown after the label.
             total: items in all, or ``None``.
+            note: what was just done (shown beside the bar).
         """
         if self.quiet:
             return
-        if total:
-            pct = int(100 * done / total)
-            step = 1 if self._tty else 10
-            if pct // step == self._last and done < total:
-                return
-            self._last = pct // step
-            bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
-            text = f"{self.label} [{bar}] {done}/{total} ({pct:3d} %)"
-        else:
-            text = f"{self.label} ... {done}"
-        end = "\r" if self._tty else "\n"
-        print(text, end=end, file=self.stream, flush=True)
+        if not total:
+            print(f"{self.label} ... {done}", file=self.stream, flush=True)
+            return
+        done = int(done)
+        if self._tty:
+            if self._bar is None:
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=int(total), desc=self.label, file=self.stream,
+                                 leave=False, dynamic_ncols=True)  # fmt: skip
+                self._bar.start_t = self._bar._time() - (time.perf_counter() - self.start)
+            self._bar.update(done - self._bar.n)
+            if note:
+                self._bar.set_postfix_str(note, refresh=True)
+            return
+        now = time.perf_counter()
+        if now - self._last_line < self.interval and done < total:
+            return
+        self._last_line = now
+        elapsed = now - self.start
+        eta = elapsed * (total - done) / done if done else float("nan")
+        eta_text = f", ETA {eta:.0f} s" if done and done < total else ""
+        tail = f": {note}" if note else ""
+        print(
+            f"{self.label}: {done}/{total} ({100 * done / total:.0f} %), "
+            f"{elapsed:.0f} s elapsed{eta_text}{tail}",
+            file=self.stream,
+            flush=True,
+        )
 
     def done(self, message: str = "") -> None:
-        """Print the label, the time since construction (s) and ``message``.
+        """Close the bar; print the label, the time since construction (s) and ``message``.
 
         Args:
             message: appended after the time.
         """
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
         if self.quiet:
             return
         dt = time.perf_counter() - self.start
-        pad = " " * 20 if self._tty else ""
-        print(f"{self.label}: done in {dt:.1f} s{message}{pad}", file=self.stream, flush=True)
+        print(f"{self.label}: done in {dt:.1f} s{message}", file=self.stream, flush=True)
+
+
+def _setup_logging(args: argparse.Namespace) -> None:
+    """Library messages (the ``mmm`` logger) to stderr: errors only with ``--quiet``, warnings
+    by default, everything (debug) with ``--verbose``."""
+    level = logging.ERROR if args.quiet else logging.DEBUG if args.verbose else logging.WARNING
+    logger = logging.getLogger("mmm")
+    logger.setLevel(level)
+    if not any(getattr(h, "_mmm_cli", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(name)s: %(message)s"))
+        handler._mmm_cli = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
 
 
 def _say(args: argparse.Namespace, *parts: object) -> None:
@@ -128,8 +174,45 @@ def _frequencies(arm: Arm) -> tuple[np.ndarray, str]:
     return omega / (2 * np.pi), "assembled arm at q = 0, joints locked"
 
 
+def table(headers: Sequence[str], rows: Sequence[Sequence[object]], indent: int = 2) -> str:
+    """An aligned plain-text table: text columns left-aligned, numbers right-aligned, every
+    column as wide as its widest cell (so long names never run into the next column).
+
+    Args:
+        headers: the column titles.
+        rows: the cells, one sequence per row (numbers are shown with 4 significant digits).
+        indent: spaces before each line.
+
+    Returns:
+        The table, one line per row after the header line and a rule, no final newline.
+    """
+
+    def cell(x: object) -> str:
+        if isinstance(x, bool | str):
+            return str(x)
+        if isinstance(x, int | np.integer):
+            return str(int(x))
+        if isinstance(x, float | np.floating):
+            return f"{float(x):.4g}"
+        return str(x)
+
+    text = [[cell(x) for x in r] for r in rows]
+    numeric = [
+        all(not isinstance(r[k], str) for r in rows) if rows else False for k in range(len(headers))
+    ]
+    widths = [max([len(h), *(len(r[k]) for r in text)]) for k, h in enumerate(headers)]
+
+    def line(cells: Sequence[str]) -> str:
+        parts = [c.rjust(w) if num else c.ljust(w)
+                 for c, w, num in zip(cells, widths, numeric, strict=True)]  # fmt: skip
+        return (" " * indent + "  ".join(parts)).rstrip()
+
+    rule = " " * indent + "  ".join("-" * w for w in widths)
+    return "\n".join([line([str(h) for h in headers]), rule, *(line(r) for r in text)])
+
+
 def cmd_info(args: argparse.Namespace) -> int:
-    """``mmm info``: print the arm's joints, flexible links and reach.
+    """``mmm info``: print the arm's joints, flexible links and reach as aligned tables.
 
     Args:
         args: the parsed command line (``urdf``, ``annotations``, ``package_dir``).
@@ -146,24 +229,42 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"  {kind}; {arm.n_joints} joints: {arm.n_macro} macro + {arm.n_micro} micro")
     print(f"  division frame {arm.division_frame!r}, tip frame {arm.tip_frame!r}")
     print("joints:")
-    print(f"  {'name':<14}{'part':<7}{'kind':<12}{'lower':>9}{'upper':>9}{'cost':>7}{'weight':>8}")
-    for k, j in enumerate(arm.joints):
-        part = "macro" if k < arm.n_macro else "micro"
-        print(
-            f"  {j.name:<14}{part:<7}{j.kind:<12}{j.lower:>9.4g}{j.upper:>9.4g}"
-            f"{j.cost:>7.3g}{j.weight:>8.3g}"
-        )
+    rows = [
+        [
+            j.name,
+            "macro" if k < arm.n_macro else "micro",
+            j.kind,
+            j.lower,
+            j.upper,
+            j.cost,
+            j.weight,
+        ]
+        for k, j in enumerate(arm.joints)
+    ]
+    print(table(["name", "part", "kind", "lower", "upper", "cost", "weight"], rows))
+    print("  units: lower and upper rad (m for prismatic joints)")
     if arm.flexible:
         print("flexible links:")
+        rows = [
+            [
+                f.link,
+                f.length,
+                f.EI,
+                f.EI_z,
+                f.rho_A,
+                int(f.modes),
+                f.damping,
+                f.eps_max,
+                f.alpha_max,
+            ]
+            for f in arm.flexible
+        ]
+        headers = ["link", "L", "EI", "EI_z", "rho_A", "modes", "damping", "eps_max",
+                   "alpha_max"]  # fmt: skip
+        print(table(headers, rows))
         print(
-            f"  {'link':<10}{'L m':>7}{'EI N m^2':>10}{'EI_z':>8}{'rho_A kg/m':>12}{'modes':>6}"
-            f"{'damping':>8}{'eps_max':>9}{'alpha_max':>10}"
+            "  units: L m, EI and EI_z N m^2, rho_A kg/m, damping ratio, eps_max m, alpha_max rad"
         )
-        for f in arm.flexible:
-            print(
-                f"  {f.link:<10}{f.length:>7.4g}{f.EI:>10.4g}{f.EI_z:>8.4g}{f.rho_A:>12.4g}"
-                f"{f.modes:>6d}{f.damping:>8.3g}{f.eps_max:>9.3g}{f.alpha_max:>10.3g}"
-            )
         freqs, how = _frequencies(arm)
         shown = ", ".join(f"{x:.3g}" for x in np.ravel(freqs)[:6])
         print(f"  first natural frequencies (Hz): {shown}  [{how}]")
@@ -394,17 +495,25 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """``mmm reproduce``: write the paper's figures and ``summary.json`` into a folder.
 
     Args:
-        args: the parsed command line (``out``, ``quick``).
+        args: the parsed command line (``out``, ``quick``, ``seed``, ``format``).
 
     Returns:
         The exit status, 0.
     """
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    options: dict[str, bool] = {}
+    options: dict[str, Any] = {}
     if args.quick:
         options["quick"] = True
+    if args.seed != 0:
+        options["seed"] = args.seed
+    if args.format != "png":
+        options["fmt"] = args.format
+    progress = Progress("reproduce", args.quiet)
+    if not args.quiet:
+        options["progress"] = progress
     reproduce.run(out, **options)
+    progress.done()
     _say(args, f"wrote the reproduction into {out}")
     return 0
 
@@ -431,45 +540,98 @@ _EXAMPLES = {
   mmm view urdf/paper_4dof.urdf plan.json --html moment.html --at 1.5 --no-open""",
     "reproduce": """examples:
   mmm reproduce --out results/
+  mmm reproduce --out results/ --format pdf --seed 3
   mmm reproduce --out /tmp/quick --quick""",
 }
 
 _DESCRIPTIONS = {
-    "info": "Joints, macro/micro partition, flexible links (parameters, first natural "
-    "frequencies) and reach of an annotated URDF.",
-    "plan": "Plan a tip path by task space division (genetic search of the division point, "
-    "paper section 2) and write the plan (.json, .npz or .csv by extension) with the arm's "
+    "info": "Print the joints, the macro/micro partition, the flexible links (their parameters "
+    "and the first natural frequencies) and the reach of an annotated URDF.",
+    "plan": "Plan a tip path by task space division (the search for the division point of the "
+    "paper's section 2) and write the plan (.json, .npz or .csv, by extension) with the arm's "
     "hash, the settings and mmm's version.",
-    "simulate": "Simulate a plan on the flexible (assumed-modes) model and write the "
-    "simulation (.npz).",
-    "view": "Show the arm, a plan and optionally a simulation in meshcat (a live viewer, or a "
-    "standalone HTML page with --html).",
-    "reproduce": "Reproduce the paper's figures and tables into a folder.",
+    "simulate": "Simulate a plan on the flexible (assumed-modes) model of the arm, the micro "
+    "compensating the measured deflection in closed loop, and write the simulation (.npz).",
+    "view": "Show the arm, a plan and optionally a simulation in meshcat: a live viewer served on "
+    "this machine, or a standalone HTML page with --html.",
+    "reproduce": "Reproduce the paper's Figs. 1-5, the closed-loop simulation figure and "
+    "summary.json (the numbers behind README's tables) into a folder.",
 }
+#: one complete sentence per command for 'mmm --help'
+_SUMMARIES = {
+    "info": "Print an arm's joints, flexible links and reach.",
+    "plan": "Plan a tip path and write the plan file.",
+    "simulate": "Simulate a plan on the flexible model.",
+    "view": "Show an arm, a plan or a simulation in meshcat.",
+    "reproduce": "Reproduce the paper's figures and numbers.",
+}
+
+
+class _Formatter(argparse.HelpFormatter):
+    """Help with the defaults shown (when there is one worth showing and the text does not
+    already say it), wrapped descriptions, and epilogs kept as written (the examples)."""
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=30)
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "%(default)" not in text
+            and "default" not in text.lower()
+            and action.option_strings
+            and default is not None
+            and default is not False
+            and default is not argparse.SUPPRESS
+            and action.nargs != 0
+        ):
+            if text.endswith("."):
+                return text[:-1] + " (default: %(default)s)."
+            text += " (default: %(default)s)"
+        return text
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.startswith("examples:"):
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
 
 
 def _common(debug_default: Any = argparse.SUPPRESS) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
+    if debug_default is not False:  # the sub-commands' own -h
+        p.add_argument("-h", "--help", action="help", help="Show this help and exit.")
     p.add_argument(
-        "-q", "--quiet", action="store_true", default=debug_default, help="print nothing but errors"
+        "-q",
+        "--quiet",
+        action="store_true",
+        default=debug_default,
+        help="Print nothing but errors.",
+    )
+    p.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        default=debug_default,
+        help="Also print the library's log messages (the 'mmm' logger, level debug).",
     )
     p.add_argument(
         "--debug",
         action="store_true",
         default=debug_default,
-        help="show the full traceback on errors",
+        help="Show the full traceback on errors.",
     )
     return p
 
 
 def _arm_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("urdf", metavar="ARM.urdf", help="annotated URDF of the arm")
-    p.add_argument("--annotations", metavar="FILE", help="TOML sidecar with mmm annotations")
+    p.add_argument("urdf", metavar="ARM.urdf", help="The annotated URDF of the arm.")
+    p.add_argument("--annotations", metavar="FILE", help="A TOML sidecar with mmm annotations.")
     p.add_argument(
         "--package-dir",
         metavar="DIR",
         action="append",
-        help="folder where package:// meshes resolve (repeatable)",
+        help="A folder where package:// meshes resolve (repeatable).",
     )
 
 
@@ -482,10 +644,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mmm",
         parents=[_common(False)],
-        description="mmm: flexible macro-micro manipulators (plan, simulate, view).",
+        description="mmm: flexible macro-micro manipulators on Pinocchio (plan, simulate, view, "
+        "reproduce the paper).",
         epilog="Run 'mmm COMMAND --help' for a command's options and examples.",
+        formatter_class=_Formatter,
+        add_help=False,
     )
-    parser.add_argument("--version", action="version", version=f"mmm {__version__}")
+    parser.add_argument("-h", "--help", action="help", help="Show this help and exit.")
+    parser.add_argument(
+        "--version",
+        action="version",
+        version=f"mmm {__version__}",
+        help="Show the version and exit.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     common = _common()
 
@@ -493,10 +664,11 @@ def build_parser() -> argparse.ArgumentParser:
         return sub.add_parser(
             name,
             parents=[common],
-            help=_DESCRIPTIONS[name].split(" (")[0].split(".")[0],
+            help=_SUMMARIES[name],
             description=_DESCRIPTIONS[name],
             epilog=_EXAMPLES[name],
-            formatter_class=argparse.RawDescriptionHelpFormatter,
+            formatter_class=_Formatter,
+            add_help=False,
         )
 
     p = add("info")
@@ -511,59 +683,69 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         type=float,
         metavar="C",
-        help="circle centre CX CY [CZ] (m); needs --start",
+        help="The circle's centre CX CY [CZ] (m); needs --start.",
     )
     g.add_argument(
         "--start",
         nargs="+",
         type=float,
         metavar="S",
-        help="first point of the circle SX SY [SZ] (m)",
+        help="The circle's first point SX SY [SZ] (m).",
     )
-    g.add_argument("--turns", type=float, default=1.0, help="circle revolutions (default 1)")
+    g.add_argument("--turns", type=float, default=1.0, help="Revolutions of the circle.")
     g.add_argument(
         "--line",
         nargs="+",
         type=float,
         metavar="X",
-        help="straight line X0 Y0 X1 Y1 (or 6 numbers in 3-D), m",
+        help="A straight line X0 Y0 X1 Y1 (or 6 numbers in 3-D), m.",
     )
     g.add_argument(
         "--waypoints",
         metavar="FILE",
-        help="polyline through the points of FILE (CSV/whitespace 'x y [z]' or JSON)",
+        help="A polyline through the points of FILE (CSV or whitespace 'x y [z]' lines, or "
+        "JSON [[x, y], ...]), m.",
     )
     g.add_argument(
         "--samples",
         type=int,
         default=None,
-        help="samples along the path (default 120; waypoints: as given)",
+        help="Samples along the path (default: 120; for --waypoints, the points as given).",
     )
     g.add_argument(
         "--duration",
         type=_duration,
         default=4.0,
         metavar="SECONDS|auto",
-        help="path duration in seconds (default 4), or 'auto': the shortest that respects the "
-        "joint limits",
+        help="The path's duration in seconds (default: %(default)s), or 'auto': the shortest "
+        "that respects the joint limits.",
     )
     g.add_argument(
         "--time-law",
         choices=paths.TIME_LAWS,
         default="s-curve",
-        help="how the samples are placed along the path in time (default s-curve: the motion "
-        "starts and ends at rest)",
+        help="How the samples are placed along the path in time, one of %(choices)s "
+        "(default: %(default)s, which starts and ends the motion at rest).",
     )
     o = p.add_argument_group("planner")
-    o.add_argument("--a1", type=float, default=1.0, help="weight of compensability Ic")
-    o.add_argument("--a2", type=float, default=1.0, help="weight of energy Ie")
-    o.add_argument("--lam", type=float, default=2.5, help="energy scale lambda of eq. (33)")
-    o.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    o.add_argument("--a1", type=float, default=1.0, help="The weight a1 of compensability Ic.")
+    o.add_argument("--a2", type=float, default=1.0, help="The weight a2 of energy Ie.")
+    o.add_argument("--lam", type=float, default=2.5, help="The energy scale lambda of eq. (33).")
+    o.add_argument("--seed", type=int, default=0, help="The random seed.")
     o.add_argument(
         "--optimizer",
         choices=OPTIMIZERS,
         default="path",
-        help="division-point optimiser (default %(default)s)",
+        help="The division-point optimiser, one of %(choices)s (default: %(default)s): path "
+        "optimises the whole path at once; ga is the paper's genetic algorithm, sample by "
+        "sample; grid an exhaustive grid; de differential evolution.",
+    )
+    o.add_argument(
+        "--strategy",
+        choices=("full", "fixed", "tip"),
+        default="full",
+        help="full: task space division (default); fixed, tip: the baselines of Fig. 5 (micro "
+        "held fixed; division point on the tip).",
     )
     lim = p.add_argument_group("joint limits (checked on the planned motion)")
     lim.add_argument(
@@ -571,111 +753,143 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         metavar="RAD_S",
-        help="joint velocity limit for every joint, rad/s (default: the URDF's <limit velocity>)",
+        help="The velocity limit of every joint, rad/s (default: the URDF's <limit velocity>).",
     )
     lim.add_argument(
         "--max-acceleration",
         type=float,
         default=DEFAULT_MAX_ACCELERATION,
         metavar="RAD_S2",
-        help="joint acceleration limit for every joint, rad/s^2 (default %(default)g)",
+        help="The acceleration limit of every joint, rad/s^2.",
     )
     lim.add_argument(
         "--no-limit-check",
         action="store_true",
-        help="write the plan even when it breaks a joint limit",
+        help="Write the plan even when it breaks a joint limit.",
     )
-    o.add_argument(
-        "--strategy",
-        choices=("full", "fixed", "tip"),
-        default="full",
-        help="full: task space division (default); fixed / tip: baselines of Fig. 5",
+    p.add_argument(
+        "--out", required=True, metavar="FILE", help="The plan file to write: .json, .npz or .csv."
     )
-    p.add_argument("--out", required=True, metavar="FILE", help="output plan: .json, .npz or .csv")
     p.set_defaults(func=cmd_plan)
 
     p = add("simulate")
     _arm_args(p)
-    p.add_argument("plan", metavar="PLAN", help="plan file written by 'mmm plan'")
+    p.add_argument("plan", metavar="PLAN", help="A plan file written by 'mmm plan'.")
     p.add_argument(
         "--strategy",
         choices=("full", "none", "fixed", "tip"),
         default="full",
-        help="micro compensation strategy (default full)",
+        help="The micro's compensation strategy, one of %(choices)s (default: %(default)s).",
     )
-    p.add_argument("--dt", type=float, default=1e-3, help="time step, s (default 1e-3)")
+    p.add_argument("--dt", type=float, default=1e-3, help="The control time step, s.")
     p.add_argument(
         "--integrator",
         choices=("rk4-extrapolated", "rk4", "rk4-frozen-mass"),
         default="rk4-extrapolated",
-        help="fixed-step integrator (default rk4-extrapolated; rk4 is the tightest)",
+        help="The fixed-step integrator, one of %(choices)s (default: %(default)s; rk4 is the "
+        "tightest).",
     )
     p.add_argument(
         "--duration",
         type=float,
         default=None,
-        help="simulated time, s (default: the plan's span; longer needs --hold)",
+        help="The simulated time, s (default: the plan's span; a longer one needs --hold).",
     )
     p.add_argument(
         "--hold",
         action="store_true",
-        help="past the plan's last sample, hold its configuration (needed for a longer --duration)",
+        help="Past the plan's last sample, hold its configuration (needed for a longer "
+        "--duration).",
     )
     p.add_argument(
         "--validity",
         choices=VALIDITY_MODES,
         default="error",
-        help="when a link leaves the model's small-deflection range: error (default: exit 2 "
-        "saying when and how far), warn (write the simulation, marked invalid) or off",
+        help="What to do when a link leaves the model's small-deflection range: error (the "
+        "default: exit 2 saying when and how far), warn (write the simulation, marked invalid) "
+        "or off.",
     )
     p.add_argument(
         "--feedforward",
         action="store_true",
-        help="add the model's predicted deflection as feed-forward of the micro correction",
+        help="Add the model's predicted deflection as feed-forward of the micro correction.",
     )
-    p.add_argument("--out", required=True, metavar="FILE", help="output simulation (.npz)")
+    p.add_argument(
+        "--out", required=True, metavar="FILE", help="The simulation file to write (.npz)."
+    )
     p.set_defaults(func=cmd_simulate)
 
     p = add("view")
     _arm_args(p)
-    p.add_argument("plan", metavar="PLAN", nargs="?", help="plan file (optional)")
-    p.add_argument("--sim", metavar="FILE", help="simulation file written by 'mmm simulate'")
+    p.add_argument("plan", metavar="PLAN", nargs="?", help="A plan file (optional).")
+    p.add_argument("--sim", metavar="FILE", help="A simulation file written by 'mmm simulate'.")
     p.add_argument(
         "--html",
         metavar="FILE",
-        help="write a standalone HTML page instead of serving a live viewer",
+        help="Write a standalone HTML page instead of serving a live viewer.",
     )
-    p.add_argument("--no-open", action="store_true", help="do not open a browser")
+    p.add_argument("--no-open", action="store_true", help="Do not open a browser.")
     p.add_argument(
         "--exaggeration",
         type=float,
         default=None,
-        help="display factor for deflections (default: automatic)",
+        metavar="FACTOR",
+        help="The display factor of the deflections (default: automatic, shown on the page).",
     )
     p.add_argument(
         "--deflection",
         choices=("auto", "quasi-static", "none"),
         default="auto",
-        help="deflections drawn for a plan (default auto: the simulation's, else quasi-static)",
+        help="The deflections drawn for a plan, one of %(choices)s (default: auto, the "
+        "simulation's, else the quasi-static deflection of the planned motion).",
     )
     p.add_argument(
         "--at",
         type=float,
         default=None,
         metavar="SECONDS",
-        help="show this moment of the motion, paused (default: play from the start)",
+        help="Show this moment of the motion, paused (default: play from the start).",
+    )
+    p.add_argument(
+        "--no-grid",
+        action="store_true",
+        help="Hide the floor grid and the world axes.",
+    )
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="Live viewer: the address the server listens on; 0.0.0.0 makes it reachable from "
+        "other machines.",
+    )
+    p.add_argument(
+        "--port",
+        type=int,
+        default=None,
+        help="Live viewer: the web port (default: the first free one from 7000).",
     )
     p.add_argument(
         "--timeout",
         type=float,
         default=None,
-        help="live viewer: stop the server after this many seconds (default: Ctrl-C)",
+        metavar="SECONDS",
+        help="Live viewer: stop the server after this many seconds (default: at Ctrl-C).",
     )
     p.set_defaults(func=cmd_view)
 
     p = add("reproduce")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--quick", action="store_true", help="fewer samples and generations")
+    p.add_argument("--out", required=True, metavar="DIR", help="The output folder.")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="Fewer samples and generations, no closed-loop part (a smoke run of a few seconds).",
+    )
+    p.add_argument("--seed", type=int, default=0, help="The random seed of the planning.")
+    p.add_argument(
+        "--format",
+        choices=reproduce.FIGURE_FORMATS,
+        default="png",
+        help="The figures' file format, one of %(choices)s (default: %(default)s).",
+    )
     p.set_defaults(func=cmd_reproduce)
     return parser
 
@@ -705,6 +919,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    _setup_logging(args)
     if args.command is None:
         parser.print_help()
         return EXIT_USER_ERROR

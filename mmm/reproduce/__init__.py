@@ -2,7 +2,14 @@
 the numbers behind them (``summary.json``)."""
 
 from . import closed_loop
-from .paper import EXACT_ITERATIONS, disturbance_test, run
+from .paper import (
+    EXACT_ITERATIONS,
+    FIG5_RATE,
+    FIGURE_FORMATS,
+    disturbance_test,
+    run,
+    settle_generations,
+)
 from .scenario import (
     CASE_TITLES,
     CASES,
@@ -21,6 +28,8 @@ __all__ = [
     "DISTURBANCE_AMPLITUDE",
     "DISTURBANCE_FREQUENCY",
     "EXACT_ITERATIONS",
+    "FIG5_RATE",
+    "FIGURE_FORMATS",
     "PAPER_CIRCLE",
     "REPRODUCTION_CIRCLE",
     "VARIANT",
@@ -29,4 +38,5 @@ __all__ = [
     "paper_arm",
     "reproduction_path",
     "run",
+    "settle_generations",
 ]

@@ -348,7 +348,7 @@ def _case_numbers(plan: Plan) -> dict[str, Any]:
 
 def _disturbance_numbers(d: dict[str, np.ndarray]) -> dict[str, Any]:
     adj = d["micro_after"] - d["micro_before"]
-    rate = np.abs(np.diff(adj, axis=0)) / np.diff(d["t"])[:, None]
+    rate = np.abs(wrap_angle(np.diff(adj, axis=0))) / np.diff(d["t"])[:, None]
     return {
         "tip_error_before_rms_m": _rms(d["error_before"]),
         "tip_error_before_max_m": float(np.max(d["error_before"])),
