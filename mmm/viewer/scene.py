@@ -32,6 +32,7 @@ __all__ = [
     "SceneInfo",
     "build_scene",
     "compensate_track",
+    "nice_step",
     "visual_model",
 ]
 
@@ -39,6 +40,7 @@ PATH_COLOR = 0x1F5FBF
 DIVISION_COLOR = 0x1A9E3A
 TIP_COLOR = 0xD0202A
 GHOST_OPACITY = 0.25
+GRID_COLOR = 0xB8BEC8
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,9 @@ class Frames:
     """What to animate: times ``t`` (F,) s, joint angles ``q`` (F, nq) rad, drawn deflections
     ``eps``/``alpha`` (already multiplied by the exaggeration), task points ``target`` (F, d) m
     or ``None``, and overlays (task-space polylines, m): ``path``, ``division`` (division-point
-    trajectory), ``tip`` (e.g. a simulated tip)."""
+    trajectory), ``tip`` (e.g. a simulated tip); ``true_tip`` (F, d) m: the real
+    (unexaggerated) tip at each frame, drawn as a moving marker beside the drawn tip, or
+    ``None``."""
 
     t: np.ndarray
     q: np.ndarray
@@ -56,6 +60,7 @@ class Frames:
     path: np.ndarray | None = None
     division: np.ndarray | None = None
     tip: np.ndarray | None = None
+    true_tip: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,7 @@ class SceneInfo:
     window: RecordingWindow
     fps: float
     center: np.ndarray
+    grid_step: float = 0.0
 
 
 def visual_model(arm: Arm) -> pin.GeometryModel:
@@ -214,6 +220,8 @@ def build_scene(
     title: str = "mmm",
     pose_frame: int = 0,
     play: bool = True,
+    grid: bool = True,
+    overlay: str = "",
 ) -> SceneInfo:
     """Record the animated scene of ``frames`` into a :class:`RecordingWindow`.
 
@@ -228,6 +236,9 @@ def build_scene(
         title: the page title.
         pose_frame: index of the frame shown as the static pose.
         play: start the animation when the page opens.
+        grid: draw a floor grid (in the plane of motion for a planar arm) and the world axes
+            at the base (x red, y green, z blue).
+        overlay: HTML shown over the exported page (legend, readouts).
 
     Returns:
         The :class:`SceneInfo`: the recording window, the frame rate and the camera's centre.
@@ -240,7 +251,7 @@ def build_scene(
         from pinocchio.visualize import MeshcatVisualizer
         from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-    window = RecordingWindow(title=title)
+    window = RecordingWindow(title=title, overlay=overlay)
     vis = meshcat.Visualizer(window=window)
     geom = visual_model(arm)
     viz = MeshcatVisualizer(arm.model, geom, geom)
@@ -296,7 +307,9 @@ def build_scene(
         else:
             region.set_object(
                 mg.Sphere(r_out),
-                mg.MeshLambertMaterial(color=DIVISION_COLOR, opacity=0.12, transparent=True),
+                mg.MeshLambertMaterial(
+                    color=DIVISION_COLOR, opacity=0.07, transparent=True, depthWrite=False
+                ),
             )
         vis["overlays/target"].set_object(
             mg.Sphere(0.008), mg.MeshLambertMaterial(color=PATH_COLOR)
@@ -304,6 +317,10 @@ def build_scene(
     vis["overlays/division_point"].set_object(
         mg.Sphere(0.012), mg.MeshLambertMaterial(color=DIVISION_COLOR)
     )
+    if frames.true_tip is not None:
+        vis["overlays/true_tip"].set_object(
+            mg.Sphere(0.009), mg.MeshLambertMaterial(color=TIP_COLOR)
+        )
 
     # animation
     anim = Animation(default_framerate=fps)
@@ -347,6 +364,10 @@ def build_scene(
             T = np.eye(4)
             T[:3, 3] = p
             fr["overlays/target"].set_transform(T)
+        if frames.true_tip is not None:
+            T = np.eye(4)
+            T[:3, 3] = _to_world(arm, frames.true_tip[k])
+            fr["overlays/true_tip"].set_transform(T)
     if nf > 1:
         vis.set_animation(anim, play=play, repetitions=1)
     for extra in (frames.path, frames.division, frames.tip):
@@ -358,10 +379,12 @@ def build_scene(
             points.extend(p + r_out * axes)
             points.extend(p - r_out * axes)
     pts = np.array(points)
-    center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
-    _set_camera(vis, center, max(extent, 0.2), normal)
-    return SceneInfo(window=window, fps=fps, center=center)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    center = 0.5 * (lo + hi)
+    planar = arm.plane is not None
+    step = _draw_grid(vis, lo, hi, normal, planar, grid)
+    _set_camera(vis, lo, hi, normal, planar)
+    return SceneInfo(window=window, fps=fps, center=center, grid_step=step)
 
 
 class _Both:
@@ -400,27 +423,113 @@ def _frame_world(arm: Arm, oMi: Any, frame: str, eps: np.ndarray, alpha: np.ndar
     return (M * fr.placement).translation.copy()
 
 
-def _set_camera(vis: Any, center: ArrayLike, extent: float, normal: ArrayLike) -> None:
-    """Look at ``center`` from above the plane of motion, slightly oblique.
+def nice_step(x: float) -> float:
+    """The 1-2-5 step (times a power of ten) nearest above ``x`` > 0."""
+    decade = 10 ** np.floor(np.log10(x))
+    for m in (1, 2, 5, 10):
+        if m * decade >= x * (1 - 1e-9):
+            return float(m * decade)
+    return float(10 * decade)  # pragma: no cover
 
-    meshcat's orbit controls always look at the world origin, so the scene root ``/meshcat`` is
-    shifted by ``-center`` instead of moving the camera target.
+
+def _plane_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane normal to ``normal`` (the world x and y for z)."""
+    n = normal / np.linalg.norm(normal)
+    u = np.array([1.0, 0.0, 0.0]) - n * n[0]
+    if np.linalg.norm(u) < 1e-6:
+        u = np.array([0.0, 1.0, 0.0]) - n * n[1]
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def _draw_grid(
+    vis: Any, lo: np.ndarray, hi: np.ndarray, normal: ArrayLike, planar: bool, show: bool
+) -> float:
+    """A floor grid below the scene (in the plane of motion for a planar arm, at the lowest
+    point or z = 0 for a spatial one) and axes at the world origin; returns the grid step (m).
+    meshcat's own 20 m grid and axes are hidden either way."""
+    import meshcat.geometry as mg
+
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    extent = float(np.max(hi - lo))
+    step = nice_step(max(extent, 0.2) / 8)
+    if not show:
+        return step
+    n = np.asarray(normal, dtype=float) if planar else np.array([0.0, 0.0, 1.0])
+    n = n / np.linalg.norm(n)
+    u, v = _plane_axes(n)
+    corners = np.array(
+        [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])]
+    )
+    level = float(np.min(corners @ n)) - 0.01 * extent
+    if not planar:
+        level = min(level, 0.0)
+    cu, cv = corners @ u, corners @ v
+    us = np.arange(np.floor(cu.min() / step) - 1, np.ceil(cu.max() / step) + 2) * step
+    vs = np.arange(np.floor(cv.min() / step) - 1, np.ceil(cv.max() / step) + 2) * step
+    segs = []
+    for a in us:
+        segs += [a * u + vs[0] * v + level * n, a * u + vs[-1] * v + level * n]
+    for b in vs:
+        segs += [us[0] * u + b * v + level * n, us[-1] * u + b * v + level * n]
+    pts = np.ascontiguousarray(np.array(segs).T, dtype=np.float32)
+    vis["grid/lines"].set_object(
+        mg.LineSegments(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=GRID_COLOR))
+    )
+    L = 2 * step
+    for axis, color in zip(np.eye(3), (0xE02020, 0x20A020, 0x2050E0), strict=True):
+        ends = np.ascontiguousarray(np.array([np.zeros(3), L * axis]).T, dtype=np.float32)
+        name = "xyz"[int(np.argmax(axis))]
+        vis[f"grid/axes/{name}"].set_object(
+            mg.Line(mg.PointsGeometry(ends), mg.LineBasicMaterial(color=color, linewidth=3))
+        )
+    return step
+
+
+def _set_camera(vis: Any, lo: ArrayLike, hi: ArrayLike, normal: ArrayLike, planar: bool) -> None:
+    """Frame the scene's bounding box ``lo``..``hi`` (m).
+
+    A planar arm is seen from above its plane of motion with an orthographic camera (no
+    perspective: circles stay circles); a spatial arm with meshcat's perspective camera from
+    30 degrees above the horizon, across the box's longer horizontal side, far enough for the
+    whole box to fit.  meshcat's orbit controls always look at the world origin, so the scene
+    root ``/meshcat`` is shifted by ``-center`` instead of moving the camera target.
     """
-    n = np.asarray(normal, dtype=float)
-    side = np.cross(n, [1.0, 0.0, 0.0])
-    if np.linalg.norm(side) < 1e-6:
-        side = np.cross(n, [0.0, 1.0, 0.0])
-    side /= np.linalg.norm(side)
-    offset = extent * (0.8 * n - 0.38 * side)
+    import meshcat.geometry as mg
+
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    center = 0.5 * (lo + hi)
     T = np.eye(4)
-    T[:3, 3] = -np.asarray(center)
+    T[:3, 3] = -center
     vis.set_transform(T)
+    half = 0.5 * (hi - lo)
+    radius = max(float(np.linalg.norm(half)), 0.1)
+    if planar:
+        n = np.asarray(normal, dtype=float)
+        n = n / np.linalg.norm(n)
+        u, v = _plane_axes(n)
+        # half-height: the box's extent along the screen's vertical (v) and horizontal (u) axes
+        # (a 4:3 window), with a margin
+        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                            for c in (lo[2], hi[2])]) - center  # fmt: skip
+        h = max(float(np.max(np.abs(corners @ v))), float(np.max(np.abs(corners @ u))) * 0.75)
+        top = 1.15 * max(h, 0.05)
+        vis["/Cameras/default/rotated"].set_object(
+            mg.OrthographicCamera(-top * 4 / 3, top * 4 / 3, top, -top, 0.01, 100 * radius)
+        )
+        # straight above, a hair towards -v so that v points up on the screen
+        offset = 10 * radius * n - 1e-4 * radius * v
+    else:
+        d = np.array([0.0, -1.0, 0.0]) if half[0] >= half[1] else np.array([1.0, 0.0, 0.0])
+        elev = np.radians(30.0)
+        view = np.cos(elev) * d + np.sin(elev) * np.array([0.0, 0.0, 1.0])
+        # meshcat's perspective camera: 75 degrees vertical field of view
+        offset = view * radius / np.sin(np.radians(75.0) / 2) * 1.05
     # the camera lives in a y-up frame: (x, y, z) world -> (x, z, -y)
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
     )
-    vis["/Grid"].set_property("visible", False)
-    vis["/Axes"].set_property("visible", False)
     vis["/Background"].set_property("top_color", [0.96, 0.97, 0.99])
     vis["/Background"].set_property("bottom_color", [0.82, 0.85, 0.9])
 

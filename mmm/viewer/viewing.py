@@ -5,13 +5,20 @@ The scene is the URDF's visual geometry (through Pinocchio's ``MeshcatVisualizer
 (blue), the division-point trajectory (green), the current division region (the disc, or ball,
 of radius = micro reach around the task point, eq. 20) and, for a simulation, the actual tip
 trace (red).  The motion plays as a meshcat animation with a time slider ("Animations" panel).
+A planar arm is seen from above its plane with an orthographic camera, a spatial one framed to
+its bounding box; a floor grid and the world axes give scale and orientation (``grid=False``
+hides them).  Exported pages carry a legend, the animation's time and the exaggeration factor;
+``page.html#t=1.5`` shows the moment 1.5 s, paused.
 
 Deflections drawn (``deflection="auto"``): a simulation's own ``eps``/``alpha``; for a plan
 alone the *quasi-static* deflection of the planned rigid motion
 (:func:`mmm.dynamics.quasi_static_deflection`: inertial and gravity loads on clamped
 cantilevers, no vibration); nothing for a single configuration.  They are multiplied by
 ``exaggeration`` for display only (the joint angles are those of the plan or simulation, so an
-exaggerated deflection moves the drawn tip off the path).
+exaggerated deflection moves the drawn tip off the path).  A plan's drawing is compensated
+for the drawn deflection (the drawn tip stays on the path); a simulation's is not (its joint
+angles hold its controller's correction of the *true* deflection), so with an exaggeration
+above 1 the true tip is drawn as a red dot beside the drawn one, labelled in the legend.
 """
 
 from __future__ import annotations
@@ -86,6 +93,16 @@ class View(str):
         """Stop the meshcat server, if any (idempotent)."""
         if self._server is not None:
             self._server.close()
+
+    def _repr_html_(self) -> str:
+        """An IFrame for Jupyter: the live viewer's URL, or the exported page inline."""
+        import html as _html
+
+        style = 'style="width: 100%; height: 520px; border: 1px solid #ccc;"'
+        if self.html is not None and self.html.is_file():
+            doc = _html.escape(self.html.read_text(), quote=True)
+            return f'<iframe {style} srcdoc="{doc}"></iframe>'
+        return f'<iframe {style} src="{_html.escape(self.url, quote=True)}"></iframe>'
 
     def __enter__(self) -> View:
         return self
@@ -201,6 +218,62 @@ def _resample(t_src: np.ndarray, values: ArrayLike, t_dst: np.ndarray) -> np.nda
     return out.reshape((len(t_dst), *values.shape[1:]))
 
 
+def _legend(
+    arm: Arm,
+    frames: Frames,
+    *,
+    exaggeration: float,
+    source: str,
+    how: str,
+    duration: float,
+    grid_step: float,
+) -> str:
+    """The HTML legend and readouts shown over an exported page."""
+    import html
+
+    from .scene import DIVISION_COLOR, PATH_COLOR, TIP_COLOR
+
+    def line(color: int, text: str, dashed: bool = False) -> str:
+        style = f"border-top-color: #{color:06x};" + (
+            " border-top-style: dotted;" if dashed else ""
+        )
+        return f'<div><span class="mmm-key" style="{style}"></span>{text}</div>'
+
+    def swatch(css: str, text: str) -> str:
+        return f'<div><span class="mmm-swatch" style="{css}"></span>{text}</div>'
+
+    rows = [f'<div class="mmm-title">{html.escape(arm.name)}</div>']
+    if frames.path is not None:
+        rows.append(line(PATH_COLOR, "task path (blue; dot: the task point)"))
+    if frames.division is not None:
+        rows.append(line(DIVISION_COLOR, "division-point trajectory (green; ball: the point)"))
+    if frames.target is not None:
+        rows.append(swatch("background: rgba(26, 158, 58, 0.25);",
+                           "division region: where the division point may be (micro reach)"))  # fmt: skip
+    if frames.tip is not None:
+        rows.append(line(TIP_COLOR, "simulated tip trace (red)"))
+    if frames.true_tip is not None:
+        rows.append(swatch("background: #d0202a; border-radius: 50%; width: 10px;",
+                           "true tip (not exaggerated)"))  # fmt: skip
+    if arm.flexible:
+        rows.append(swatch("background: #8c9198;", "flexible links, drawn deflected"))
+        rows.append(swatch("background: rgba(140, 145, 152, 0.3);",
+                           "the same links undeformed (translucent)"))  # fmt: skip
+    rows.append(swatch("background: linear-gradient(90deg, #262629, #d95a1a);",
+                       "rigid links and motors: URDF colours"))  # fmt: skip
+    if grid_step > 0:
+        rows.append(f"<div>grid: {grid_step:g} m squares; axes x red, y green, z blue</div>")
+    rows.append(
+        f'<div style="margin-top: 4px;"><b>t = <span id="mmm-time">0.00</span> s</b> of '
+        f"{duration:.2f} s</div>"
+    )
+    rows.append(
+        f"<div><b>deflection x{exaggeration:g}</b> ({html.escape(source)}; {html.escape(how)})"
+        "</div>"
+    )
+    return '    <div id="mmm-overlay">' + "".join(rows) + "</div>"
+
+
 def view(
     arm: Arm,
     plan: Plan | None = None,
@@ -216,6 +289,9 @@ def view(
     fps: float = 30.0,
     max_frames: int = 900,
     segments: int = 12,
+    grid: bool = True,
+    host: str = "127.0.0.1",
+    port: int | None = None,
 ) -> View:
     """Show ``arm`` (at ``q``, playing ``plan`` and/or ``sim``) in meshcat; return its URL.
 
@@ -247,6 +323,10 @@ def view(
             recorded.
         max_frames: the most animation frames recorded.
         segments: boxes per flexible link.
+        grid: draw the floor grid and the world axes.
+        host: live server: the address it listens on (127.0.0.1: this machine only;
+            ``"0.0.0.0"``: every interface).
+        port: live server: the web port (``None``: the first free one from 7000).
 
     Returns:
         The :class:`View`: the page's URL, with the exported page, the exaggeration used, the
@@ -349,6 +429,12 @@ def view(
             )
     eps_frames = exaggeration * eps_frames
     alpha_frames = exaggeration * alpha_frames
+    true_tip = None
+    uncompensated = bool(compensate) and "track" in locals() and not np.all(track.ok)
+    if sim is not None and tip is not None and exaggeration != 1 and np.any(eps_frames != 0):
+        true_tip = _resample(t, np.asarray(tip, dtype=float), t_frames)
+    elif uncompensated and target is not None:
+        true_tip = _resample(t, target, t_frames)
     frames = Frames(
         t=t_frames - t[0],
         q=q_frames,
@@ -358,6 +444,7 @@ def view(
         path=path,
         division=division,
         tip=None if tip is None else np.asarray(tip, dtype=float),
+        true_tip=true_tip,
     )
     pose = 0
     if at is not None:
@@ -367,8 +454,34 @@ def view(
             raise InputError(f"at = {at!r} s; the motion lasts {frames.t[-1]:g} s")
         pose = int(np.argmin(np.abs(frames.t - at)))
     title = f"mmm: {arm.name} (deflection x{exaggeration:g}, {source.source})"
+    if source.source == "zero" or not arm.flexible:
+        how = "none drawn"
+    elif compensate and not uncompensated:
+        how = "compensated by the micro: the drawn tip stays on the path"
+    elif compensate:
+        how = "too large for the micro at some frames: the red dot is the true tip"
+    elif true_tip is not None:
+        how = "the red dot is the true (unexaggerated) tip"
+    else:
+        how = "as given"
     scene = build_scene(
-        arm, frames, fps=fps, segments=segments, title=title, pose_frame=pose, play=at is None
+        arm,
+        frames,
+        fps=fps,
+        segments=segments,
+        title=title,
+        pose_frame=pose,
+        play=at is None,
+        grid=grid,
+    )
+    scene.window.overlay = _legend(
+        arm,
+        frames,
+        exaggeration=exaggeration,
+        source=source.source,
+        how=how,
+        duration=float(frames.t[-1]),
+        grid_step=scene.grid_step if grid else 0.0,
     )
     if html is not None:
         out = Path(html)
@@ -377,7 +490,7 @@ def view(
         if open_browser:
             open_in_browser(url)
         return View(url, html=out, exaggeration=exaggeration, deflection=source.source)
-    server = ServerWindow()
+    server = ServerWindow(host=host, port=port)
     try:
         server.replay(scene.window.commands)
     except BaseException:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import base64
+import html
 import os
 import signal
 import subprocess
@@ -28,11 +29,22 @@ _HTML = """<!DOCTYPE html>
   <head><meta charset=utf-8><title>{title}</title></head>
   <body>
     <div id="meshcat-pane"></div>
+{overlay}
     <script>
 {mainminjs}
     </script>
     <script>
       var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+      // an orthographic camera keeps the window's aspect ratio (its half-height is camera.top)
+      var mmmRender = viewer.render.bind(viewer);
+      viewer.render = function () {{
+        var c = viewer.camera, el = viewer.dom_element;
+        if (c && c.isOrthographicCamera && el.clientHeight > 0) {{
+          var a = el.clientWidth / el.clientHeight;
+          c.left = -c.top * a; c.right = c.top * a;
+        }}
+        mmmRender();
+      }};
       // every recorded command, applied synchronously and in order while the page loads (no
       // pending fetch: a headless browser's virtual clock can then settle)
       function mmmApply(uri) {{
@@ -42,10 +54,34 @@ _HTML = """<!DOCTYPE html>
         viewer.handle_command_bytearray(data);
       }}
 {commands}
+      // the time readout, and '#t=SECONDS' in the URL: show that moment, paused (tests and
+      // screenshots drive the animation's time explicitly, whatever the browser's clock does)
+      function mmmTime() {{ return viewer.animator ? viewer.animator.time : 0; }}
+      function mmmSeek(t) {{
+        var an = viewer.animator;
+        if (!an || an.actions.length === 0) return;
+        an.play(); an.pause(); an.seek(t); an.display_progress(t);
+      }}
+      var mmmHash = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
+      if (mmmHash) mmmSeek(parseFloat(mmmHash[1]));
+      var mmmClock = document.getElementById("mmm-time");
+      function mmmTick() {{
+        if (mmmClock) mmmClock.textContent = mmmTime().toFixed(2);
+      }}
+      mmmTick();
+      setInterval(mmmTick, 100);
     </script>
     <style>
       body {{margin: 0; }}
       #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+      #mmm-overlay {{ position: absolute; left: 10px; top: 10px; z-index: 10;
+        font: 13px/1.35 sans-serif; color: #222; background: rgba(255, 255, 255, 0.85);
+        border: 1px solid #bbb; border-radius: 4px; padding: 6px 9px; pointer-events: none; }}
+      #mmm-overlay .mmm-title {{ font-weight: bold; margin-bottom: 3px; }}
+      #mmm-overlay .mmm-key {{ display: inline-block; width: 18px; height: 0; margin-right: 6px;
+        vertical-align: middle; border-top: 3px solid; }}
+      #mmm-overlay .mmm-swatch {{ display: inline-block; width: 14px; height: 10px;
+        margin: 0 8px 0 2px; vertical-align: middle; }}
     </style>
     <script id="embedded-json"></script>
   </body>
@@ -97,12 +133,15 @@ class RecordingWindow:
 
     Args:
         title: the title of the exported page.
+        overlay: HTML shown over the scene in the exported page (the legend and readouts;
+            an element ``id="mmm-time"`` shows the animation's time, s).
     """
 
     web_url = ""
 
-    def __init__(self, title: str = "mmm") -> None:
+    def __init__(self, title: str = "mmm", overlay: str = "") -> None:
         self.title = title
+        self.overlay = overlay
         self.tree = _Node()
         self.commands: list[tuple[bytes, bytes, bytes]] = []
 
@@ -150,7 +189,12 @@ class RecordingWindow:
                 parts.append(_command_js(node.transform))
             if node.animation is not None:
                 parts.append(_command_js(node.animation))
-        return _HTML.format(title=self.title, mainminjs=_viewer_js(), commands="".join(parts))
+        return _HTML.format(
+            title=html.escape(self.title),
+            overlay=self.overlay,
+            mainminjs=_viewer_js(),
+            commands="".join(parts),
+        )
 
     def open(self) -> RecordingWindow:  # pragma: no cover - there is nothing to open
         """Nothing to open (meshcat's window interface).
@@ -191,14 +235,21 @@ class ServerWindow:
     ``web_url`` is the page to open, ``pid`` the server's process id.  :meth:`close` stops the
     server's whole process group (it is the group leader) and waits for it.
 
+    The server (:mod:`mmm.viewer.server`) listens on ``host`` only: 127.0.0.1 by default,
+    this machine; ``"0.0.0.0"`` for every interface.
+
     Args:
         timeout: seconds to wait for the server's answer to each message.
+        host: the address the web server and the zmq socket listen on.
+        port: the web port (``None``: the first free one from 7000).
 
     Raises:
         RuntimeError: the server exited before telling its URLs.
     """
 
-    def __init__(self, timeout: float = 20.0) -> None:
+    def __init__(
+        self, timeout: float = 20.0, host: str = "127.0.0.1", port: int | None = None
+    ) -> None:
         import zmq
 
         env = dict(os.environ)
@@ -207,8 +258,13 @@ class ServerWindow:
         env["PYTHONPATH"] = os.pathsep.join(
             [str(Path(meshcat.__file__).parents[1]), env.get("PYTHONPATH", "")]
         )
+        # the launcher runs as a script: it imports meshcat only, not mmm
+        server = str(Path(__file__).resolve().with_name("server.py"))
+        cmd = [sys.executable, "-u", server, "--host", str(host)]
+        if port is not None:
+            cmd += ["--port", str(int(port))]
         self.proc = subprocess.Popen(
-            [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+            cmd,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             stdin=subprocess.DEVNULL,
