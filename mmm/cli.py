@@ -446,7 +446,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     Args:
         args: the parsed command line (the arm, ``plan``, ``sim``, ``html``, ``no_open``,
-            ``exaggeration``, ``deflection``, ``at`` s, ``timeout`` s).
+            ``exaggeration``, ``deflection``, ``at`` s, ``no_grid``, ``host``, ``port``,
+            ``timeout`` s).
 
     Returns:
         The exit status, 0 (also after Ctrl-C).
@@ -470,6 +471,9 @@ def cmd_view(args: argparse.Namespace) -> int:
         exaggeration=args.exaggeration,
         deflection=args.deflection,
         at=args.at,
+        grid=not args.no_grid,
+        host=args.host,
+        port=args.port,
     )
     progress.done(f": deflections x{v.exaggeration:g} ({v.deflection})")
     if args.html:
