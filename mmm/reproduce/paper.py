@@ -182,6 +182,13 @@ def _arm_legend() -> list[Any]:
     ]
 
 
+def _joint_color(arm: Arm, j: int) -> str:
+    """Greys for macro joints, oranges and browns for micro ones (as the links are drawn)."""
+    if j < arm.n_macro:
+        return ("0.1", "0.5", "0.7")[j % 3]
+    return ("tab:orange", "saddlebrown", "goldenrod")[(j - arm.n_macro) % 3]
+
+
 def _joint_label(arm: Arm, j: int) -> str:
     return f"{arm.joint_names[j]} ({'macro' if j < arm.n_macro else 'micro'})"
 
@@ -214,13 +221,13 @@ def _fig2(arm: Arm, plans: dict[str, Plan], fn: FsPath) -> None:
     for ax, (c, plan) in zip(axes, plans.items(), strict=True):
         for j in range(arm.n_joints):
             ax.plot(plan.t, plan.q[:, j], "-" if j < arm.n_macro else "--",
-                    label=_joint_label(arm, j))  # fmt: skip
+                    color=_joint_color(arm, j), label=_joint_label(arm, j))  # fmt: skip
         ax.set_title(CASE_TITLES[c], fontsize=9)
         ax.set_xlabel("t (s)")
     axes[0].set_ylabel("joint angle (rad, unwrapped)")
     handles, _ = axes[0].get_legend_handles_labels()
     fig.legend(handles=handles, loc="outside lower center", ncols=arm.n_joints, fontsize=8,
-               title="solid: macro joints, dashed: micro joints", title_fontsize=8)  # fmt: skip
+               title="solid grey: macro joints, dashed orange: micro joints", title_fontsize=8)  # fmt: skip
     fig.suptitle(f"Fig. 2 analogue: planned joint angles\n{_VARIANT}", fontsize=10)
     fig.savefig(fn, dpi=110)
 
@@ -292,7 +299,7 @@ def _fig5(
     }
     fig = _figure(13, 7.2)
     axes = fig.subplots(2, 3, sharex=True)
-    colors = ("tab:blue", "tab:purple")
+    colors = ("tab:orange", "saddlebrown")  # the micro joints, as in Fig. 2
     for col, (s, d) in enumerate(tests.items()):
         ax = axes[0, col]
         if s == "fixed":
@@ -320,7 +327,7 @@ def _fig5(
         ax.set_title(f"{titles[s]}: micro joint angles (rad)", fontsize=9)
         ax.set_xlabel("t (s)")
         ax.set_ylabel("micro joint angle (rad)")
-        ax.legend(fontsize=7, ncols=2 if s != "fixed" else 1)
+        ax.legend(fontsize=6.5, ncols=2 if s != "fixed" else 1, loc="best", framealpha=0.85)
     rate = 1.0 / float(np.median(np.diff(next(iter(tests.values()))["t"])))
     fig.suptitle(
         f"Fig. 5 analogue: deflection {DISTURBANCE_AMPLITUDE:g} sin(2 pi {DISTURBANCE_FREQUENCY:g} "

@@ -721,3 +721,130 @@ def test_at_shows_a_paused_moment(arm, plan, tmp_path):
     for bad in (-0.5, 10.0, float("nan")):
         with pytest.raises(mmm.InputError, match="at ="):
             mmm.view(arm, plan, html=tmp_path / "x.html", at=bad)
+
+
+# --------------------------------------------------------------------------------- issue 14
+@pytest.mark.parametrize("urdf", [PAPER, SPATIAL])
+def test_meshes_are_drawn_at_pinocchio_placements(urdf, tmp_path):
+    """A rigid pose (no deflection drawn): every URDF visual's recorded transform is the
+    placement Pinocchio's ``updateGeometryPlacements`` gives it (scale aside)."""
+    from mmm.viewer import visual_model
+
+    arm = mmm.load(urdf)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-1.0, 1.0, arm.n_joints)
+    page = mmm.view(arm, q=q, deflection="none", html=tmp_path / "p.html")
+    msgs = html_messages(page.html.read_text())
+    shown = {m["path"]: np.array(m["matrix"]).reshape(4, 4).T
+             for m in msgs if m["type"] == "set_transform"}  # fmt: skip
+    geom = visual_model(arm)
+    gdata = geom.createData()
+    data = arm.model.createData()
+    pin.forwardKinematics(arm.model, data, arm.to_pin(q))
+    pin.updateGeometryPlacements(arm.model, data, geom, gdata)
+    checked = 0
+    for k, g in enumerate(geom.geometryObjects):
+        path = f"/meshcat/arm/visuals/{g.name}"
+        if path not in shown:
+            continue
+        T = shown[path]
+        R = T[:3, :3] / np.linalg.norm(T[:3, :3], axis=0)  # meshcat's scaling removed
+        np.testing.assert_allclose(T[:3, 3], gdata.oMg[k].translation, atol=1e-9)
+        np.testing.assert_allclose(R, gdata.oMg[k].rotation, atol=1e-9)
+        checked += 1
+    assert checked == len(geom.geometryObjects)
+
+
+def test_planar_arm_is_seen_from_above_orthographic(arm, plan, tmp_path):
+    """Planar: an orthographic camera on the plane's normal framing every drawn point;
+    ``grid=False`` drops the grid and the axes; the legend names the grid's square size."""
+    from mmm.viewer.scene import nice_step
+
+    page = mmm.view(arm, plan, html=tmp_path / "p.html")
+    text = page.html.read_text()
+    msgs = html_messages(text)
+    (cam,) = [m for m in msgs if m["type"] == "set_object" and "Cameras" in m["path"]]
+    assert cam["object"]["object"]["type"] == "OrthographicCamera"
+    (pos,) = [m["value"] for m in msgs if m["type"] == "set_property" and "Cameras" in m["path"]]
+    C = np.array([pos[0], -pos[2], pos[1]])
+    assert np.degrees(np.arccos(abs(C @ arm.normal) / np.linalg.norm(C))) < 0.01
+    top = cam["object"]["object"]["top"]
+    shift = _root_shift(msgs)
+    pts = np.array([arm.from_task(p) for p in plan.path.points]) + shift  # screen-centred
+    assert np.all(np.abs(pts[:, 1]) < top) and np.all(np.abs(pts[:, 0]) < top * 4 / 3)
+    grid = [m for m in msgs if m["type"] == "set_object" and m["path"].startswith("/meshcat/grid")]
+    assert {m["path"] for m in grid} >= {"/meshcat/grid/lines", "/meshcat/grid/axes/x"}
+    step = nice_step(0.2)
+    assert nice_step(0.13) == 0.2 and nice_step(0.2) == step and nice_step(0.21) == 0.5
+    assert "m squares" in text and 'id="mmm-time"' in text and "deflection x" in text
+    bare = mmm.view(arm, plan, html=tmp_path / "b.html", grid=False).html.read_text()
+    assert not any(m["path"].startswith("/meshcat/grid") for m in html_messages(bare))
+    assert "m squares" not in bare
+
+
+def test_spatial_arm_is_framed_to_its_bounding_box(tmp_path):
+    """Spatial: a perspective camera 30 degrees above the horizon whose 75-degree field of
+    view holds the whole bounding sphere of the scene."""
+    arm = mmm.load(SPATIAL)
+    page = mmm.view(arm, q=arm.neutral(), html=tmp_path / "s.html")
+    msgs = html_messages(page.html.read_text())
+    assert not [m for m in msgs if m["type"] == "set_object" and "Cameras" in m["path"]]
+    (pos,) = [m["value"] for m in msgs if m["type"] == "set_property" and "Cameras" in m["path"]]
+    C = np.array([pos[0], -pos[2], pos[1]])
+    assert np.degrees(np.arcsin(C[2] / np.linalg.norm(C))) == pytest.approx(30.0)
+
+
+def test_simulation_with_exaggeration_draws_the_true_tip(arm, plan, tmp_path):
+    """A simulation drawn exaggerated: the true tip rides on the simulated tip (a red dot),
+    named in the legend."""
+    n = len(plan.t)
+    sim = SimpleNamespace(
+        t=plan.t, q=plan.q, eps=np.full((n, 2), 0.004), alpha=np.full((n, 2), 0.01),
+        tip=np.array([arm.tip(qk, [0.004] * 2, [0.01] * 2) for qk in plan.q]),
+        tip_desired=plan.path.points, arm_hash=arm.hash,
+    )  # fmt: skip
+    page = mmm.view(arm, sim=sim, exaggeration=10, html=tmp_path / "s.html")
+    text = page.html.read_text()
+    assert "true tip (not exaggerated)" in text
+    tracks = animation_tracks(html_messages(text))
+    drawn = arm.to_task(tracks["/meshcat/overlays/true_tip"]["position"])
+    frames_t = np.arange(len(drawn)) / 30.0
+    expect = np.column_stack([np.interp(frames_t, sim.t, sim.tip[:, k]) for k in range(2)])
+    np.testing.assert_allclose(drawn, expect, atol=1e-6)
+
+
+def test_repr_html_is_an_iframe(arm, tmp_path):
+    page = mmm.view(arm, q=arm.neutral(), html=tmp_path / "p.html")
+    frame = page._repr_html_()
+    assert frame.startswith("<iframe") and "srcdoc=" in frame and "&lt;html" in frame
+    live = View("http://127.0.0.1:7000/static/")
+    assert 'src="http://127.0.0.1:7000/static/"' in live._repr_html_()
+
+
+def _listening(port: int) -> list[str]:
+    """Local addresses (hex, as in /proc/net/tcp) listening on ``port``."""
+    out = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not os.path.exists(table):
+            continue
+        for line in open(table).read().splitlines()[1:]:
+            f = line.split()
+            addr, p = f[1].rsplit(":", 1)
+            if f[3] == "0A" and int(p, 16) == port:
+                out.append(addr)
+    return out
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/net/tcp"), reason="needs Linux /proc/net/tcp")
+def test_live_server_listens_on_localhost_only(arm):
+    """The live server's web port is bound to 127.0.0.1 (not every interface), on the port
+    asked for."""
+    import socket
+
+    with socket.socket() as s:  # a free port
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with mmm.view(arm, port=port) as v:
+        assert v.startswith(f"http://127.0.0.1:{port}/")
+        assert _listening(port) == ["0100007F"]
+        assert "meshcat" in urllib.request.urlopen(v, timeout=20).read().decode().lower()
