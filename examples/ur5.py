@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 import mmm
+from mmm.cli import Progress
 from mmm.kinematics import numeric_ik
 from mmm.simulation import Disturbance, default_gains, sinusoid
 
@@ -112,7 +113,9 @@ def main(argv=None) -> dict:
         if args.quick
         else {"population": 16, "generations": 12}
     )
-    plan = mmm.plan(arm, path, a1=1.0, a2=1.0, lam=2.5, seed=0, **ga)
+    bar = Progress(f"planning {samples} samples")  # a bar with ETA on a terminal, lines if piped
+    plan = mmm.plan(arm, path, a1=1.0, a2=1.0, lam=2.5, seed=0, progress=bar, **ga)
+    bar.done()
     timings["plan"] = time.perf_counter() - t
     tip_err = max(np.linalg.norm(arm.tip(q) - p) for q, p in zip(plan.q, path.points, strict=True))
     print(f"planned {samples} samples in {timings['plan']:.1f} s; max |tip - path| {tip_err:.2e} m")
@@ -130,10 +133,12 @@ def main(argv=None) -> dict:
         "full+sinusoid": ("full", wobble),
         "none+sinusoid": ("none", wobble),
     }
-    sims = {
-        k: mmm.simulate(arm, plan, strategy=s, dt=1e-3, gains=gains, disturbance=d)
-        for k, (s, d) in runs.items()
-    }
+    sims = {}
+    bar = Progress(f"simulating {len(runs)} runs")
+    for k, (s, d) in runs.items():
+        sims[k] = mmm.simulate(arm, plan, strategy=s, dt=1e-3, gains=gains, disturbance=d)
+        bar(len(sims), len(runs), k)
+    bar.done()
     timings["simulate"] = time.perf_counter() - t
 
     t = time.perf_counter()
