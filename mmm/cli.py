@@ -128,6 +128,18 @@ class Progress:
         print(f"{self.label}: done in {dt:.1f} s{message}", file=self.stream, flush=True)
 
 
+class _StderrHandler(logging.StreamHandler):
+    """A handler writing to the current ``sys.stderr`` (also when it is replaced later)."""
+
+    @property
+    def stream(self) -> TextIO:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: TextIO) -> None:
+        pass
+
+
 def _setup_logging(args: argparse.Namespace) -> None:
     """Library messages (the ``mmm`` logger) to stderr: errors only with ``--quiet``, warnings
     by default, everything (debug) with ``--verbose``."""
@@ -135,7 +147,7 @@ def _setup_logging(args: argparse.Namespace) -> None:
     logger = logging.getLogger("mmm")
     logger.setLevel(level)
     if not any(getattr(h, "_mmm_cli", False) for h in logger.handlers):
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("%(name)s: %(message)s"))
         handler._mmm_cli = True  # type: ignore[attr-defined]
         logger.addHandler(handler)
@@ -748,8 +760,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--strategy",
         choices=("full", "fixed", "tip"),
         default="full",
-        help="full: task space division (default); fixed, tip: the baselines of Fig. 5 (micro "
-        "held fixed; division point on the tip).",
+        help="The planning strategy, one of %(choices)s (default: %(default)s): full is task "
+        "space division; fixed and tip are the baselines of Fig. 5 (micro held fixed; division "
+        "point on the tip).",
     )
     lim = p.add_argument_group("joint limits (checked on the planned motion)")
     lim.add_argument(

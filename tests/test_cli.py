@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import json
 import os
+import re
 import subprocess
 import sys
 import uuid
@@ -285,6 +287,12 @@ def test_reproduce_calls_the_reproduction(tmp_path, monkeypatch):
     monkeypatch.setattr(mmm.reproduce, "run", lambda out, **kw: calls.append((out, kw)))
     assert main(["reproduce", "--out", str(tmp_path / "r"), "--quick", "-q"]) == 0
     assert calls == [(tmp_path / "r", {"quick": True})]
+    calls.clear()
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--seed", "3", "--format", "svg", "-q"]
+    assert main(argv) == 0
+    assert calls == [(tmp_path / "r", {"seed": 3, "fmt": "svg"})]
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--out", str(tmp_path / "r"), "--format", "gif"])
 
 
 # --------------------------------------------------------------------------------- errors
@@ -395,3 +403,149 @@ def test_a_bug_exits_1_with_one_line_asking_for_a_report(monkeypatch, capsys, ex
     assert type(exc).__name__ in err[0]
     with pytest.raises(type(exc)):
         main(["info", PAPER, "--debug"])
+
+
+# --------------------------------------------------------------------------------- issue 14
+def _help(argv, capsys) -> str:
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--help"])
+    assert exc.value.code == 0
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_is_complete_sentences_with_defaults_and_choices(command, capsys):
+    """Every option's help is a sentence (capital, final period); options with a default
+    show it, options with choices list them."""
+    text = " ".join(_help([command], capsys).split())
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    p = sub.choices[command]
+    actions = {a.option_strings[-1]: a for a in p._actions if a.option_strings}
+    for opt, action in actions.items():
+        if action.help == argparse.SUPPRESS:
+            continue
+        h = " ".join(p._get_formatter()._expand_help(action).split())  # what --help prints
+        assert h.split()[0] in text
+        assert h[:1].isupper() and h.endswith("."), f"{command} {opt}: {h!r}"
+        if action.choices:
+            assert all(str(c) in h for c in action.choices), f"{command} {opt}: {h!r}"
+        if action.default not in (None, False, argparse.SUPPRESS) and action.nargs != 0:
+            assert "default" in h, f"{command} {opt} does not show its default: {h!r}"
+
+
+def test_top_level_help_sentences_are_whole(capsys):
+    text = _help([], capsys)
+    lines = [x.strip() for x in text.split("COMMAND\n")[1].split("options:")[0].splitlines()]
+    summaries = [x.split(None, 1)[1] for x in lines if x and x.split()[0] in COMMANDS]
+    assert len(summaries) == len(COMMANDS)
+    assert all(x.endswith(".") and x[0].isupper() for x in summaries), summaries
+
+
+def test_info_tables_are_aligned(tmp_path, capsys):
+    """A joint name longer than any column width still leaves every column aligned."""
+    long = "a_joint_with_a_rather_long_name"
+    xml = Path(PAPER).read_text().replace('"joint3"', f'"{long}"')
+    xml = xml.replace('micro="joint3 joint4"', f'micro="{long} joint4"')
+    urdf = tmp_path / "long.urdf"
+    urdf.write_text(xml)
+    assert main(["info", str(urdf)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    start = out.index("joints:") + 1
+    header, rule, *rows = out[start : start + 6]
+    # every row has its cells where the rule's dashes are
+    spans = [(m.start(), m.end()) for m in re.finditer(r"-+", rule)]
+    for row in (header, *rows):
+        for a, _ in spans[1:]:
+            assert row[a - 2 : a] == "  ", f"column at {a} not aligned in {row!r}"
+    assert any(long in r for r in rows)
+
+
+def test_table_alignment_rule():
+    from mmm.cli import table
+
+    text = table(["name", "x"], [["a", 1.5], ["longer name", 22]]).splitlines()
+    assert text[0] == "  name           x"
+    assert text[1] == "  -----------  ---"
+    assert text[2] == "  a            1.5"
+    assert text[3] == "  longer name   22"
+    assert len({len(x) for x in text}) == 1
+
+
+def test_piped_progress_prints_periodic_lines_with_eta():
+    import io
+
+    from mmm.cli import Progress
+
+    stream = io.StringIO()
+    p = Progress("work", stream=stream, interval=0.0)
+    for k in range(1, 5):
+        p(k, 4, f"step {k}")
+    p.done()
+    lines = stream.getvalue().splitlines()
+    assert lines[0].startswith("work: 1/4 (25 %)") and "ETA" in lines[0] and "step 1" in lines[0]
+    assert lines[3].startswith("work: 4/4 (100 %)") and "ETA" not in lines[3]
+    assert lines[4].startswith("work: done in")
+    quiet = io.StringIO()
+    q = Progress("work", quiet=True, stream=quiet)
+    q(1, 2)
+    q.done()
+    assert quiet.getvalue() == ""
+    slow = io.StringIO()
+    s = Progress("work", stream=slow, interval=3600.0)
+    for k in range(1, 11):
+        s(k, 10)
+    assert len(slow.getvalue().splitlines()) == 2  # the first and the last only
+
+
+def test_terminal_progress_is_a_tqdm_bar():
+    import io
+
+    from mmm.cli import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Tty()
+    p = Progress("work", stream=stream)
+    p(3, 6, "half")
+    assert p._bar is not None and p._bar.n == 3 and p._bar.total == 6
+    p(6, 6)
+    p.done()
+    assert "work" in stream.getvalue() and "done in" in stream.getvalue()
+
+
+def test_verbose_and_quiet_set_the_mmm_logger(tmp_path, capsys):
+    import logging
+
+    logger = logging.getLogger("mmm")
+    out = tmp_path / "p.json"
+    assert main(["plan", PAPER, *CIRCLE, "--samples", "5", "--out", str(out), "-v"]) == 0
+    assert logger.level == logging.DEBUG
+    assert main(["plan", PAPER, *CIRCLE, "--samples", "5", "--out", str(out), "-q"]) == 0
+    assert logger.level == logging.ERROR
+    assert main(["info", PAPER]) == 0
+    assert logger.level == logging.WARNING
+    capsys.readouterr()
+    logging.getLogger("mmm.test").warning("a library message")
+    assert "mmm.test: a library message" in capsys.readouterr().err
+    handlers = [h for h in logger.handlers if getattr(h, "_mmm_cli", False)]
+    assert len(handlers) == 1  # not one more per call
+
+
+def test_view_passes_host_port_and_grid(tmp_path, monkeypatch, plan_file):
+    import mmm.cli as cli
+
+    seen = {}
+
+    def fake_view(*args, **kw):
+        seen.update(kw)
+        return mmm.viewer.View("file:///x.html", exaggeration=1.0)
+
+    monkeypatch.setattr(cli, "view", fake_view)
+    argv = ["view", PAPER, str(plan_file), "--html", str(tmp_path / "v.html"), "--no-open"]
+    assert main([*argv, "--no-grid", "--host", "0.0.0.0", "--port", "7345", "-q"]) == 0
+    assert seen["grid"] is False and seen["host"] == "0.0.0.0" and seen["port"] == 7345
+    assert main([*argv, "-q"]) == 0
+    assert seen["grid"] is True and seen["host"] == "127.0.0.1" and seen["port"] is None

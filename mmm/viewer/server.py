@@ -23,7 +23,7 @@ def _bridge_class() -> Any:
         warnings.simplefilter("ignore", DeprecationWarning)
         from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-    class Bridge(ZMQWebSocketBridge):  # type: ignore[misc]
+    class Bridge(ZMQWebSocketBridge):
         """meshcat's bridge whose web server listens on ``host`` only."""
 
         def make_app(self) -> Any:
