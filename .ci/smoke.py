@@ -27,8 +27,22 @@ with tempfile.TemporaryDirectory() as tmp:
     t = Path(tmp)
     steps = [
         ["info", urdf],
-        ["plan", urdf, "--circle", "0.8", "0.2", "--start", "1.0", "0.2", "--samples", "30",
-         "--duration", "4", "--out", str(t / "plan.json")],  # fmt: skip
+        [
+            "plan",
+            urdf,
+            "--circle",
+            "0.8",
+            "0.2",
+            "--start",
+            "1.0",
+            "0.2",
+            "--samples",
+            "30",
+            "--duration",
+            "4",
+            "--out",
+            str(t / "plan.json"),
+        ],
         ["simulate", urdf, str(t / "plan.json"), "--out", str(t / "sim.npz")],
         ["view", urdf, str(t / "plan.json"), "--html", str(t / "view.html"), "--no-open"],
     ]

@@ -49,8 +49,10 @@ def expected_claims(s: dict) -> list[str]:
         f"{c['a']['mean_Ic']:.4g} vs {c['c']['mean_Ic']:.4g}",
         f"{below[0]} of {below[1]} samples",
         "total joint motion: "
-        + ", ".join(f"({k}) {c[v]['total_joint_motion_rad']:.3g} rad"
-                    for k, v in (("1,1", "a"), ("1,0", "b"), ("0,1", "c"))),  # fmt: skip
+        + ", ".join(
+            f"({k}) {c[v]['total_joint_motion_rad']:.3g} rad"
+            for k, v in (("1,1", "a"), ("1,0", "b"), ("0,1", "c"))
+        ),
         f"median generation of the final best: {np.median(settle):.0f} of {gens}",
         f"tip error RMS {_mm(d['fixed']['tip_error_after_rms_m'])} (fixed) vs "
         f"{_mm(d['full']['tip_error_after_rms_m'])} (full scheme, one step)",
@@ -68,7 +70,7 @@ def expected_simulation(s: dict) -> list[str]:
     """README's closed-loop table rows and the ratios of the paragraph below it."""
     sims = s["simulation"]["strategies"]
     rows = []
-    for k, v in sims.items():
+    for v in sims.values():
         corr = v["micro_correction_rms_rad"]
         rows.append(
             f"| {1e3 * v['tip_error_rms_m']:.2f} mm | {1e3 * v['tip_error_max_m']:.2f} mm | "
