@@ -124,3 +124,25 @@ def test_no_stale_copies_of_the_results_tables():
     dynamics = (ROOT / "docs" / "dynamics.md").read_text()
     assert "mean Ic: a " not in planning and "| claim (paper) |" not in planning
     assert "| strategy | tip error rms (mm)" not in dynamics
+
+
+def test_ur5_table_matches_its_run(readme):
+    """README's UR5 table against the committed ``examples/ur5.py`` run."""
+    s = json.loads((ROOT / "docs" / "img" / "ur5" / "summary.json").read_text())
+    e = s["tip_error"]
+    rows = {
+        "compensation (paper scheme)": e["full"],
+        "no compensation": e["none"],
+        "compensation + Fig. 5 sinusoid (5 mm / 5 mrad, 3 Hz)": e["full+sinusoid"],
+        "no compensation + Fig. 5 sinusoid": e["none+sinusoid"],
+    }
+    for label, v in rows.items():
+        row = f"| {label} | {_mm(v['rms_m'])} | {_mm(v['max_m'])} |"
+        assert row in readme, f"README's UR5 row disagrees with the run: expected {row}"
+    assert f"{_mm(e['none']['rms_m'])[:-3]} to {_mm(e['full']['rms_m'])}" in readme
+    assert (
+        f"({_mm(e['none+sinusoid']['rms_m'])[:-3]} -> {_mm(e['full+sinusoid']['rms_m'])})" in readme
+    )
+    assert f"({s['samples']} samples, 2 s)" in readme
+    t = s["timings_s"]
+    assert f"took {t['total']:.0f} s, {t['plan']:.0f} s of it planning" in readme
