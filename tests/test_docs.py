@@ -124,6 +124,8 @@ def test_no_stale_copies_of_the_results_tables():
     dynamics = (ROOT / "docs" / "dynamics.md").read_text()
     assert "mean Ic: a " not in planning and "| claim (paper) |" not in planning
     assert "| strategy | tip error rms (mm)" not in dynamics
+    spatial = (ROOT / "docs" / "spatial.md").read_text()
+    assert "| compensation (paper scheme) |" not in spatial
 
 
 def test_ur5_table_matches_its_run(readme):

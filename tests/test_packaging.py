@@ -47,3 +47,30 @@ def test_readme_example_runs(monkeypatch):
     assert "arm" in namespace and "plan" in namespace
     plan = namespace["plan"]
     assert plan.q.shape == (len(namespace["path"].t), namespace["arm"].n_joints)
+
+
+def test_distribution_name_is_free_of_the_unrelated_mmm():
+    """The distribution is ``macromicro`` (``mmm`` on the index is another project), the import
+    package ``mmm`` and the console script ``mmm``; build and twine are in the dev extra, tqdm
+    a dependency, and CI builds, checks and smoke-tests the wheel."""
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert meta["name"] == "macromicro"
+    assert meta["scripts"] == {"mmm": "mmm.cli:main"}
+    dev = " ".join(meta["optional-dependencies"]["dev"])
+    assert "build" in dev and "twine" in dev
+    assert any(d.startswith("tqdm") for d in meta["dependencies"])
+    ci = (ROOT / ".ci" / "run").read_text()
+    for step in ("python -m build", "twine check", ".ci/smoke.py", "pip install -q .ci-dist/*.whl"):
+        assert step in ci, step
+
+
+def test_installed_metadata_names_the_distribution():
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        dist = distribution("macromicro")
+    except PackageNotFoundError:  # pragma: no cover - an old install under the former name
+        import pytest
+
+        pytest.skip("reinstall with pip install -e '.[dev]' (the distribution was renamed)")
+    assert dist.version == mmm.__version__

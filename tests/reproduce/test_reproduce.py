@@ -77,3 +77,53 @@ def test_disturbance_test_orders(paper_arm):
     assert np.median(r_large / r_small) == pytest.approx(10.0, rel=0.2)
     exact = reproduce.disturbance_test(paper_arm, plan, amplitude=1e-2, iterations=20)
     assert exact["error_after"].max() < 1e-10
+
+
+def test_fig4_settle_generation_over_all_samples(quick_run):
+    """Fig. 4b's data: one settle generation per sample, the first generation whose best
+    equals the final best (checked against the stored fitness histories of two samples)."""
+    _, s = quick_run
+    settle = np.array(s["fig4_settle_generation"])
+    assert settle.shape == (s["path"]["samples"],)
+    for i, hist in s["fig4_fitness"].items():
+        best = np.array(hist["best"])
+        g = settle[int(i)]
+        assert best[g - 1] <= best[-1] + 1e-15 and (g == 1 or best[g - 2] > best[-1] + 1e-15)
+    np.testing.assert_array_equal(
+        reproduce.settle_generations([[3.0, 2.0, 2.0, 1.0], [1.0, 1.0, 1.0, 1.0]]), [4, 1]
+    )
+
+
+def test_fig5_is_sampled_finely(paper_arm):
+    """At ``rate`` Hz the test runs on the finer grid, joint angles interpolated: at the plan's
+    own times it gives the plan-sample result exactly."""
+    path = mmm.paths.circle(**reproduce.REPRODUCTION_CIRCLE, samples=9, duration=4.0,
+                            time_law="constant")  # fmt: skip
+    plan = mmm.plan(paper_arm, path, optimizer="ga", generations=10, population=48,
+                    check_limits=False)  # fmt: skip
+    coarse = reproduce.disturbance_test(paper_arm, plan)
+    fine = reproduce.disturbance_test(paper_arm, plan, rate=200.0)
+    assert len(fine["t"]) == 801 and fine["t"][-1] == pytest.approx(4.0)
+    every = fine["t"][::100]  # 0, 0.5, ..., 4 s: the plan's sample times
+    np.testing.assert_allclose(every, plan.t)
+    np.testing.assert_allclose(fine["error_before"][::100], coarse["error_before"], rtol=1e-12)
+    # the 2 Hz sinusoid, resolved: the error's peaks reach its envelope between samples
+    assert fine["error_before"].max() > coarse["error_before"].max()
+    with pytest.raises(mmm.InputError, match="rate"):
+        reproduce.disturbance_test(paper_arm, plan, rate=0.0)
+
+
+@pytest.mark.parametrize("fmt", ["svg", "pdf"])
+def test_figure_formats_and_progress(tmp_path, fmt):
+    """``fmt`` picks the figure files' format; ``progress`` is called once per step, in order,
+    up to its total."""
+    calls = []
+    s = reproduce.run(tmp_path, quick=True, fmt=fmt, progress=lambda d, t, w: calls.append((d, t)))
+    for name in s["figures"].values():
+        assert name.endswith(f".{fmt}") and (tmp_path / name).stat().st_size > 1000
+    head = (tmp_path / s["figures"]["fig1"]).read_bytes()[:200]
+    assert head.startswith(b"%PDF-") if fmt == "pdf" else b"<svg" in head
+    assert [d for d, _ in calls] == list(range(1, len(calls) + 1))
+    assert calls[-1][0] == calls[-1][1]
+    with pytest.raises(mmm.InputError, match="gif"):
+        reproduce.run(tmp_path, quick=True, fmt="gif")
