@@ -486,6 +486,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         grid=not args.no_grid,
         host=args.host,
         port=args.port,
+        progress=None if args.quiet else progress,
     )
     progress.done(f": deflections x{v.exaggeration:g} ({v.deflection})")
     if args.html:

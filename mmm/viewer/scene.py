@@ -11,6 +11,7 @@ A flexible link is drawn as a chain of short boxes along its deflected cubic sha
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -222,6 +223,7 @@ def build_scene(
     play: bool = True,
     grid: bool = True,
     overlay: str = "",
+    progress: Callable[[int, int], object] | None = None,
 ) -> SceneInfo:
     """Record the animated scene of ``frames`` into a :class:`RecordingWindow`.
 
@@ -239,6 +241,7 @@ def build_scene(
         grid: draw a floor grid (in the plane of motion for a planar arm) and the world axes
             at the base (x red, y green, z blue).
         overlay: HTML shown over the exported page (legend, readouts).
+        progress: called as ``progress(done, total)`` after each recorded frame.
 
     Returns:
         The :class:`SceneInfo`: the recording window, the frame rate and the camera's centre.
@@ -368,6 +371,8 @@ def build_scene(
             T = np.eye(4)
             T[:3, 3] = _to_world(arm, frames.true_tip[k])
             fr["overlays/true_tip"].set_transform(T)
+        if progress is not None:
+            progress(k + 1, nf)
     if nf > 1:
         vis.set_animation(anim, play=play, repetitions=1)
     for extra in (frames.path, frames.division, frames.tip):

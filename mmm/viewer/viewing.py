@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import warnings
 import webbrowser
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -292,6 +293,7 @@ def view(
     grid: bool = True,
     host: str = "127.0.0.1",
     port: int | None = None,
+    progress: Callable[[int, int], object] | None = None,
 ) -> View:
     """Show ``arm`` (at ``q``, playing ``plan`` and/or ``sim``) in meshcat; return its URL.
 
@@ -327,6 +329,8 @@ def view(
         host: live server: the address it listens on (127.0.0.1: this machine only;
             ``"0.0.0.0"``: every interface).
         port: live server: the web port (``None``: the first free one from 7000).
+        progress: called as ``progress(done, total)`` while the animation frames are recorded
+            (e.g. a progress bar).
 
     Returns:
         The :class:`View`: the page's URL, with the exported page, the exaggeration used, the
@@ -473,6 +477,7 @@ def view(
         pose_frame=pose,
         play=at is None,
         grid=grid,
+        progress=progress,
     )
     scene.window.overlay = _legend(
         arm,

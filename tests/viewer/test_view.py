@@ -848,3 +848,14 @@ def test_live_server_listens_on_localhost_only(arm):
         assert v.startswith(f"http://127.0.0.1:{port}/")
         assert _listening(port) == ["0100007F"]
         assert "meshcat" in urllib.request.urlopen(v, timeout=20).read().decode().lower()
+
+
+def test_view_reports_progress_per_frame(arm, plan, tmp_path):
+    calls = []
+    page = mmm.view(arm, plan, html=tmp_path / "p.html", progress=lambda d, t: calls.append((d, t)))
+    frames = len(
+        animation_tracks(html_messages(page.html.read_text()))["/meshcat/overlays/target"][
+            "position"
+        ]
+    )
+    assert calls == [(k, frames) for k in range(1, frames + 1)]
