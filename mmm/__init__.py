@@ -5,11 +5,9 @@ Load an annotated URDF (:func:`load`), compensate measured deflections with the 
 path by task space division (:func:`plan`, eqs. 14-34), run it through the flexible dynamics
 (:func:`simulate`) and look at it in the browser (:func:`view`).  The layers, bottom up:
 description -> kinematics -> {planner, dynamics} -> simulation -> viewer -> {reproduce, cli};
-see README's "Architecture" section.  Library messages go to the ``mmm`` logger (no output
-unless the application configures logging; the ``mmm`` command does, see ``--verbose``).
+see README's "Architecture" section.  Library messages go to the ``mmm`` logger (at level info:
+no output unless the application configures logging; the ``mmm`` command does, ``--verbose``).
 """
-
-import logging as _logging
 
 from . import paths
 from ._version import __version__
@@ -121,5 +119,3 @@ __all__ = [
     "split_ik",
     "view",
 ]
-
-_logging.getLogger("mmm").addHandler(_logging.NullHandler())
