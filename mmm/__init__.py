@@ -5,7 +5,8 @@ Load an annotated URDF (:func:`load`), compensate measured deflections with the 
 path by task space division (:func:`plan`, eqs. 14-34), run it through the flexible dynamics
 (:func:`simulate`) and look at it in the browser (:func:`view`).  The layers, bottom up:
 description -> kinematics -> {planner, dynamics} -> simulation -> viewer -> {reproduce, cli};
-see README's "Architecture" section.
+see README's "Architecture" section.  Library messages go to the ``mmm`` logger (at level info:
+no output unless the application configures logging; the ``mmm`` command does, ``--verbose``).
 """
 
 from . import paths
