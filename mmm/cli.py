@@ -788,6 +788,7 @@ _SUMMARIES = {
     "simulate": "Simulate a plan on the flexible model.",
     "view": "Show an arm, a plan or a simulation in meshcat.",
     "reproduce": "Reproduce the paper's figures and numbers.",
+    "sweep": "Run a design study on a dask cluster and write its table.",
 }
 
 
@@ -1097,7 +1098,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--force",
         action="store_true",
-        help="use a plan or simulation made for another arm, with a warning",
+        help="Use a plan or simulation made for another arm, with a warning.",
     )
     p.add_argument(
         "--exaggeration",
@@ -1163,30 +1164,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = add("sweep")
-    p.add_argument("spec", metavar="SPEC.toml", help="the study (docs/sweep.md)")
+    p.add_argument("spec", metavar="SPEC.toml", help="The study, a TOML file (docs/sweep.md).")
     p.add_argument(
-        "--out", required=True, metavar="FILE", help="the results table (.parquet or .csv)"
+        "--out",
+        required=True,
+        metavar="FILE",
+        help="The results table to write (.parquet or .csv).",
     )
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="address of a running dask scheduler (default: a local cluster, one process per core)",
+        help="The address of a running dask scheduler (default: a local cluster of one "
+        "process per core).",
     )
-    p.add_argument("--workers", type=int, metavar="N", help="local cluster size (default: cores)")
-    p.add_argument("--serial", action="store_true", help="run in this process, no cluster")
     p.add_argument(
-        "--no-resume", action="store_true", help="rerun every task, even those already in --out"
+        "--workers",
+        type=int,
+        metavar="N",
+        help="The number of worker processes of the local cluster (default: the cores).",
     )
-    p.add_argument("--figure", metavar="FILE", help="also draw strategy boxplots (.png/.pdf/.svg)")
+    p.add_argument(
+        "--serial", action="store_true", help="Run every task in this process, without a cluster."
+    )
+    p.add_argument(
+        "--no-resume", action="store_true", help="Rerun every task, even those already in --out."
+    )
+    p.add_argument(
+        "--figure",
+        metavar="FILE",
+        help="Also draw boxplots of --metric per strategy (.png, .pdf or .svg).",
+    )
     p.add_argument(
         "--markdown",
         action="store_true",
-        help="print the --metric per strategy as a Markdown table",
+        help="Print --metric per strategy as a Markdown table.",
     )
     p.add_argument(
         "--metric",
         default="tip_error_rms_m",
-        help="the metric of --figure (default: tip_error_rms_m)",
+        help="The metric of --figure and --markdown (a column of the table).",
     )
     p.set_defaults(func=cmd_sweep)
     return parser
