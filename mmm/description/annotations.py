@@ -273,6 +273,24 @@ def _arm(attrs: Mapping[str, Any], element: str) -> ArmSpec:
     return ArmSpec(**kw)
 
 
+def _check_namespaces(root: etree._Element, source: str) -> None:
+    """Refuse an ``mmm`` prefix bound to another URN and unknown ``urn:mmm:*`` versions (the
+    annotations would otherwise be silently ignored)."""
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        for prefix, uri in el.nsmap.items():
+            if uri == NAMESPACE:
+                continue
+            if prefix == "mmm" or uri.lower().startswith(("urn:mmm", "urn:mm:", "urn:mmn")):
+                raise AnnotationError(
+                    f'{source}: xmlns:{prefix}="{uri}" is not the mmm annotation namespace; '
+                    f'valid: xmlns:mmm="{NAMESPACE}"',
+                    element=f"xmlns:{prefix}",
+                    valid=[NAMESPACE],
+                )
+
+
 def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Annotations:
     """Read the ``urn:mmm:1`` elements of a URDF document.
 
@@ -295,8 +313,10 @@ def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Ann
         if "Namespace prefix mmm" in str(exc):
             hint = f' (declare it on <robot>: xmlns:mmm="{NAMESPACE}")'
         raise AnnotationError(f"{source}: not well-formed XML: {exc}{hint}") from None
+    _check_namespaces(root, source)
     ns = "{" + NAMESPACE + "}"
     arm = ArmSpec()
+    seen_arm = False
     flexible: dict[str, FlexibleSpec] = {}
     joints: dict[str, JointSpec] = {}
     valid_tags = ("arm", "flexible", "joint")
@@ -313,6 +333,12 @@ def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Ann
                     f"{source}: <mmm:arm> must be a child of <robot>, found inside <{ptag}>",
                     element="mmm:arm",
                 )
+            if seen_arm:
+                raise AnnotationError(
+                    f"{source}: two <mmm:arm> elements; a URDF has one (merge their attributes)",
+                    element="mmm:arm",
+                )
+            seen_arm = True
             arm = _arm(attrs, "<mmm:arm>")
         elif tag == "flexible":
             if ptag != "link":
@@ -321,6 +347,12 @@ def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Ann
                     element="mmm:flexible",
                 )
             link = parent.get("name")
+            if link in flexible:
+                raise AnnotationError(
+                    f'{source}: two <mmm:flexible> elements in link "{link}"; a link has one',
+                    element="mmm:flexible",
+                    attribute="link",
+                )
             flexible[link] = _flexible(link, attrs, f'<mmm:flexible> of link "{link}"')
         elif tag == "joint":
             name = attrs.pop("name", None)
@@ -329,6 +361,12 @@ def parse_urdf_annotations(urdf_xml: str | bytes, source: str = "<urdf>") -> Ann
             if not name:
                 raise AnnotationError(
                     f"{source}: <mmm:joint> needs a name attribute (or must sit inside a <joint>)",
+                    element="mmm:joint",
+                    attribute="name",
+                )
+            if name in joints:
+                raise AnnotationError(
+                    f'{source}: two <mmm:joint> elements for joint "{name}"; a joint has one',
                     element="mmm:joint",
                     attribute="name",
                 )

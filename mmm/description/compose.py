@@ -37,6 +37,7 @@ from .annotations import (
 from .describe import build_description
 from .model import ArmDescription
 from .urdf import UrdfTree, link_inertials, read_source, urdf_tree
+from .values import check_values
 
 __all__ = ["MOUNT_JOINT", "compose_description"]
 
@@ -272,6 +273,8 @@ def compose_description(
         raise UrdfError(f"not well-formed XML: {exc}") from None
     urdf_tree(mroot, macro_src)
     utree = urdf_tree(uroot, micro_src)
+    check_values(mroot, macro_src)
+    check_values(uroot, micro_src)
     if prefix:
         _rename(uroot, prefix)
         utree = urdf_tree(uroot, micro_src)

@@ -9,6 +9,7 @@ division and tip frames) and the flexible links against the model.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,11 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import AnnotationError, InternalError, UrdfError
+from .division import resolve_division
 from .annotations import Annotations, ArmSpec, parse_sidecar, parse_urdf_annotations
 from .model import ArmDescription, FlexibleLink, JointInfo, joint_kind, perp_basis, resolve_flexible
 from .urdf import LinkInertial, UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
+from .values import check_values
 
 __all__ = ["build_description", "describe"]
 
@@ -75,6 +78,7 @@ def describe(
         annotation_text = Path(annotations).read_text()
     root = etree.fromstring(xml.encode())
     tree = urdf_tree(root, name)
+    check_values(root, name)
     if package_dirs:
         check_package_uris(root, package_dirs, name)
     try:
@@ -85,26 +89,27 @@ def describe(
     return build_description(model, ann, inertials, xml, path, package_dirs, annotation_text, tree)
 
 
-def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str]) -> None:
-    """Structural checks on the URDF tree: division frame on the tip's path, flexible links on
-    the macro's path with a child joint towards the tip, no mimic joint on the chain."""
+def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str], first_micro: str) -> None:
+    """Structural checks on the URDF tree: flexible links on the macro's path (base to the
+    division frame, or to the link a side-branch flange hangs from) with a child joint towards
+    the tip, no mimic joint on the chain."""
     spec = ann.arm
     if spec.tip_frame is None or spec.division_frame is None:
         raise InternalError("_check_tree needs resolved tip and division frames")
     tip_link = tree.link_of(spec.tip_frame)
-    div_link = tree.link_of(spec.division_frame)
-    if tip_link is None or div_link is None:
+    if tip_link is None:
         return  # frames added by other means (e.g. composition) are checked on the model
     path = tree.path_to(tip_link)
+    div_link = tree.link_of(spec.division_frame)
+    if div_link is None:  # a frame added at the micro's base: the first micro joint's parent
+        div_link = tree.joints[first_micro][1] if first_micro in tree.joints else None
+    if div_link is None:
+        return
+    # a flange on a side branch (fixed joints, checked on the model): its branch point
+    while div_link not in path and div_link in tree.parent_joint:
+        div_link = tree.joints[tree.parent_joint[div_link]][1]
     if div_link not in path:
-        raise AnnotationError(
-            f'<mmm:arm>: division_frame="{spec.division_frame}" is not on the chain from the base '
-            f'to tip_frame="{spec.tip_frame}": link {div_link!r} is on a branch off it; the path '
-            f"is {path}",
-            element="mmm:arm",
-            attribute="division_frame",
-            valid=path,
-        )
+        return
     macro_path = path[: path.index(div_link) + 1]
     for link in ann.flexible:
         element = f'<mmm:flexible> of link "{link}"'
@@ -190,27 +195,21 @@ def build_description(
         UrdfError: an unsupported joint type or a mimic joint on the chain.
     """
     spec = ann.arm
-    if spec.tip_frame is None or spec.division_frame is None:
-        missing = "tip_frame" if spec.tip_frame is None else "division_frame"
+    if spec.tip_frame is None:
         raise AnnotationError(
-            f'<mmm:arm>: attribute {missing} is required (declare <mmm:arm division_frame="..." '
-            'tip_frame="..."/> in the URDF or [arm] in the sidecar)',
+            '<mmm:arm>: attribute tip_frame is required (declare <mmm:arm tip_frame="..."/> in '
+            "the URDF or [arm] in the sidecar)",
             element="mmm:arm",
-            attribute=missing,
+            attribute="tip_frame",
         )
     tip_fid = _frame_id(model, spec.tip_frame, "tip_frame")
-    div_fid = _frame_id(model, spec.division_frame, "division_frame")
     chain_ids = [
         j for j in _chain_to(model, model.frames[tip_fid].parentJoint) if model.joints[j].nv > 0
     ]
+    division, div_fid = resolve_division(model, spec, chain_ids)
+    spec = replace(spec, division_frame=division)
+    ann = replace(ann, arm=spec)
     div_joint = model.frames[div_fid].parentJoint
-    if div_joint != 0 and div_joint not in chain_ids:
-        raise AnnotationError(
-            f'<mmm:arm>: division_frame="{spec.division_frame}" is not on the chain from the base '
-            f'to tip_frame="{spec.tip_frame}" (chain joints: {[model.names[j] for j in chain_ids]})',
-            element="mmm:arm",
-            attribute="division_frame",
-        )
     n_macro = chain_ids.index(div_joint) + 1 if div_joint != 0 else 0
     names = [model.names[j] for j in chain_ids]
     for attr, listed, derived in (
@@ -268,7 +267,7 @@ def build_description(
                 valid=names,
             )
     if tree is not None:
-        _check_tree(tree, ann, names)
+        _check_tree(tree, ann, names, names[n_macro])
     data = model.createData()
     q0 = pin.neutral(model)
     pin.forwardKinematics(model, data, q0)

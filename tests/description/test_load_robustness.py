@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import mmm
@@ -116,11 +117,27 @@ def test_package_uris_resolve_with_package_dirs():
     ur5 = share / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf"
     xml = ur5.read_text().replace(
         "</robot>",
-        '<mmm:arm xmlns:mmm="urn:mmm:1" division_frame="forearm_link" tip_frame="ee_link"/></robot>',
+        '<mmm:arm xmlns:mmm="urn:mmm:1" macro="shoulder_pan_joint shoulder_lift_joint '
+        'elbow_joint" tip_frame="ee_link"/></robot>',
     )
-    # UR5 with its wrist as micro: macro and micro of 3 joints each
+    # UR5 with its wrist as micro: macro and micro of 3 joints each; the wrist hangs directly off
+    # forearm_link, so the division point is a frame mmm adds at wrist_1_joint's origin
     arm = mmm.load(xml, package_dirs=[share])
     assert arm.n_macro == 3 and arm.n_micro == 3 and arm.task_dim == 3
+    assert arm.division_frame == "mmm_division"
+    q = np.array([0.3, -0.7, 1.1, 0.2, -0.4, 0.5])
+    data = arm.model.createData()
+    pin.framesForwardKinematics(arm.model, data, arm.to_pin(q))
+    wrist = data.oMi[arm.model.getJointId("wrist_1_joint")].translation
+    np.testing.assert_allclose(arm.division_point(q), arm.to_task(wrist), atol=1e-12)
+    # the forearm link's own frame is at the elbow, not at the wrist: refused, naming the fix
+    bad = xml.replace(
+        'macro="shoulder_pan_joint', 'division_frame="forearm_link" macro="shoulder_pan_joint'
+    )
+    with pytest.raises(
+        mmm.AnnotationError, match=r"0.392 m from the micro's base .* omit division"
+    ):
+        mmm.load(bad)
     with pytest.raises(mmm.UrdfError, match=r"package:// mesh\(es\) not found in package_dirs"):
         mmm.load(xml, package_dirs=[ROOT])
 
@@ -160,7 +177,7 @@ def test_division_frame_on_a_fixed_side_link():
     xml = planar_2_2((cam,), arm='division_frame="camera" tip_frame="t"')
     with pytest.raises(
         mmm.AnnotationError,
-        match=r'division_frame="camera" is not on the chain .* link \'camera\' is on a branch',
+        match=r"division_frame=\"camera\" is 0.316 m from the micro's base .*\['d', 'dm'\]",
     ):
         mmm.load(xml)
 
