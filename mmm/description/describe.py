@@ -17,8 +17,8 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import AnnotationError, InternalError, UrdfError
-from .division import resolve_division
 from .annotations import Annotations, ArmSpec, parse_sidecar, parse_urdf_annotations
+from .division import resolve_division
 from .model import ArmDescription, FlexibleLink, JointInfo, joint_kind, perp_basis, resolve_flexible
 from .urdf import LinkInertial, UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
 from .values import check_values
