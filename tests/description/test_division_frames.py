@@ -108,7 +108,8 @@ def test_a_frame_off_the_micro_base_is_refused_naming_the_flange():
     xml = _written("planar", "side").replace('division_frame="macro_tip"', 'division_frame="link2"')
     with pytest.raises(
         mmm.AnnotationError,
-        match=r"division_frame=\"link2\" is 0.5 m from the micro's base .*'joint3'.*\['macro_tip', 'macro_tip_mount'\]",
+        match=r"division_frame=\"link2\" is 0.5 m from the micro's base .*'joint3'.*"
+        r"\['macro_tip', 'macro_tip_mount'\]",
     ):
         mmm.load(xml)
 

@@ -1,3 +1,4 @@
+# ruff: noqa: E501  (a table of URDF snippets and messages, one case per line)
 """Every inertial, origin, axis and limit value is checked at load (one test per malformed case).
 
 Without these checks urdfdom prints an error, drops the element and Pinocchio builds a different
