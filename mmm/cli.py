@@ -1,4 +1,4 @@
-"""The ``mmm`` command line: ``mmm info | plan | simulate | view | reproduce``.
+"""The ``mmm`` command line: ``mmm info | plan | simulate | view | reproduce | list | compose``.
 
 User errors (a missing file, an unreachable path, malformed annotations, a plan made for another
 arm: every :class:`mmm.MmmError`) print one line ``mmm: error: ...`` on stderr and exit with
@@ -21,9 +21,11 @@ import numpy as np
 
 from . import paths, reproduce
 from ._version import __version__
+from .description.describe import sidecar_file
+from .description.robots import robots
 from .dynamics import natural_frequencies
 from .errors import InputError, InternalError, MissingFileError, MmmError
-from .kinematics import load
+from .kinematics import compose, load
 from .planner import OPTIMIZERS, Plan, plan_baseline
 from .planner import plan as make_plan
 from .planner.timing import DEFAULT_MAX_ACCELERATION
@@ -108,10 +110,10 @@ def _existing(path: str, what: str) -> Path:
 
 
 def _load_arm(args: argparse.Namespace) -> Arm:
-    _existing(args.urdf, "URDF file")
+    # a file, or a robot name (mmm list); load() says which names exist
     annotations = getattr(args, "annotations", None)
     if annotations is not None:
-        _existing(annotations, "annotations file")
+        _existing(str(sidecar_file(annotations)), "annotations file")
     return load(args.urdf, annotations=annotations, package_dirs=args.package_dir or None)
 
 
@@ -283,6 +285,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             max_velocity=args.max_velocity,
             max_acceleration=args.max_acceleration,
             check_limits=not args.no_limit_check,
+            **_budget(args),
         )
     else:
         plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
@@ -292,6 +295,73 @@ def cmd_plan(args: argparse.Namespace) -> int:
     ie = np.asarray(plan.energy, dtype=float)
     progress.done(f": mean Ic {np.mean(ic):.4g}, total Ie {np.sum(ie):.4g}")
     _say(args, f"wrote {out} ({len(path)} samples, strategy {plan.strategy}, arm {arm.hash[:12]})")
+    return 0
+
+
+def _budget(args: argparse.Namespace) -> dict[str, int]:
+    """The optimiser budget options given on the command line (``--population`` ...)."""
+    out = {}
+    for key in ("population", "generations", "bits"):
+        value = getattr(args, key, None)
+        if value is not None:
+            if value < 1:
+                raise InputError(f"--{key} {value}; expected an integer >= 1")
+            out[key] = int(value)
+    return out
+
+
+# ---------------------------------------------------------------------------------- list
+def cmd_list(args: argparse.Namespace) -> int:
+    """``mmm list``: the robot names every command accepts, one line each.
+
+    Args:
+        args: the parsed command line (``all``: example-robot-data robots too).
+
+    Returns:
+        The exit status, 0.
+    """
+    entries = robots(include_example_robot_data=args.all)
+    width = max(len(e.name) for e in entries)
+    for e in entries:
+        print(f"{e.name:<{width}}  {e.kind:<18}  {e.summary}")
+    if not args.all:
+        _say(args, "(--all also lists the example-robot-data robots, for mmm compose)")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- compose
+def cmd_compose(args: argparse.Namespace) -> int:
+    """``mmm compose``: mount a micro on a macro and write the combined annotated URDF.
+
+    Args:
+        args: the parsed command line (``macro``, ``micro``, ``mount``, ``replace``,
+            ``placement``, ``rpy``, ``prefix``, ``annotations``, ``out``).
+
+    Returns:
+        The exit status, 0.
+
+    Raises:
+        MmmError: unknown robots or files, or descriptions that cannot be composed.
+    """
+    import pinocchio as pin
+
+    rpy = np.asarray(args.rpy, dtype=float)
+    xyz = np.asarray(args.xyz, dtype=float)
+    if not (np.all(np.isfinite(rpy)) and np.all(np.isfinite(xyz))):
+        raise InputError(f"--xyz {args.xyz} --rpy {args.rpy}; expected finite numbers (m, rad)")
+    arm = compose(
+        args.macro,
+        args.micro,
+        args.mount,
+        args.annotations,
+        placement=pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz),
+        replace=args.replace,
+        prefix=args.prefix,
+        package_dirs=args.package_dir or None,
+    )
+    out = Path(args.out)
+    out.write_text(arm.urdf_xml)
+    _say(args, f"wrote {out}: {arm!r}")
     return 0
 
 
@@ -429,6 +499,13 @@ _EXAMPLES = {
   mmm view urdf/paper_4dof.urdf plan.json --html out.html --no-open   # standalone page
   mmm view urdf/paper_4dof.urdf plan.json --sim sim.npz --exaggeration 20
   mmm view urdf/paper_4dof.urdf plan.json --html moment.html --at 1.5 --no-open""",
+    "list": """examples:
+  mmm list
+  mmm list --all""",
+    "compose": """examples:
+  mmm compose ur5 micro_3dof wrist_1_joint --replace --rpy 0 -1.5707963 0 \\
+      --annotations ur5_flexible --out ur5_micro.urdf
+  mmm compose my_macro.urdf my_micro.urdf flange --xyz 0 0 0.05 --out combined.urdf""",
     "reproduce": """examples:
   mmm reproduce --out results/
   mmm reproduce --out /tmp/quick --quick""",
@@ -445,6 +522,10 @@ _DESCRIPTIONS = {
     "view": "Show the arm, a plan and optionally a simulation in meshcat (a live viewer, or a "
     "standalone HTML page with --html).",
     "reproduce": "Reproduce the paper's figures and tables into a folder.",
+    "list": "List the robot names every command accepts in place of a URDF (bundled arms, "
+    "named compositions; with --all the example-robot-data robots for compose).",
+    "compose": "Mount a micro arm on a macro arm (URDF files or robot names) and write the "
+    "combined annotated URDF.",
 }
 
 
@@ -463,7 +544,7 @@ def _common(debug_default: Any = argparse.SUPPRESS) -> argparse.ArgumentParser:
 
 
 def _arm_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("urdf", metavar="ARM.urdf", help="annotated URDF of the arm")
+    p.add_argument("urdf", metavar="ARM", help="annotated URDF of the arm, or a name (mmm list)")
     p.add_argument("--annotations", metavar="FILE", help="TOML sidecar with mmm annotations")
     p.add_argument(
         "--package-dir",
@@ -565,6 +646,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="path",
         help="division-point optimiser (default %(default)s)",
     )
+    o.add_argument("--population", type=int, metavar="N", help="GA population per sample")
+    o.add_argument("--generations", type=int, metavar="N", help="GA generations per sample")
+    o.add_argument("--bits", type=int, metavar="N", help="grid bits per division coordinate")
     lim = p.add_argument_group("joint limits (checked on the planned motion)")
     lim.add_argument(
         "--max-velocity",
@@ -593,6 +677,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, metavar="FILE", help="output plan: .json, .npz or .csv")
     p.set_defaults(func=cmd_plan)
+
+    p = add("list")
+    p.add_argument("--all", action="store_true", help="also list example-robot-data robots")
+    p.set_defaults(func=cmd_list)
+
+    p = add("compose")
+    p.add_argument("macro", help="the macro: URDF file or robot name (e.g. ur5)")
+    p.add_argument("micro", help="the micro: URDF file or robot name (e.g. micro_3dof)")
+    p.add_argument("mount", help="macro link (or joint) the micro's root is mounted on")
+    p.add_argument("--replace", action="store_true", help="replace the mount joint and outboard")
+    p.add_argument("--xyz", nargs=3, type=float, default=[0.0, 0.0, 0.0], metavar="M")
+    p.add_argument("--rpy", nargs=3, type=float, default=[0.0, 0.0, 0.0], metavar="RAD")
+    p.add_argument("--prefix", default="", help="prefix for the micro's link/joint names")
+    p.add_argument("--annotations", metavar="FILE", help="TOML sidecar (or a bundled name)")
+    p.add_argument("--package-dir", metavar="DIR", action="append", help="mesh folder")
+    p.add_argument("--out", required=True, metavar="FILE", help="the combined URDF to write")
+    p.set_defaults(func=cmd_compose)
 
     p = add("simulate")
     _arm_args(p)

@@ -18,9 +18,11 @@ from .compose import MOUNT_JOINT, compose_description
 from .describe import build_description, describe
 from .model import ArmDescription, FlexibleLink, JointInfo
 from .resources import bundled, bundled_names
+from .robots import COMPOSED, RobotEntry, resolve, robots
 from .urdf import LinkInertial, UrdfTree, example_robot_data_dir
 
 __all__ = [
+    "COMPOSED",
     "MOUNT_JOINT",
     "NAMESPACE",
     "Annotations",
@@ -31,6 +33,7 @@ __all__ = [
     "JointInfo",
     "JointSpec",
     "LinkInertial",
+    "RobotEntry",
     "UrdfTree",
     "build_description",
     "bundled",
@@ -40,4 +43,6 @@ __all__ = [
     "example_robot_data_dir",
     "parse_sidecar",
     "parse_urdf_annotations",
+    "resolve",
+    "robots",
 ]

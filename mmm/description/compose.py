@@ -34,8 +34,9 @@ from .annotations import (
     parse_sidecar,
     parse_urdf_annotations,
 )
-from .describe import build_description
+from .describe import build_description, sidecar_file
 from .model import ArmDescription
+from .robots import resolve
 from .urdf import UrdfTree, link_inertials, read_source, urdf_tree
 from .values import check_values
 
@@ -236,8 +237,10 @@ def compose_description(
     The model of the result is ``pinocchio.appendModel(macro, micro, ...)``.
 
     Args:
-        macro_urdf: the macro's URDF path or XML string.
-        micro_urdf: the micro's URDF path or XML string.
+        macro_urdf: the macro's URDF path, XML string or robot name (a bundled arm or an
+            example-robot-data robot such as ``"ur5"``, whose mesh folder is added to
+            ``package_dirs``).
+        micro_urdf: the micro's URDF path, XML string or robot name (``"micro_3dof"``).
         mount_frame: a link (or joint: its child link) of the macro on which the micro's root
             link is placed, at ``placement`` relative to that link's frame.  With
             ``replace=True``: a macro joint that is removed with everything outboard of it,
@@ -263,8 +266,20 @@ def compose_description(
             ambiguous micro tip.
         AnnotationError: malformed or inconsistent annotations of the composed arm.
     """
-    macro_xml, macro_path = read_source(macro_urdf)
-    micro_xml, micro_path = read_source(micro_urdf)
+    extra_dirs: list[str] = []
+    sources = []
+    for which, src in (("macro", macro_urdf), ("micro", micro_urdf)):
+        r = resolve(src)
+        if r.composition is not None:
+            raise ComposeError(f"{which} {src!r} is itself a composition; give a URDF or robot")
+        sources.append(r.path if r.path is not None else src)
+        extra_dirs.extend(r.package_dirs)
+    if extra_dirs:
+        package_dirs = [*(package_dirs or ()), *extra_dirs]
+    if isinstance(annotations, str | Path):
+        annotations = sidecar_file(annotations)
+    macro_xml, macro_path = read_source(sources[0])
+    micro_xml, micro_path = read_source(sources[1])
     macro_src, micro_src = macro_path or "<macro urdf>", micro_path or "<micro urdf>"
     try:
         mroot = etree.fromstring(macro_xml.encode(), parser=etree.XMLParser(remove_comments=True))

@@ -20,10 +20,12 @@ from ..errors import AnnotationError, InternalError, UrdfError
 from .annotations import Annotations, ArmSpec, parse_sidecar, parse_urdf_annotations
 from .division import resolve_division
 from .model import ArmDescription, FlexibleLink, JointInfo, joint_kind, perp_basis, resolve_flexible
+from .resources import bundled, bundled_names
+from .robots import Composition, resolve
 from .urdf import LinkInertial, UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
 from .values import check_values
 
-__all__ = ["build_description", "describe"]
+__all__ = ["build_description", "compose_named", "describe", "sidecar_file"]
 
 
 def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
@@ -54,9 +56,11 @@ def describe(
     """Describe a macro-micro arm from a URDF path (or XML string) with mmm annotations.
 
     Args:
-        source: URDF file path, or the URDF's XML text.
-        annotations: optional TOML sidecar whose entries override the URDF's own ``<mmm:*>``
-            elements (schema: :mod:`mmm.description.annotations`, docs/annotations.md).
+        source: URDF file path, the URDF's XML text, or a robot name
+            (:func:`mmm.description.robots.resolve`: ``"paper_4dof"``, ``"ur5_flexible"``).
+        annotations: optional TOML sidecar (a path or a bundled file's name) whose entries
+            override the URDF's own ``<mmm:*>`` elements (schema:
+            :mod:`mmm.description.annotations`, docs/annotations.md).
         package_dirs: folders where ``package://`` mesh paths resolve (only needed for
             visualisation).
 
@@ -68,6 +72,15 @@ def describe(
         UrdfError: the URDF cannot be parsed or is not a serial macro-micro arm.
         AnnotationError: malformed or inconsistent annotations.
     """
+    resolved = resolve(source)
+    if resolved.composition is not None:
+        return compose_named(resolved.composition, annotations, package_dirs)
+    if resolved.path is not None:
+        source = resolved.path
+    if resolved.package_dirs:
+        package_dirs = [*(package_dirs or ()), *resolved.package_dirs]
+    if annotations is not None:
+        annotations = sidecar_file(annotations)
     xml, path = read_source(source)
     name = path or "<urdf string>"
     ann = parse_urdf_annotations(xml, source=name)
@@ -87,6 +100,55 @@ def describe(
         raise UrdfError(f"{name}: Pinocchio could not parse the URDF: {exc}") from None
     inertials = link_inertials(root)
     return build_description(model, ann, inertials, xml, path, package_dirs, annotation_text, tree)
+
+
+def sidecar_file(annotations: str | Path) -> str | Path:
+    """A sidecar path, or the bundled sidecar of that name (``"ur5_flexible"``,
+    ``"paper_4dof.toml"``) when no such file exists.
+
+    Args:
+        annotations: a path or a bundled ``.toml`` file's name (with or without suffix).
+
+    Returns:
+        The path to read (``annotations`` itself when it is not a bundled name).
+    """
+    if Path(annotations).is_file() or not isinstance(annotations, str):
+        return annotations
+    name = annotations if annotations.endswith(".toml") else annotations + ".toml"
+    return bundled(name) if name in bundled_names() else annotations
+
+
+def compose_named(
+    comp: Composition,
+    annotations: str | Path | None = None,
+    package_dirs: Sequence[str | Path] | None = None,
+) -> ArmDescription:
+    """The description of a named composition (:data:`mmm.description.robots.COMPOSED`).
+
+    Args:
+        comp: the composition.
+        annotations: a sidecar that overrides the composition's own (path or bundled name).
+        package_dirs: extra mesh folders.
+
+    Returns:
+        The composed :class:`~mmm.description.model.ArmDescription`.
+    """
+    from .compose import compose_description  # compose builds on this module
+
+    ann = parse_sidecar(bundled(comp.annotations)) if comp.annotations else None
+    if annotations is not None:
+        side = parse_sidecar(sidecar_file(annotations))
+        ann = side if ann is None else ann.merged(side)
+    return compose_description(
+        comp.macro,
+        comp.micro,
+        comp.mount_frame,
+        ann,
+        placement=pin.SE3(pin.rpy.rpyToMatrix(*comp.placement_rpy), np.zeros(3)),
+        replace=comp.replace,
+        package_dirs=package_dirs,
+        name=comp.model_name,
+    )
 
 
 def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str], first_micro: str) -> None:
@@ -202,7 +264,8 @@ def build_description(
             element="mmm:arm",
             attribute="tip_frame",
         )
-    tip_fid = _frame_id(model, spec.tip_frame, "tip_frame")
+    tip_frame: str = spec.tip_frame
+    tip_fid = _frame_id(model, tip_frame, "tip_frame")
     chain_ids = [
         j for j in _chain_to(model, model.frames[tip_fid].parentJoint) if model.joints[j].nv > 0
     ]
@@ -349,8 +412,8 @@ def build_description(
         model=model,
         chain=tuple(chain),
         n_macro=n_macro,
-        division_frame=spec.division_frame,
-        tip_frame=spec.tip_frame,
+        division_frame=division,
+        tip_frame=tip_frame,
         flexible=tuple(flexible),
         plane=plane,
         normal=normal,
