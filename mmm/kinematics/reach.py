@@ -17,8 +17,17 @@ from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     from .arm import Arm
+    from .two_link import TwoLink
 
-__all__ = ["Reach", "ReachGeometry", "Workspace", "reach", "reach_geometry", "workspace"]
+__all__ = [
+    "Reach",
+    "ReachGeometry",
+    "Workspace",
+    "distance_range",
+    "reach",
+    "reach_geometry",
+    "workspace",
+]
 
 
 @dataclass(frozen=True)
@@ -30,8 +39,8 @@ class Reach:
         macro_max: outer radius, m.
         micro_min: inner radius of the micro's reach (first micro joint -> tip, eq. 20), m.
         micro_max: outer radius, m.
-        closed_form: (macro, micro): whether each is a planar 2R arm, for which the annulus is
-            exact; otherwise the radii are bounds from the link lengths.
+        closed_form: (macro, micro): whether each is a planar 2R arm without elbow limits, whose
+            annulus is in closed form; otherwise the radii come from :func:`distance_range`.
     """
 
     macro_min: float
@@ -41,6 +50,80 @@ class Reach:
     closed_form: tuple[bool, bool]
 
 
+def _ranges(arm: Arm, idx: np.ndarray) -> np.ndarray:
+    """Joint ranges (n, 2): the limits, ``[-pi, pi]`` for continuous (or unbounded) joints."""
+    out = []
+    for k in idx:
+        j = arm.joints[int(k)]
+        lo, hi = j.lower, j.upper
+        if j.kind != "prismatic":
+            lo = max(lo, -np.pi) if np.isfinite(lo) else -np.pi
+            hi = min(hi, lo + 2 * np.pi) if np.isfinite(hi) else np.pi
+        out.append((lo, hi))
+    return np.array(out, dtype=float)
+
+
+def distance_range(arm: Arm, which: str, samples: int = 4096) -> tuple[float, float]:
+    """Smallest and largest distance (m) from a sub-arm's base to its end over its joint ranges.
+
+    The base is the sub-arm's first joint origin; the end is the division point (macro) or the
+    tip (micro).  The distance does not depend on the joints before the sub-arm (a rigid
+    motion) nor on a revolute first joint (its origin lies on its axis), so only the others
+    are searched: a grid of about ``samples`` points over their ranges (limits; ``[-pi, pi]``
+    for continuous joints), then a zoom around the three best grid points of each extreme (11 points a
+    side, 5 times finer each round, 12 rounds).  Prismatic joints and joint limits are taken into account.
+
+    Args:
+        arm: the arm.
+        which: ``"macro"`` or ``"micro"``.
+        samples: grid size of the search.
+
+    Returns:
+        ``(r_min, r_max)``, m; ``r_max`` is ``inf`` for an unbounded prismatic joint.
+    """
+    idx = np.asarray(arm.macro_idx if which == "macro" else arm.micro_idx)
+    ranges = _ranges(arm, idx)
+    if not np.all(np.isfinite(ranges)):
+        return 0.0, float("inf")
+    free = [i for i in range(len(idx)) if i > 0 or arm.joints[int(idx[0])].kind == "prismatic"]
+    chain = arm.serial_chain
+    q0 = np.zeros(arm.n_joints)
+    for i, k in enumerate(idx):  # a point inside each range (0 when allowed)
+        q0[k] = float(np.clip(0.0, ranges[i, 0], ranges[i, 1]))
+
+    def dist(qs: np.ndarray) -> np.ndarray:
+        q = np.broadcast_to(q0, (*qs.shape[:-1], arm.n_joints)).copy()
+        q[..., idx[free]] = qs
+        pts = chain.points(q)
+        end = pts.division if which == "macro" else pts.tip
+        return np.asarray(np.linalg.norm(end - pts.origins[..., int(idx[0]), :], axis=-1))
+
+    if not free:
+        r = float(dist(np.zeros(0)))
+        return r, r
+    lo, hi = ranges[free, 0], ranges[free, 1]
+    n = max(3, int(round(samples ** (1.0 / len(free)))))
+    axes = [np.linspace(a, b, n) for a, b in zip(lo, hi, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(free))
+    r = dist(grid)
+    found = [float(r.min()), float(r.max())]
+    cell = (hi - lo) / (n - 1)
+    offsets = np.stack(
+        np.meshgrid(*[np.linspace(-1.0, 1.0, 11)] * len(free), indexing="ij"), axis=-1
+    ).reshape(-1, len(free))
+    for sign, best in ((1.0, np.argsort(r)[:3]), (-1.0, np.argsort(-r)[:3])):
+        for g in best:  # zoom in on the extremum: 11 points a side, 5x finer each round
+            c, h = grid[g], cell.copy()
+            for _ in range(12):
+                pts = np.clip(c + offsets * h, lo, hi)
+                d = sign * dist(pts)
+                c = pts[int(np.argmin(d))]
+                h = h / 5.0
+            value = float(dist(c))
+            found = [min(found[0], value), max(found[1], value)]
+    return found[0], found[1]
+
+
 def reach(arm: Arm) -> Reach:
     """Reach annuli of the macro and micro (eqs. 19-20); cached as :meth:`mmm.Arm.reach`.
 
@@ -48,30 +131,21 @@ def reach(arm: Arm) -> Reach:
         arm: the arm.
 
     Returns:
-        The :class:`Reach`: exact for planar 2R sub-arms, else ``[0, sum of the link lengths
-        (+ the largest prismatic strokes)]``, m.
+        The :class:`Reach`: in closed form for planar 2R sub-arms without narrowing elbow
+        limits, else computed from the kinematics over the joint ranges
+        (:func:`distance_range`; prismatic joints and limits included), m.
     """
     macro, micro = arm.two_link
-    data = arm.model.createData()
-    pin.framesForwardKinematics(arm.model, data, arm.to_pin(arm.neutral()))
-    pts = [data.oMi[j.joint_id].translation for j in arm.joints]
 
-    def bound(idx: np.ndarray, end: np.ndarray) -> tuple[float, float]:
-        chain = [pts[k] for k in idx] + [end]
-        lengths = [np.linalg.norm(chain[i + 1] - chain[i]) for i in range(len(chain) - 1)]
-        prism = sum(
-            max(abs(arm.joints[k].lower), abs(arm.joints[k].upper))
-            for k in idx
-            if arm.joints[k].kind == "prismatic"
-        )
-        total = float(sum(lengths) + prism)
-        return 0.0, total
+    def exact(link: TwoLink | None) -> bool:
+        if link is None:
+            return False
+        elbow = arm.joints[link.joints[1]]
+        return elbow.kind == "continuous" or elbow.upper - elbow.lower >= 2 * np.pi
 
-    div = data.oMf[arm.division_frame_id].translation
-    tip = data.oMf[arm.tip_frame_id].translation
-    mmin, mmax = (macro.r_min, macro.r_max) if macro else bound(arm.macro_idx, div)
-    umin, umax = (micro.r_min, micro.r_max) if micro else bound(arm.micro_idx, tip)
-    return Reach(mmin, mmax, umin, umax, (macro is not None, micro is not None))
+    mmin, mmax = (macro.r_min, macro.r_max) if exact(macro) else distance_range(arm, "macro")
+    umin, umax = (micro.r_min, micro.r_max) if exact(micro) else distance_range(arm, "micro")
+    return Reach(mmin, mmax, umin, umax, (exact(macro), exact(micro)))
 
 
 @dataclass(frozen=True)
