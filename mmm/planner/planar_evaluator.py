@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import InputError, InternalError
 from ..kinematics import solve_two_link
+from ..linalg import wrap_angle as wrap
 from .objective import Evaluation, Evaluator, Fitness, Previous
 
 if TYPE_CHECKING:
@@ -25,6 +26,8 @@ if TYPE_CHECKING:
     from .region import Region
 
 __all__ = ["PlanarEvaluator"]
+
+_TWO_PI = 2 * np.pi
 
 # per-arm cache of the per-genome lookup tables (a weak key: it lives as long as the arm)
 _TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -66,8 +69,8 @@ class PlanarEvaluator(Evaluator):
         Returns:
             A short reason, or ``None`` when the evaluator handles ``arm``: a planar arm with
             at least one flexible link, a planar 2R macro on joints 0, 1 and a planar 2R micro
-            on joints 2, 3 starting at the division point, and no revolute joint limits
-            narrower than ``2 pi`` rad.
+            on joints 2, 3 starting at the division point (revolute joint limits are
+            honoured: a candidate is legal when its branch's angles are within them).
         """
         if arm.plane is None:
             return "the arm is spatial"
@@ -83,9 +86,6 @@ class PlanarEvaluator(Evaluator):
             return "the micro's first joint is not at the division point"
         if macro.joints != (0, 1) or micro.joints != (2, 3) or arm.n_joints != 4:
             return "the chain is not macro joints 0, 1 then micro joints 2, 3"
-        for j in arm.joints:
-            if j.kind == "revolute" and (j.upper - j.lower) < 2 * np.pi:
-                return f"joint {j.name!r} has limits (closed form ignores them)"
         return None
 
     def __init__(self, arm: Arm) -> None:
@@ -140,6 +140,20 @@ class PlanarEvaluator(Evaluator):
         c0[1, 6], c0[1, 4] = 1 / c3**2, 1 / c4**2
         self.c2, self.c0 = c2, c0
         self.kweights = arm.weights.astype(float)
+        # revolute limits narrower than a turn: a joint angle w (wrapped) is legal when
+        # (w - lo) mod 2 pi <= span, and its physical value is lo + (w - lo) mod 2 pi
+        limited = [j.kind == "revolute" and j.upper - j.lower < 2 * np.pi for j in arm.joints]
+        self.limited = np.array(limited)
+        self.has_limits = bool(self.limited.any())
+        self.lo = np.array(
+            [j.lower if m else 0.0 for j, m in zip(arm.joints, limited, strict=True)]
+        )
+        self.span = np.array(
+            [
+                j.upper - j.lower + 1e-12 if m else np.inf
+                for j, m in zip(arm.joints, limited, strict=True)
+            ]
+        )
         # per-genome tables (see _genome_tables), shared by every evaluator of this arm
         self._tables = _genome_table_cache(arm)
         # fitness_function treats rows 1, 2, 5, 7 (v1, v2, d, x) as the p-dependent ones and
@@ -160,6 +174,47 @@ class PlanarEvaluator(Evaluator):
             Complex sides ``s = -1j * branch`` (same shape).
         """
         return -1j * np.asarray(branches, dtype=float)
+
+    def within_limits(
+        self, q: np.ndarray, rows: slice | list[int] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Joint limits on wrapped joint angles.
+
+        Args:
+            q: joint angles, rad, wrapped into (-pi, pi], shape (k, ...) with ``k`` the
+                joints ``rows`` (default all four) on the first axis.
+            rows: which joints the first axis of ``q`` holds.
+
+        Returns:
+            ``(q_rep, legal)``: the angles with limited joints moved into their range by whole
+            turns (shape of ``q``), and ``legal`` (``q.shape[1:]``): every limited joint within
+            its limits.
+        """
+        r = slice(None) if rows is None else rows
+        shape = (-1,) + (1,) * (q.ndim - 1)
+        lo, span, lim = self.lo[r].reshape(shape), self.span[r].reshape(shape), self.limited[r]
+        d = np.mod(q - lo, 2 * np.pi)
+        legal = np.all(d <= span, axis=0)
+        q_rep = np.where(lim.reshape(shape), lo + d, q)
+        return q_rep, legal
+
+    def _prev_angles(self, prev: Previous) -> np.ndarray:
+        """The previous sample's joint angles (4,), rad, limited joints within their range."""
+        if prev.q is not None:
+            q = wrap(np.asarray(prev.q, dtype=float))
+        else:
+            z = np.conj(np.asarray(prev.cache)[:, 0]) * self._zero_orientations()[:, 0]
+            q = self.chain.signs * _angle(z)
+        return self.within_limits(q[:, None])[0][:, 0]
+
+    def _limited_dq(self, Z: np.ndarray, dq: np.ndarray, prev: Previous) -> np.ndarray:
+        """Energy differences (4, n) with limited joints' differences taken between physical
+        angles (within limits, not wrapped), from the relative orientations ``Z`` (4, n)."""
+        q = self.chain.signs[:, None] * _angle(Z * self._zero_orientations())
+        q_rep = self.within_limits(q)[0]
+        rows = np.flatnonzero(self.limited)
+        dq[rows] = q_rep[rows] - self._prev_angles(prev)[rows, None]
+        return dq
 
     def previous(self, q_prev: ArrayLike) -> Previous:
         """The :class:`Previous` of a configuration: its four relative link orientations.
@@ -198,17 +253,23 @@ class PlanarEvaluator(Evaluator):
             prev: the previous sample (``None``: no energy term).
 
         Returns:
-            ``(ic, ie)``: ``Ic`` of eq. (32) (n,) and ``Ie / lam`` of eq. (33) (n,) rad^2
-            (``None`` when ``prev`` is ``None``).
+            ``(ic, ie)``: ``Ic`` of eq. (32) (n,) (``nan`` where a joint is out of its
+            limits) and ``Ie / lam`` of eq. (33) (n,) rad^2 (``None`` when ``prev`` is
+            ``None``).
         """
         B = self._geometry(p, pM, sides)
         ic = self._ic(B)
+        Zr = B[1:5] * B[0:4].conj()
+        if self.has_limits:
+            q = self.chain.signs[:, None] * _angle(Zr * self._zero_orientations())
+            ic = np.where(self.within_limits(q)[1], ic, np.nan)
         if prev is None:
             return ic, None
         # wrapped joint differences: angle of (relative link orientation) / (previous one)
-        Z = B[1:5] * B[0:4].conj()
-        Z *= prev.cache
+        Z = Zr * prev.cache
         dq = np.arctan2(Z.imag, Z.real)
+        if self.has_limits:
+            dq = self._limited_dq(Zr, dq, prev)
         return ic, self.kweights @ (dq * dq)
 
     def _geometry(self, p: complex, pM: np.ndarray, sides: np.ndarray) -> np.ndarray:
@@ -309,7 +370,8 @@ class PlanarEvaluator(Evaluator):
             sides = self.sides(region.branches_of(genomes).T)
             ic, ie = self.terms(p, pts[:, 0] + 1j * pts[:, 1], sides, prev if use_e else None)
             # ie is None exactly when not use_e (terms got no previous sample)
-            return -a1 * ic if ie is None else a2 * lam * ie - a1 * ic
+            g = -a1 * ic if ie is None else a2 * lam * ie - a1 * ic
+            return np.where(np.isnan(ic), np.inf, g)
 
         return fitness
 
@@ -356,6 +418,22 @@ class PlanarEvaluator(Evaluator):
         neg_a1 = np.array(-float(a1))
         a1_is_1 = float(a1) == 1.0
         buffers: dict = {}
+        has_lim = self.has_limits
+        if has_lim:
+            # q_k in [lo, hi] <=> the relative orientation Z_k (|Z_k| = the two link lengths)
+            # turned back by the range's middle has a real part >= cos(half range) |Z_k|
+            lim_rows = np.flatnonzero(self.limited)
+            sg = self.chain.signs[lim_rows]
+            mid = self.lo[lim_rows] + 0.5 * (self.span[lim_rows] - 1e-12)
+            half = 0.5 * (self.span[lim_rows] - 1e-12)
+            lengths = np.array([self.a, self.a * self.b, self.b * self.am, self.am * self.bm])
+            lim_c = (self._zero_orientations()[lim_rows, 0] * np.exp(-1j * sg * mid))[:, None]
+            lim_cos = (np.cos(half) * lengths[lim_rows] * (1 - 1e-12) - 1e-15)[:, None]
+            if use_e and prev is not None:
+                lim_prev = self._prev_angles(prev)[lim_rows][:, None]
+                lim_lo = self.lo[lim_rows][:, None]
+                lim_hi = (self.lo[lim_rows] + self.span[lim_rows])[:, None]
+                lim_sg = sg[:, None]
 
         def fitness(genomes: np.ndarray) -> np.ndarray:
             n = genomes.shape[0]
@@ -399,15 +477,27 @@ class PlanarEvaluator(Evaluator):
             den = np.sqrt(np.maximum(disc, zero, out=disc), out=disc)
             den += tau
             den += tiny
+            if has_lim:
+                np.multiply(B[1:5], B[0:4].conj(), out=Z)
+                legal = np.all((Z[lim_rows] * lim_c).real >= lim_cos, axis=0)
             if not use_e:
-                return np.divide(dp, den, out=den) * neg_a1
-            np.multiply(B[1:5], B[0:4].conj(), out=Z)
+                g = np.divide(dp, den, out=den) * neg_a1
+                return np.where(legal, g, np.inf) if has_lim else g
+            if not has_lim:
+                np.multiply(B[1:5], B[0:4].conj(), out=Z)
             Z *= cache
             dq = np.arctan2(Z.imag, Z.real)
+            if has_lim:  # limited joints: physical differences (no wrap) between in-range angles
+                qc = lim_prev + lim_sg * dq[lim_rows]
+                qc -= np.where(qc > lim_hi, _TWO_PI, 0.0)
+                qc += np.where(qc < lim_lo, _TWO_PI, 0.0)
+                dq[lim_rows] = qc - lim_prev
             e = np.dot(ka, dq * dq)
             if a1_is_1:
-                return e - np.divide(dp, den, out=den)
-            return e + np.divide(dp, den, out=den) * neg_a1
+                g = e - np.divide(dp, den, out=den)
+            else:
+                g = e + np.divide(dp, den, out=den) * neg_a1
+            return np.where(legal, g, np.inf) if has_lim else g
 
         return fitness
 
@@ -423,7 +513,8 @@ class PlanarEvaluator(Evaluator):
             branches: IK branches (N, 2) (macro, micro), each +1 or -1.
 
         Returns:
-            Joint angles (N, 4), rad, wrapped into (-pi, pi].
+            Joint angles (N, 4), rad, wrapped into (-pi, pi] (limited joints: within their
+            limits where possible).
 
         Raises:
             InternalError: a division point is out of reach of a sub-arm (by more than
@@ -452,6 +543,8 @@ class PlanarEvaluator(Evaluator):
                 f"division point {PM[i].tolist()} for task point {P[i].tolist()} "
                 f"is out of the sub-arms' reach by {max(miss_M[i], miss_m[i]):.3g} m"
             )
+        if self.has_limits:
+            q = self.within_limits(q.T)[0].T
         return q
 
     def commit(
@@ -502,7 +595,8 @@ class PlanarEvaluator(Evaluator):
             lam: energy scale of ``Ie``.
 
         Returns:
-            ``G = a2 Ie - a1 Ic``, ``Ic`` and ``Ie`` (lam included, rad^2), each (n,).
+            ``G = a2 Ie - a1 Ic`` (``+inf`` where a joint is out of its limits), ``Ic`` and
+            ``Ie`` (lam included, rad^2; ``nan`` there), each (n,).
         """
         p = np.asarray(p)
         points = np.atleast_2d(points)
@@ -510,7 +604,8 @@ class PlanarEvaluator(Evaluator):
         pM = points[:, 0] + 1j * points[:, 1]
         ic, ie = self.terms(complex(p[0], p[1]), pM, self.sides(branches.T), prev)
         ie = np.zeros_like(ic) if ie is None else lam * ie
-        return Evaluation(a2 * ie - a1 * ic, ic, ie)
+        fit = np.where(np.isnan(ic), np.inf, a2 * ie - a1 * ic)
+        return Evaluation(fit, ic, np.where(np.isnan(ic), np.nan, ie))
 
     #: rows per closed-form batch of :meth:`candidates`
     CHUNK = 2048
@@ -597,6 +692,9 @@ class PlanarEvaluator(Evaluator):
                 Z = B[1:5] * B[0:4].conj()
                 Z *= z0
                 q[sl] = (self.chain.signs[:, None] * _angle(Z)).T
+        if self.has_limits:
+            qr, legal = self.within_limits(q.T)
+            q, ok = qr.T.copy(), ok & legal
         ok &= np.isfinite(ic) & np.isfinite(q).all(axis=1)
         q[~ok] = np.nan
         ic = np.where(ok, ic, np.nan)
@@ -628,6 +726,9 @@ class PlanarEvaluator(Evaluator):
             v1 = d * (u + self.sides(branches) * h)
             z = np.stack([v1, (d - v1) * v1.conj()]) * self._zero_orientations()[:2]
             q = (self.chain.signs[:2, None] * _angle(z)).T
+        if self.has_limits:
+            qr, legal = self.within_limits(q.T, [0, 1])
+            q, ok = qr.T.copy(), ok & legal
         ok &= np.isfinite(q).all(axis=1)
         q[~ok] = np.nan
         return q, ok
@@ -652,7 +753,8 @@ class PlanarEvaluator(Evaluator):
             bit (0: +1, 1: -1); the joint angles, rad, wrapped into (-pi, pi], of shapes
             (2, 1, n), (2, 1, n), (2, 2, n), (1, 2, n) (broadcastable to (2, 2, n)); ``ok``
             (n,): both sub-arms reach (1e-12 m slack) and the division point is not on ``p``.
-            Entries where not ``ok`` are meaningless.
+            Entries where not ``ok`` are meaningless; with joint limits ``Ic`` is ``nan`` for
+            the branches whose angles are out of them (limited angles within their range).
         """
         P = np.asarray(p, dtype=float)
         pts = np.asarray(points, dtype=float)
@@ -706,4 +808,13 @@ class PlanarEvaluator(Evaluator):
             q1 = sg[1] * _angle(v2 * v1.conj() * z0[1])
             q2 = sg[2] * _angle(v3 * v2.conj() * z0[2])
             q3 = sg[3] * _angle(v4 * v3.conj() * z0[3])
+        if self.has_limits:
+            q0, l0 = self.within_limits(q0[None], [0])
+            q1, l1 = self.within_limits(q1[None], [1])
+            q2, l2 = self.within_limits(q2[None], [2])
+            q3, l3 = self.within_limits(q3[None], [3])
+            q0, q1, q2, q3 = q0[0], q1[0], q2[0], q3[0]
+            legal = l0 & l1 & l2 & l3  # (2, 2, n)
+            ic = np.where(legal, ic, np.nan)
+            ok = ok & legal.any(axis=(0, 1))
         return ic, (q0, q1, q2, q3), ok

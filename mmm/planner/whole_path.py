@@ -305,7 +305,10 @@ def _lattice_dp(
     gy = (G0[1] + np.arange(GS[1])) * h
     GX, GY = np.meshgrid(gx, gy, indexing="ij")
     gpts = np.stack([GX.ravel(), GY.ravel()], axis=1)
-    okM = ev.macro_configurations(gpts, np.ones(len(gpts)))[1].reshape(GS[0], GS[1])
+    okM = (
+        ev.macro_configurations(gpts, np.ones(len(gpts)))[1]
+        | ev.macro_configurations(gpts, -np.ones(len(gpts)))[1]  # joint limits: per branch
+    ).reshape(GS[0], GS[1])
     EM: list[np.ndarray] = []
     if use_e:
         qM = np.empty((2, 2, GS[0], GS[1]))  # (macro branch bit, joint, x, y)
@@ -355,7 +358,7 @@ def _lattice_dp(
         li, ic = li[ok], ic[..., ok]
         n_states += 4 * li.size
         c_flat = np.full((2, 2, W * W), np.inf)
-        c_flat[:, :, li] = -costs.w1[k] * ic
+        c_flat[:, :, li] = np.where(np.isnan(ic), np.inf, -costs.w1[k] * ic)  # nan: limits
         c = c_flat.reshape(2, 2, W, W)
         if not use_e:
             starts.append(_independent_starts(c, ax, ay, h, combos))

@@ -69,10 +69,7 @@ def test_compose_example_robot_data_by_name_resolves_meshes():
     )
     share = str(mmm.example_robot_data_dir())
     assert share in arm.description.package_dirs
-    uris = [
-        u.split('"')[0]
-        for u in arm.urdf_xml.split('filename="package://')[1:]
-    ]
+    uris = [u.split('"')[0] for u in arm.urdf_xml.split('filename="package://')[1:]]
     assert uris and all(
         any((Path(d) / u).is_file() for d in arm.description.package_dirs) for u in uris
     )
@@ -85,9 +82,7 @@ def test_named_composition_is_the_example():
     arm, ref = mmm.load("ur5_flexible"), _ur5_example()
     assert arm.joint_names == ref.joint_names
     np.testing.assert_allclose(arm.tip(Q6), ref.tip(Q6), atol=1e-15)
-    np.testing.assert_allclose(
-        arm.deflection_jacobian(Q6), ref.deflection_jacobian(Q6), atol=1e-12
-    )
+    np.testing.assert_allclose(arm.deflection_jacobian(Q6), ref.deflection_jacobian(Q6), atol=1e-12)
 
 
 def test_robot_list_and_resolution():
