@@ -99,10 +99,10 @@ def distance_range(arm: Arm, which: str, samples: int = 4096) -> tuple[float, fl
         return np.asarray(np.linalg.norm(end - pts.origins[..., int(idx[0]), :], axis=-1))
 
     if not free:
-        r = float(dist(np.zeros(0)))
-        return r, r
+        r0 = float(dist(np.zeros(0)))
+        return r0, r0
     lo, hi = ranges[free, 0], ranges[free, 1]
-    n = max(3, int(round(samples ** (1.0 / len(free)))))
+    n = max(3, round(samples ** (1.0 / len(free))))
     axes = [np.linspace(a, b, n) for a, b in zip(lo, hi, strict=True)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(free))
     r = dist(grid)
@@ -143,8 +143,14 @@ def reach(arm: Arm) -> Reach:
         elbow = arm.joints[link.joints[1]]
         return elbow.kind == "continuous" or elbow.upper - elbow.lower >= 2 * np.pi
 
-    mmin, mmax = (macro.r_min, macro.r_max) if exact(macro) else distance_range(arm, "macro")
-    umin, umax = (micro.r_min, micro.r_max) if exact(micro) else distance_range(arm, "micro")
+    if macro is not None and exact(macro):
+        mmin, mmax = macro.r_min, macro.r_max
+    else:
+        mmin, mmax = distance_range(arm, "macro")
+    if micro is not None and exact(micro):
+        umin, umax = micro.r_min, micro.r_max
+    else:
+        umin, umax = distance_range(arm, "micro")
     return Reach(mmin, mmax, umin, umax, (exact(macro), exact(micro)))
 
 

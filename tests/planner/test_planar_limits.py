@@ -59,12 +59,12 @@ def test_fitness_is_the_reference_objective_and_legal_exactly_within_limits(arm,
     fit = pe.fitness_function(reg, prev, a1, a2, lam)(g)
     # the same candidates on the arm without limits: closed-form configurations
     free = mmm.load("paper_4dof")
-    q, ic, ok = PlanarEvaluator(free).candidates(p, reg.division_points(g), reg.branches_of(g))
+    q, _ic, ok = PlanarEvaluator(free).candidates(p, reg.division_points(g), reg.branches_of(g))
     legal = ok & _in_limits(arm, np.nan_to_num(q))
     np.testing.assert_array_equal(np.isfinite(fit), legal)
     assert 0 < legal.sum() < len(g)  # the limits bind
     # legal candidates: G = a2 Ie - a1 Ic with the Arm's reference Ic and Ie
-    qc, icc, okc = pe.candidates(p, reg.division_points(g), reg.branches_of(g))
+    qc, _icc, okc = pe.candidates(p, reg.division_points(g), reg.branches_of(g))
     np.testing.assert_array_equal(okc, legal)
     assert _in_limits(arm, qc[okc]).all()
     assert np.all((qc[okc] >= arm.lower - 1e-12) & (qc[okc] <= arm.upper + 1e-12))
