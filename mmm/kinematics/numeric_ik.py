@@ -25,6 +25,7 @@ chain model is exact rigid kinematics of the Pinocchio model (tests compare it w
 from __future__ import annotations
 
 import itertools
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -33,6 +34,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InputError, UnreachableError
 from ..linalg import wrap_angle
+from .ypp_ik import YPPStructure, ypp_solutions, ypp_structure
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -56,6 +58,17 @@ def _indices(arm: Arm, which: str) -> np.ndarray:
     if which not in ("macro", "micro"):
         raise InputError(f"which = {which!r}; valid: ['macro', 'micro']")
     return arm.macro_idx if which == "macro" else arm.micro_idx
+
+
+_STRUCTURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _structure(arm: Arm, which: str) -> YPPStructure | None:
+    """The closed-form structure of a sub-arm (cached per arm), ``None`` without one."""
+    cache = _STRUCTURES.setdefault(arm, {})
+    if which not in cache:
+        cache[which] = ypp_structure(arm, which)
+    return cache[which]
 
 
 def default_seeds(arm: Arm, which: str, per_joint: int | None = None) -> np.ndarray:
@@ -346,11 +359,14 @@ def batch_split_ik(
     branch: ArrayLike,
     q_seed: ArrayLike,
     search: str = "fast",
+    closed_form: bool = True,
 ) -> BatchIK:
-    """Split IK for a batch of (task point, division point, branch) rows, numerically.
+    """Split IK for a batch of (task point, division point, branch) rows.
 
-    ``search="fast"`` (default): each sub-arm is solved from ``q_seed`` and from ``q_seed`` with
-    the sub-arm's joints mirrored (2 seeds per row: for warm starts, e.g. the previous sample of
+    A yaw-pitch-pitch sub-arm (:mod:`mmm.kinematics.ypp_ik`) is solved in closed form: all
+    four solutions, the closest to ``q_seed`` of the requested branch, whatever ``search``.
+    Other sub-arms are solved numerically.  ``search="fast"`` (default): each sub-arm is
+    solved from ``q_seed`` and from ``q_seed`` with the sub-arm's joints mirrored (2 seeds per row: for warm starts, e.g. the previous sample of
     a path); a row whose solutions miss the requested branch is marked not ok.
     ``search="coarse"``: ``q_seed`` plus a 2-per-joint grid (9 seeds for 3 joints: for a first
     sample without a good seed).  ``search="full"``: ``q_seed`` plus
@@ -364,6 +380,7 @@ def batch_split_ik(
         branch: (macro, micro) aspects, +1 or -1, shape (B, 2) (or (2,), broadcast).
         q_seed: seeds and references, shape (nq,) or (B, nq), rad or m.
         search: ``"fast"``, ``"coarse"`` or ``"full"`` (above).
+        closed_form: solve yaw-pitch-pitch sub-arms in closed form (``False``: numerically).
 
     Returns:
         The :class:`BatchIK` of the B rows.
@@ -382,23 +399,37 @@ def batch_split_ik(
     ok = np.ones(B, dtype=bool)
     for s, which, target in ((0, "macro", p_M), (1, "micro", p)):
         idx = _indices(arm, which)
-        if search == "fast":
+        struct = _structure(arm, which) if closed_form else None
+        if struct is not None:  # closed form: all four solutions, whatever the search
+            S = 4
+            Rb, ob = arm.serial_chain.base(q, which)
+            local = np.einsum("bji,bj->bi", Rb, target - ob)
+            qs, found = ypp_solutions(struct, local)
+            sol = np.repeat(q[:, None, :], S, axis=1)
+            sol[:, :, idx] = qs
+            sol = sol.reshape(B * S, arm.n_joints)
+            err = np.where(found.ravel(), 0.0, np.inf)
+        elif search == "fast":
             extra = None
             S = 2
         else:
             extra = default_seeds(arm, which, 2 if search == "coarse" else None)
             S = 1 + len(extra)
-        rows = np.repeat(q[:, None, :], S, axis=1)
-        if extra is None:
-            rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
-        else:
-            rows[:, 1:, idx] = extra[None]
-        rows = rows.reshape(B * S, arm.n_joints)
-        tgt = np.repeat(target, S, axis=0)
-        sol, err = _solve_batch(arm, rows, idx, which, tgt)
+        if struct is None:
+            rows = np.repeat(q[:, None, :], S, axis=1)
+            if extra is None:
+                rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
+            else:
+                rows[:, 1:, idx] = extra[None]
+            rows = rows.reshape(B * S, arm.n_joints)
+            tgt = np.repeat(target, S, axis=0)
+            sol, err = _solve_batch(arm, rows, idx, which, tgt)
         refS = np.repeat(ref, S, axis=0)
         sol, inside = _canonical(arm, sol, idx, refS)
-        br = aspect(arm, sol)[:, s]
+        if struct is not None:
+            br = np.tile(np.array(struct.aspect), B)
+        else:
+            br = aspect(arm, sol)[:, s]
         good = (err < 1e-10) & inside & (br == np.repeat(branch[:, s], S))
         dist = np.where(good, _distance(arm, sol, refS, idx), np.inf).reshape(B, S)
         best = np.argmin(dist, axis=1)

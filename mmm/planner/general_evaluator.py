@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import InputError, InternalError
 from ..kinematics import batch_split_ik
+from ..kinematics.ypp_ik import ypp_structure
 from .objective import Evaluation, Evaluator, Fitness, Previous
 
 if TYPE_CHECKING:
@@ -42,6 +43,11 @@ class GeneralEvaluator(Evaluator):
             arm: any macro-micro arm.
         """
         self.arm = arm
+        #: both sub-arms have a closed-form IK (:mod:`mmm.kinematics.ypp_ik`)
+        self.closed_form = all(ypp_structure(arm, w) is not None for w in ("macro", "micro"))
+
+    #: largest region (2^genome_bits genomes) evaluated whole when the IK is in closed form
+    TABLE_LIMIT = 1 << 16
 
     def previous(self, q_prev: ArrayLike) -> Previous:
         """The :class:`Previous` of a configuration (its checked joint vector).
@@ -185,6 +191,19 @@ class GeneralEvaluator(Evaluator):
         """
         p = region.point
         a2 = a2 if prev is not None else 0.0
+        if self.closed_form and (1 << region.genome_bits) <= self.TABLE_LIMIT:
+            # closed-form IK: every legal genome in one batch, then lookups (same values)
+            table = np.full(1 << region.genome_bits, np.inf)
+            g_all = region.all_genomes()
+            ev = self.evaluate_points(
+                p, region.division_points(g_all), region.branches_of(g_all), prev, a1, a2, lam
+            )
+            table[g_all] = ev.fitness
+
+            def lookup(genomes: np.ndarray) -> np.ndarray:
+                return table[np.asarray(genomes)]
+
+            return lookup
 
         def fitness(genomes: np.ndarray) -> np.ndarray:
             g = np.asarray(genomes)

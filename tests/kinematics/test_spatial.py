@@ -238,9 +238,12 @@ def test_batch_search_modes(arm):
     p_M = np.array([arm.division_point(q) for q in qs])
     branch = rng.choice([-1, 1], (60, 2))  # some of these do not exist
     res = {
-        s: numeric_ik.batch_split_ik(arm, p, p_M, branch, np.zeros(6), search=s)
+        s: numeric_ik.batch_split_ik(arm, p, p_M, branch, np.zeros(6), search=s, closed_form=False)
         for s in ("fast", "coarse", "full")
     }
+    # the closed form (yaw-pitch-pitch sub-arms) finds every row any numeric search finds
+    res["closed"] = numeric_ik.batch_split_ik(arm, p, p_M, branch, np.zeros(6))
+    assert np.all(res["closed"].ok[res["full"].ok])
     for r in res.values():
         ok = r.ok
         assert np.all(r.residual[ok] < 1e-9)
