@@ -367,7 +367,8 @@ def batch_split_ik(
     four solutions, the closest to ``q_seed`` of the requested branch, whatever ``search``.
     Other sub-arms are solved numerically.  ``search="fast"`` (default): each sub-arm is
     solved from ``q_seed`` and from ``q_seed`` with the sub-arm's joints mirrored (2 seeds
-    per row: for warm starts, e.g. the previous sample of a path); a row whose solutions miss the requested branch is marked not ok.
+    per row: for warm starts, e.g. the previous sample of a path); a row whose solutions
+    miss the requested branch is marked not ok.
     ``search="coarse"``: ``q_seed`` plus a 2-per-joint grid (9 seeds for 3 joints: for a first
     sample without a good seed).  ``search="full"``: ``q_seed`` plus
     :func:`default_seeds`, the closest-to-seed solution of the branch, exactly like
