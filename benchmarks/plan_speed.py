@@ -10,12 +10,21 @@ Prints, all measured in the same run:
     with the same previous configuration, as a fraction of the objective's range over the
     region (median, 95th percentile, max), with and without warm start.
 
-Run:  python benchmarks/plan_speed.py [--samples 200]
+and, with ``--robots`` (alone: ``--robots-only``), the figures of real robot descriptions at
+the default settings (``mmm.plan(arm, path)``: the whole-path optimiser), CPU ms per sample:
+  * the paper arm with continuous joints and with limited revolute joints (20-sample circle);
+  * the spatial 3 + 3 arm (urdf/spatial_6dof.urdf) and the UR5 example (``ur5_flexible``) on a
+    30-sample 3-D circle of radius 0.08 m.
+``--robots-samples N`` shortens the paths (the slow "before" code of the README table was
+measured on fewer samples).
+
+Run:  python benchmarks/plan_speed.py [--samples 200] [--robots | --robots-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import time
 from pathlib import Path
@@ -83,10 +92,74 @@ def loop_cost(arm, path, n: int = 400, seed: int = 0) -> float:
     return per
 
 
+def _ur5_example() -> mmm.Arm:
+    """The UR5 example arm (``examples/ur5.py``; the same arm as ``mmm.load("ur5_flexible")``)."""
+    spec = importlib.util.spec_from_file_location("ur5_example", ROOT / "examples" / "ur5.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.ur5_arm()
+
+
+def limited_paper_arm() -> mmm.Arm:
+    """The paper arm with revolute joints limited to +-2.8 rad (joint 1: +-3 rad)."""
+    xml = (ROOT / "urdf" / "paper_4dof.urdf").read_text()
+    for name, lim in (("joint1", 3.0), ("joint2", 2.8), ("joint3", 2.8), ("joint4", 2.8)):
+        a = xml.index(f'<joint name="{name}" type="continuous">')
+        b = xml.index("</joint>", a)
+        seg = xml[a:b].replace('type="continuous"', 'type="revolute"')
+        seg = seg.replace("<limit ", f'<limit lower="{-lim}" upper="{lim}" ')
+        xml = xml[:a] + seg + xml[b:]
+    return mmm.load(xml)
+
+
+def robot_figures(samples: int | None = None) -> dict[str, float]:
+    """CPU ms per sample of ``mmm.plan`` at the default settings on real robot descriptions."""
+    spatial = mmm.load(ROOT / "urdf" / "spatial_6dof.urdf")
+    ur5 = _ur5_example()
+    cases = []
+    n2 = samples or 20
+    circle2 = mmm.paths.circle(center=(0.8, 0.2), start=(1.0, 0.2), samples=n2)
+    cases.append(
+        ("paper arm, continuous joints", mmm.load(ROOT / "urdf" / "paper_4dof.urdf"), circle2)
+    )
+    cases.append(("paper arm, limited revolute joints", limited_paper_arm(), circle2))
+    n3 = samples or 30
+    for name, arm, q0 in (
+        ("spatial 3 + 3 arm", spatial, [0.2, 0.5, -1.0, 0.0, 0.6, -1.2]),
+        ("UR5 example (ur5_flexible)", ur5, [0.3, -1.2, 1.6, 0.0, 0.9, -1.4]),
+    ):
+        c = arm.tip(np.array(q0))
+        path = mmm.paths.circle(
+            center=c, start=c + np.array([0.0, 0.08, 0.0]), samples=n3, normal=[1, 0, 0]
+        )
+        cases.append((name, arm, path))
+    out = {}
+    print(f"\n{'robot (default settings)':40s} {'samples':>7s} {'CPU ms/sample':>14s}  evaluator")
+    for name, arm, path in cases:
+        arm.reach()  # cached per arm, not part of planning
+        c = time.process_time()
+        plan = mmm.plan(arm, path, seed=0, check_limits=False)
+        ms = 1000 * (time.process_time() - c) / len(path)
+        out[name] = ms
+        ev = plan.settings.get("evaluator", "?")
+        print(f"{name:40s} {len(path):7d} {ms:14.1f}  {ev}")
+    ratio = out["paper arm, limited revolute joints"] / out["paper arm, continuous joints"]
+    print(f"limited / continuous: {ratio:.2f}")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--robots", action="store_true", help="also the real-robot figures")
+    ap.add_argument("--robots-only", action="store_true", help="only the real-robot figures")
+    ap.add_argument("--robots-samples", type=int, default=None, help="shorter robot paths")
     args = ap.parse_args()
+    if args.robots_only:
+        print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+        robot_figures(args.robots_samples)
+        return
     arm = mmm.load(ROOT / "urdf" / "paper_4dof.urdf")
     path = mmm.paths.circle(center=(0.6, 0.3), start=(0.6, 0.05), samples=args.samples)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
@@ -142,6 +215,8 @@ def main() -> None:
         "range over the region;\n'settle': median generation at which the final best is "
         f"first reached.  Load average at end {os.getloadavg()[0]:.2f}."
     )
+    if args.robots:
+        robot_figures(args.robots_samples)
 
 
 if __name__ == "__main__":
