@@ -21,8 +21,7 @@ import numpy as np
 
 from . import paths, reproduce
 from ._version import __version__
-from .description.describe import sidecar_file
-from .description.robots import robots
+from .description.robots import robots, sidecar_file
 from .dynamics import natural_frequencies
 from .errors import InputError, InternalError, MissingFileError, MmmError
 from .kinematics import compose, load

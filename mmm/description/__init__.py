@@ -17,6 +17,7 @@ from .annotations import (
 from .compose import MOUNT_JOINT, compose_description
 from .describe import build_description, describe
 from .model import ArmDescription, FlexibleLink, JointInfo
+from .named import compose_named, describe_named
 from .resources import bundled, bundled_names
 from .robots import COMPOSED, RobotEntry, resolve, robots
 from .urdf import LinkInertial, UrdfTree, example_robot_data_dir
@@ -39,7 +40,9 @@ __all__ = [
     "bundled",
     "bundled_names",
     "compose_description",
+    "compose_named",
     "describe",
+    "describe_named",
     "example_robot_data_dir",
     "parse_sidecar",
     "parse_urdf_annotations",

@@ -20,12 +20,11 @@ from ..errors import AnnotationError, InternalError, UrdfError
 from .annotations import Annotations, ArmSpec, parse_sidecar, parse_urdf_annotations
 from .division import resolve_division
 from .model import ArmDescription, FlexibleLink, JointInfo, joint_kind, perp_basis, resolve_flexible
-from .resources import bundled, bundled_names
-from .robots import Composition, resolve
+from .robots import resolve, sidecar_file
 from .urdf import LinkInertial, UrdfTree, check_package_uris, link_inertials, read_source, urdf_tree
 from .values import check_values
 
-__all__ = ["build_description", "compose_named", "describe", "sidecar_file"]
+__all__ = ["build_description", "describe"]
 
 
 def _chain_to(model: pin.Model, joint_id: int) -> list[int]:
@@ -57,7 +56,8 @@ def describe(
 
     Args:
         source: URDF file path, the URDF's XML text, or a robot name
-            (:func:`mmm.description.robots.resolve`: ``"paper_4dof"``, ``"ur5_flexible"``).
+            (:func:`mmm.description.robots.resolve`: ``"paper_4dof"``; compositions such as
+            ``"ur5_flexible"`` go through :func:`mmm.description.named.describe_named`).
         annotations: optional TOML sidecar (a path or a bundled file's name) whose entries
             override the URDF's own ``<mmm:*>`` elements (schema:
             :mod:`mmm.description.annotations`, docs/annotations.md).
@@ -74,7 +74,10 @@ def describe(
     """
     resolved = resolve(source)
     if resolved.composition is not None:
-        return compose_named(resolved.composition, annotations, package_dirs)
+        raise AnnotationError(
+            f"{source!r} names a composition: load it with mmm.load (or "
+            "mmm.description.describe_named), not describe"
+        )
     if resolved.path is not None:
         source = resolved.path
     if resolved.package_dirs:
@@ -100,55 +103,6 @@ def describe(
         raise UrdfError(f"{name}: Pinocchio could not parse the URDF: {exc}") from None
     inertials = link_inertials(root)
     return build_description(model, ann, inertials, xml, path, package_dirs, annotation_text, tree)
-
-
-def sidecar_file(annotations: str | Path) -> str | Path:
-    """A sidecar path, or the bundled sidecar of that name (``"ur5_flexible"``,
-    ``"paper_4dof.toml"``) when no such file exists.
-
-    Args:
-        annotations: a path or a bundled ``.toml`` file's name (with or without suffix).
-
-    Returns:
-        The path to read (``annotations`` itself when it is not a bundled name).
-    """
-    if Path(annotations).is_file() or not isinstance(annotations, str):
-        return annotations
-    name = annotations if annotations.endswith(".toml") else annotations + ".toml"
-    return bundled(name) if name in bundled_names() else annotations
-
-
-def compose_named(
-    comp: Composition,
-    annotations: str | Path | None = None,
-    package_dirs: Sequence[str | Path] | None = None,
-) -> ArmDescription:
-    """The description of a named composition (:data:`mmm.description.robots.COMPOSED`).
-
-    Args:
-        comp: the composition.
-        annotations: a sidecar that overrides the composition's own (path or bundled name).
-        package_dirs: extra mesh folders.
-
-    Returns:
-        The composed :class:`~mmm.description.model.ArmDescription`.
-    """
-    from .compose import compose_description  # compose builds on this module
-
-    ann = parse_sidecar(bundled(comp.annotations)) if comp.annotations else None
-    if annotations is not None:
-        side = parse_sidecar(sidecar_file(annotations))
-        ann = side if ann is None else ann.merged(side)
-    return compose_description(
-        comp.macro,
-        comp.micro,
-        comp.mount_frame,
-        ann,
-        placement=pin.SE3(pin.rpy.rpyToMatrix(*comp.placement_rpy), np.zeros(3)),
-        replace=comp.replace,
-        package_dirs=package_dirs,
-        name=comp.model_name,
-    )
 
 
 def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str], first_micro: str) -> None:

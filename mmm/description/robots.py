@@ -176,3 +176,19 @@ def resolve(source: str | Path) -> Resolved:
         f"{source!r} is neither a file nor a robot name; bundled: "
         f"{[*_bundled_arms(), *COMPOSED]} (mmm list --all shows every name)"
     )
+
+
+def sidecar_file(annotations: str | Path) -> str | Path:
+    """A sidecar path, or the bundled sidecar of that name (``"ur5_flexible"``,
+    ``"paper_4dof.toml"``) when no such file exists.
+
+    Args:
+        annotations: a path or a bundled ``.toml`` file's name (with or without suffix).
+
+    Returns:
+        The path to read (``annotations`` itself when it is not a bundled name).
+    """
+    if Path(annotations).is_file() or not isinstance(annotations, str):
+        return annotations
+    name = annotations if annotations.endswith(".toml") else annotations + ".toml"
+    return bundled(name) if name in bundled_names() else annotations

@@ -7,7 +7,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..description import Annotations, compose_description, describe
+from ..description import Annotations, compose_description
+from ..description.named import describe_named
 from .arm import Arm
 
 __all__ = ["compose", "load"]
@@ -18,12 +19,15 @@ def load(
     annotations: str | Path | None = None,
     package_dirs: Sequence[str | Path] | None = None,
 ) -> Arm:
-    """Load a macro-micro arm from a URDF path (or XML string) with mmm annotations.
+    """Load a macro-micro arm from a URDF path (or XML string, or robot name) with mmm
+    annotations.
 
     Args:
-        source: URDF file path, or the URDF's XML text.
-        annotations: optional TOML sidecar whose entries override the URDF's own ``<mmm:*>``
-            elements (docs/annotations.md).
+        source: URDF file path, the URDF's XML text, or a robot name (``mmm list``: a bundled
+            arm such as ``"paper_4dof"`` or a named composition such as ``"ur5_flexible"``;
+            an existing file wins over a name).
+        annotations: optional TOML sidecar (a path, or a bundled sidecar's name) whose entries
+            override the URDF's own ``<mmm:*>`` elements (docs/annotations.md).
         package_dirs: folders where ``package://`` mesh paths resolve (only needed for
             visualisation).
 
@@ -35,7 +39,7 @@ def load(
         UrdfError: the URDF cannot be parsed or is not a serial macro-micro arm.
         AnnotationError: malformed or inconsistent annotations.
     """
-    return Arm(describe(source, annotations=annotations, package_dirs=package_dirs))
+    return Arm(describe_named(source, annotations=annotations, package_dirs=package_dirs))
 
 
 def compose(
@@ -53,7 +57,9 @@ def compose(
     """Mount the micro arm of ``micro_urdf`` on the macro arm of ``macro_urdf``.
 
     Args:
-        macro_urdf, micro_urdf: URDF paths or XML strings.
+        macro_urdf, micro_urdf: URDF paths, XML strings or robot names (a bundled arm, or an
+            example-robot-data robot such as ``"ur5"``, whose mesh folder is then added to
+            ``package_dirs``).
         mount_frame: a link (or joint: its child link) of the macro on which the micro's root
             link is placed; with ``replace=True`` a macro joint that is removed with everything
             outboard of it, the micro's root taking its place.

@@ -15,7 +15,7 @@ of :mod:`mmm.kinematics.numeric_ik`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -115,10 +115,6 @@ def ypp_structure(arm: Arm, which: str) -> YPPStructure | None:
 def _calibrated(arm: Arm, s: YPPStructure, idx: np.ndarray) -> YPPStructure | None:
     """``s`` with the constant sign of its aspect pattern, from the numeric aspect at a generic
     configuration (``None`` if the pattern does not hold there: not this structure)."""
-    from dataclasses import replace
-
-    from .numeric_ik import aspect
-
     ch = arm.serial_chain
     q = np.zeros(arm.n_joints)
     q[idx] = [0.3, 0.7, 1.1]
@@ -128,7 +124,8 @@ def _calibrated(arm: Arm, s: YPPStructure, idx: np.ndarray) -> YPPStructure | No
     qs, ok = ypp_solutions(s, (R.T @ (end - o))[None])
     rows = np.repeat(q[None], 4, axis=0)
     rows[:, idx] = qs[0]
-    got = aspect(arm, rows)[:, 0 if s.which == "macro" else 1]
+    det = np.linalg.det(ch.sub_jacobian(ch.points(rows), s.which))
+    got = np.where(det < 0, -1, 1)  # numeric_ik.aspect
     pattern = np.array([1, -1, -1, 1])
     if not ok.all() or not (np.all(got == pattern) or np.all(got == -pattern)):
         return None
