@@ -24,6 +24,27 @@ __all__ = ["compensability_from_jacobians"]
 RANK_TOLERANCE = 1e-10
 
 
+def _rank_and_inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rank test and inverse of 3x3 matrices (..., 3, 3) without a LAPACK call per matrix.
+
+    ``sigma_min / sigma_max >= |det| / sigma_max^3 >= |det| / ||J||_F^3``, so rows with
+    ``|det| > RANK_TOLERANCE ||J||_F^3`` pass the test of the SVD for sure; the others (near
+    singular) get the SVD.  The inverse is the adjugate over the determinant (zero where the
+    test fails).
+    """
+    r0, r1, r2 = J[..., 0, :], J[..., 1, :], J[..., 2, :]
+    c0, c1, c2 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
+    det = np.sum(r0 * c0, axis=-1)
+    fro = np.sqrt(np.sum(J * J, axis=(-2, -1)))
+    ok = np.abs(det) > RANK_TOLERANCE * fro**3
+    unsure = ~ok & (fro > 0)
+    if unsure.any():
+        s = np.linalg.svd(J[unsure], compute_uv=False)
+        ok[unsure] = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
+    inv = np.stack([c0, c1, c2], axis=-1) / np.where(ok, det, 1.0)[..., None, None]
+    return ok, np.where(ok[..., None, None], inv, 0.0)
+
+
 def compensability_from_jacobians(
     J_micro: ArrayLike,
     J_deflection: ArrayLike,
@@ -48,15 +69,19 @@ def compensability_from_jacobians(
     Jm = np.asarray(J_micro, dtype=float)
     Jdef = np.asarray(J_deflection, dtype=float)
     d, m = Jm.shape[-2], Jm.shape[-1]
-    s = np.linalg.svd(Jm, compute_uv=False)
-    ok = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
-    if s.shape[-1] < d:
-        ok = np.zeros(Jm.shape[:-2], dtype=bool)
-    if m == d:
-        safe = np.where(ok[..., None, None], Jm, np.eye(d))
-        Jd = -np.linalg.solve(safe, Jdef)
+    if m == d == 3:
+        ok, inv = _rank_and_inverse_3x3(Jm)
+        Jd = -(inv @ Jdef)
     else:
-        Jd = -np.linalg.pinv(Jm) @ Jdef
+        s = np.linalg.svd(Jm, compute_uv=False)
+        ok = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
+        if s.shape[-1] < d:
+            ok = np.zeros(Jm.shape[:-2], dtype=bool)
+        if m == d:
+            safe = np.where(ok[..., None, None], Jm, np.eye(d))
+            Jd = -np.linalg.solve(safe, Jdef)
+        else:
+            Jd = -np.linalg.pinv(Jm) @ Jdef
     Jt = (
         Jd
         * np.asarray(deflection_scale, dtype=float)

@@ -352,14 +352,22 @@ class SerialChain:
             Shape (..., task_dim, n_deflection): eps columns (m/m) then alpha columns (m/rad),
             conventions of docs/design.md, "Deflection coordinates".
         """
+        return self._tip_and_deflection_jacobians(q)[1]
+
+    def _tip_and_deflection_jacobians(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`tip_jacobian`, :meth:`deflection_jacobian`) from one walk of the chain."""
         arm = self.arm
         q = np.asarray(q, dtype=float)
         batch = q.shape[:-1]
         rots: list[np.ndarray] = []
         R = np.broadcast_to(np.eye(3), (*batch, 3, 3))
         o = np.zeros((*batch, 3))
-        org, _, R, o = self._walk(q, 0, self.n_joints, R, o, rotations=rots)
+        org, axes, R, o = self._walk(q, 0, self.n_joints, R, o, rotations=rots)
         tip = o + R @ self.tip_offset
+        tcols = np.cross(axes, tip[..., None, :] - org)
+        if self.prismatic.any():
+            tcols = np.where(self.prismatic[:, None], axes, tcols)
+        Jtip = np.swapaxes(tcols, -1, -2)
         nf, k = len(arm.flexible), arm.planes_per_link
         cols = np.empty((*batch, 3, 2 * nf * k))
         for i, f in enumerate(arm.flexible):
@@ -372,7 +380,10 @@ class SerialChain:
                 cols[..., c] = RB[..., :, 1 + plane]
                 axis = RB[..., :, 2] if plane == 0 else -RB[..., :, 1]
                 cols[..., nf * k + c] = np.cross(axis, r)
-        return np.swapaxes(self.plane, 0, 1) @ cols if self.plane is not None else cols
+        if self.plane is not None:
+            Pt = np.swapaxes(self.plane, 0, 1)
+            return Pt @ Jtip, Pt @ cols
+        return Jtip, cols
 
     def compensability(self, q: ArrayLike) -> np.ndarray:
         """Batched :meth:`mmm.Arm.compensability` (eq. 32) for ``q`` (..., n_joints); 0 where
@@ -388,7 +399,7 @@ class SerialChain:
         q = np.asarray(q, dtype=float)
         if not arm.flexible:
             return np.full(q.shape[:-1], np.inf)
-        Jm = self.tip_jacobian(q)[..., arm.micro_idx]
+        Jtip, Jdef = self._tip_and_deflection_jacobians(q)
         return compensability_from_jacobians(
-            Jm, self.deflection_jacobian(q), arm.costs[arm.micro_idx], arm.deflection_scale()
+            Jtip[..., arm.micro_idx], Jdef, arm.costs[arm.micro_idx], arm.deflection_scale()
         )

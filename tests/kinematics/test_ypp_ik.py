@@ -95,3 +95,25 @@ def test_region_table_equals_direct_evaluation(arm):
     ).fitness
     np.testing.assert_array_equal(table(g), direct)
     assert np.isfinite(direct).any()
+
+
+def test_square_3x3_compensability_equals_the_svd_and_solve_path():
+    """The adjugate inverse with a determinant rank test (3x3 micro) against SVD + solve."""
+    from mmm.kinematics.compensability import RANK_TOLERANCE, compensability_from_jacobians
+
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(2000, 3, 3))
+    D = rng.normal(size=(2000, 3, 8))
+    J[:5, 2] = 2 * J[:5, 0]  # exactly singular
+    J[5:10, 2] = 2 * J[5:10, 0] + 1e-9 * rng.normal(size=(5, 3))  # near singular
+    costs, scale = rng.uniform(0.5, 2.0, 3), rng.uniform(0.5, 2.0, 8)
+    got = compensability_from_jacobians(J, D, costs, scale)
+    s = np.linalg.svd(J, compute_uv=False)
+    ok = s[:, -1] > RANK_TOLERANCE * s[:, 0]
+    Jd = -np.linalg.solve(np.where(ok[:, None, None], J, np.eye(3)), D)
+    Jt = Jd * scale / costs[:, None]
+    ref = np.where(ok, 1.0 / np.linalg.eigvalsh(Jt @ np.swapaxes(Jt, -1, -2))[:, -1], 0.0)
+    np.testing.assert_array_equal(got == 0, ref == 0)
+    assert np.all(got[:5] == 0)
+    np.testing.assert_allclose(got[10:], ref[10:], rtol=1e-10)
+    np.testing.assert_allclose(got[:10], ref[:10], rtol=1e-5)  # condition number ~1e9
