@@ -93,6 +93,12 @@ class BatchKinematics(Protocol):
         ...
 
 
+def _mv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R @ v`` for stacked 3x3 ``R`` (..., 3, 3) and one 3-vector ``v`` (elementwise: about
+    3x faster than numpy's stacked matmul)."""
+    return R[..., 0] * v[0] + R[..., 1] * v[1] + R[..., 2] * v[2]
+
+
 def _skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
@@ -170,13 +176,13 @@ class SerialChain:
         collects each joint's world rotation)."""
         origins, axes = [], []
         for k in range(k0, k1):
-            o = o + R @ self.p0[k]
+            o = o + _mv(R, self.p0[k])
             if self.prismatic[k]:
                 R = R @ self.R0[k]
-                a = R @ self.axis[k]
+                a = _mv(R, self.axis[k])
                 o = o + a * q[..., k, None]
             else:
-                a = R @ self.R0axis[k]
+                a = _mv(R, self.R0axis[k])
                 qk = q[..., k, None, None]
                 R = R @ (self.R0[k] + np.sin(qk) * self.R0K[k] + (1.0 - np.cos(qk)) * self.R0K2[k])
             origins.append(o)
