@@ -208,6 +208,9 @@ def _canonical(
             continue
         lo, hi = arm.lower[k], arm.upper[k]
         base = ref[..., k] + wrap_angle(q[..., k] - ref[..., k])
+        if not (np.isfinite(lo) or np.isfinite(hi)):  # unbounded: the turn nearest ref
+            q[..., k] = base
+            continue
         best = np.full(base.shape, np.nan)
         for shift in (0.0, 2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi):
             cand = base + shift

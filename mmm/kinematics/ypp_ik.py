@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..linalg import wrap_angle
+
 if TYPE_CHECKING:
     from .arm import Arm
 
@@ -173,5 +175,5 @@ def ypp_solutions(s: YPPStructure, target: np.ndarray) -> tuple[np.ndarray, np.n
                 qs[:, k, 1] = s.s2 * th2
                 qs[:, k, 2] = s.s3 * (th23 - th2)
                 ok[:, k] = ok_sh & ok_el
-    qs = np.angle(np.exp(1j * qs))
+    qs = wrap_angle(qs)
     return qs, ok & np.isfinite(qs).all(axis=-1)
