@@ -17,10 +17,13 @@ from .annotations import (
 from .compose import MOUNT_JOINT, compose_description
 from .describe import build_description, describe
 from .model import ArmDescription, FlexibleLink, JointInfo
+from .named import compose_named, describe_named
 from .resources import bundled, bundled_names
+from .robots import COMPOSED, RobotEntry, resolve, robots
 from .urdf import LinkInertial, UrdfTree, example_robot_data_dir
 
 __all__ = [
+    "COMPOSED",
     "MOUNT_JOINT",
     "NAMESPACE",
     "Annotations",
@@ -31,13 +34,18 @@ __all__ = [
     "JointInfo",
     "JointSpec",
     "LinkInertial",
+    "RobotEntry",
     "UrdfTree",
     "build_description",
     "bundled",
     "bundled_names",
     "compose_description",
+    "compose_named",
     "describe",
+    "describe_named",
     "example_robot_data_dir",
     "parse_sidecar",
     "parse_urdf_annotations",
+    "resolve",
+    "robots",
 ]
