@@ -171,7 +171,7 @@ CLI: list[tuple[str, Callable[[dict[str, Any]], list[str]], list[str]]] = [
     # URDF files
     ("binary-urdf", lambda f: ["info", f["binary_urdf"]], ["not UTF-8", "binary.urdf"]),
     ("latin1-urdf", lambda f: ["info", f["latin1_urdf"]], ["not UTF-8", "latin1.urdf"]),
-    ("mass-heavy", lambda f: ["info", f["heavy"]], ["link1", "mass", "heavy", "not a number"]),
+    ("mass-heavy", lambda f: ["info", f["heavy"]], ["link1", "mass", "heavy", "not numeric"]),
     ("izz-nan", lambda f: ["info", f["nan_izz"]], ["link1", "izz", "finite"]),
     ("mass-negative", lambda f: ["info", f["neg_mass"]], ["link1", "mass", ">= 0"]),
     ("html-as-urdf", lambda f: ["info", f["html"]], ["page.urdf", "robot"]),

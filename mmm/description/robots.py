@@ -160,8 +160,8 @@ def resolve(source: str | Path) -> Resolved:
     if isinstance(source, str) and source.lstrip().startswith("<"):
         return Resolved(None)
     path = Path(source)
-    if path.is_file() or not isinstance(source, str):
-        return Resolved(path)
+    if path.is_file() or path.is_dir() or not isinstance(source, str):
+        return Resolved(path)  # (a directory: describe says so)
     name = source[: -len(".urdf")] if source.endswith(".urdf") else source
     if name in _bundled_arms():
         return Resolved(bundled(name + ".urdf"))

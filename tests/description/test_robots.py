@@ -121,4 +121,6 @@ def test_cli_list_info_compose_and_plan_by_name(tmp_path, capsys):
     assert main(argv) == 0
     settings = mmm.Plan.load(plan).settings
     assert (settings["population"], settings["generations"], settings["bits"]) == (12, 5, 5)
-    assert main([*argv[:-3], "--population", "0", "--out", str(plan), "-q"]) == 2
+    with pytest.raises(SystemExit) as exc:  # argparse refuses it: one line, exit 2
+        main([*argv[:-3], "--population", "0", "--out", str(plan), "-q"])
+    assert exc.value.code == 2
