@@ -133,7 +133,7 @@ def test_ur5_table_matches_its_run(readme):
     s = json.loads((ROOT / "docs" / "img" / "ur5" / "summary.json").read_text())
     e = s["tip_error"]
     rows = {
-        "compensation (paper scheme)": e["full"],
+        "compensation (endpoint law, the default)": e["full"],
         "no compensation": e["none"],
         "compensation + Fig. 5 sinusoid (5 mm / 5 mrad, 3 Hz)": e["full+sinusoid"],
         "no compensation + Fig. 5 sinusoid": e["none+sinusoid"],
