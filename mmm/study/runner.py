@@ -98,7 +98,12 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any, str, 
             "mmm sweep needs dask.distributed: pip install 'dask[distributed]' pyarrow"
         ) from None
     if scheduler is None or scheduler == "local":
+        import dask
+
         n = workers or os.cpu_count() or 1
+        # the workers' statistical profiler samples every thread's stack every 10 ms: about
+        # 10 % of a CPU-bound task here, for a dashboard nobody looks at
+        dask.config.set({"distributed.worker.profile.enabled": False})
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
