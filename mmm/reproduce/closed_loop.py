@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import paths
-from ..errors import SingularityWarning
+from ..errors import CompensationWarning, SingularityWarning
 from ..files import save_figure
 from ..planner import plan as make_plan
 from ..simulation import simulate
@@ -104,6 +104,9 @@ def run(
     for strategy in STRATEGIES:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SingularityWarning)
+            if strategy == "tip":
+                # expected for the folded baseline: its settings record what it cancelled
+                warnings.simplefilter("ignore", CompensationWarning)
             sims[strategy] = simulate(arm, plan, strategy=strategy, seed=seed)
         sims[strategy].save(out / f"sim_{strategy}.npz")
         if step is not None:
