@@ -582,7 +582,9 @@ def random_circles(
         time_law: the circles' time law (:data:`TIME_LAWS`).
 
     Returns:
-        ``count`` circles (:func:`circle`), each reachable (:func:`check_reachable` passes).
+        ``count`` circles (:func:`circle`), each reachable by distance
+        (:func:`check_reachable` passes); joint limits can still exclude points of a circle
+        (then :func:`mmm.plan` raises :class:`~mmm.errors.UnreachableError` naming the sample).
 
     Raises:
         PathError: the workspace has no room for a circle of that radius.

@@ -209,9 +209,11 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
         branch: macro IK branch, +1 or -1.
 
     Returns:
-        ``(q, branches)``: joint angles (N, nq) rad and IK branches (N, 2) ``(branch, 1)``.
+        ``(q, branches)``: joint angles (N, nq) rad and IK branches (N, 2) (macro, micro).
 
     Raises:
+        UnreachableError: a sample's division point has no inverse kinematics within the
+            joint limits (with either macro branch).
         InternalError: a sample leaves the tip more than 1e-6 m off the path.
     """
     g = arm.reach_geometry
@@ -220,19 +222,30 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
     branches = np.tile([branch, 1], (len(path), 1))
     prev = None
 
-    def closest(p, pM):
-        """The split IK of both micro branches nearest (eq. 33 metric) to the previous sample."""
-        best, best_b, best_d = None, 1, np.inf
-        for b in (1, -1):
-            try:
-                sol = arm.ik(p, pM, branch=(branch, b), q_seed=prev)
-            except UnreachableError:
-                continue
-            d = 0.0 if prev is None else float(np.sum(arm.joint_difference(sol.q, prev) ** 2))
-            if d < best_d:
-                best, best_b, best_d = sol.q, b, d
+    def closest(p, pM, i):
+        """The split IK of both micro branches nearest (eq. 33 metric) to the previous sample
+        (the other macro branch only where ``branch`` has no solution within the limits)."""
+        best, best_b, best_d = None, (branch, 1), np.inf
+        for mb in (branch, -branch):
+            for b in (1, -1):
+                try:
+                    sol = arm.ik(p, pM, branch=(mb, b), q_seed=prev)
+                except UnreachableError:
+                    continue
+                d = 0.0 if prev is None else float(np.sum(arm.joint_difference(sol.q, prev) ** 2))
+                if d < best_d:
+                    best, best_b, best_d = sol.q, (mb, b), d
+            if best is not None:
+                break
         if best is None:
-            raise InternalError(f"tip-division baseline: no micro branch reaches {p.tolist()}")
+            raise UnreachableError(
+                f"path sample {i} (of {len(path)}) at {np.round(p, 4).tolist()} m: the 'tip' "
+                f"baseline's division point {np.round(pM, 4).tolist()} m (on the task point, or "
+                "as near as the micro and macro allow) has no inverse kinematics within the "
+                "joint limits; this baseline cannot follow this path",
+                point=p,
+                index=i,
+            )
         return best, best_b
 
     for i, p in enumerate(path.points):
@@ -254,12 +267,12 @@ def tip_division(arm: Arm, path: Path, branch: int = 1) -> tuple[np.ndarray, np.
             # folded micro: its first joint as it would be when the micro starts to unfold
             # outwards (continuous with the samples beyond the macro's reach), the second joint
             # folded exactly
-            qi, b = closest(p - 1e-4 * u, pM)
+            qi, b = closest(p - 1e-4 * u, pM, i)
             k2 = micro.joints[1]
             qi[k2] = float(wrap_angle(micro.s2 * (np.pi - micro.beta0)))
         else:
-            qi, b = closest(p, pM)
-        branches[i, 1] = b
+            qi, b = closest(p, pM, i)
+        branches[i] = b
         res = float(np.linalg.norm(arm.tip(qi) - p))
         if res > 1e-6:
             raise InternalError(

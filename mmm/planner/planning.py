@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InputError, InternalError
+from ..errors import InputError, InternalError, UnreachableError
 from ..linalg import checked_real
 from ..paths import AT_REST, Path, check_reachable
 from .baseline import fixed_micro, fixed_micro_search, tip_division
@@ -209,6 +209,15 @@ def plan(
                 warm=warm,
             )
         point = step.point
+        if not np.isfinite(step.fitness):
+            raise UnreachableError(
+                f"path sample {i} (of {N}) at {np.round(p, 4).tolist()} m: the search found "
+                "no feasible division point in its region (inverse kinematics within the joint "
+                "limits): the point is within the arm's reach by distance but not, it seems, by "
+                "its joint limits; move the path away from there or widen the limits",
+                point=p,
+                index=i,
+            )
         if refine:  # off-grid: continuous refinement of the division point, same branch
             point = refine_point(ev, region, point, step.branch, prev, w1, w2, lam).point
         pM[i], branches[i] = point, step.branch

@@ -533,6 +533,15 @@ def _candidate_dp(
         brs = region.branches_of(genomes).reshape(-1, 2)
         q, ic, ok = ev.candidates(p, pts, brs, None if prev is None else prev.q)
         best = int(np.flatnonzero(genomes == res.genome)[0])
+        if not ok.any():
+            raise UnreachableError(
+                f"path sample {k} (of {N}) at {np.round(p, 4).tolist()} m: the search found "
+                "no feasible division point in its region (inverse kinematics within the joint "
+                "limits): the point is within the arm's reach by distance but not, it seems, by "
+                "its joint limits; move the path away from there or widen the limits",
+                point=p,
+                index=k,
+            )
         if not ok[best]:
             raise InternalError(f"sample {k}: the GA's best candidate is infeasible")
         greedy_total += res.fitness

@@ -66,3 +66,25 @@ def test_plan_a_3d_circle(arm):
     np.testing.assert_allclose(
         plan.compensability, arm.serial_chain.compensability(plan.q), rtol=1e-9
     )
+
+
+@pytest.mark.parametrize("optimizer", ["path", "grid"])
+def test_a_point_reachable_by_distance_but_not_by_the_limits_is_a_user_error(optimizer):
+    """spatial_6dof, random circle 1 of seed 0 (radius 0.05-0.12 m): sample 8 lies within the
+    reach shell, but no division point of its region is feasible within the joint limits."""
+    arm = mmm.load("spatial_6dof")
+    path = mmm.paths.random_circles(arm, 3, 0, radius=(0.05, 0.12), samples=40, duration=3.0)[1]
+    with pytest.raises(mmm.UnreachableError, match="path sample 8 .*joint limits") as e:
+        mmm.plan(arm, path, seed=0, optimizer=optimizer)
+    assert e.value.index == 8
+    np.testing.assert_array_equal(e.value.point, path.points[8])
+
+
+def test_a_tip_baseline_the_limits_forbid_is_a_user_error():
+    """spatial_6dof, random circle 2 of seed 0: the full plan exists, but the 'tip' baseline's
+    division point (5 % short of the macro's reach) has no IK within the joint limits."""
+    arm = mmm.load("spatial_6dof")
+    path = mmm.paths.random_circles(arm, 3, 0, radius=(0.05, 0.12), samples=40, duration=3.0)[2]
+    with pytest.raises(mmm.UnreachableError, match="'tip' baseline") as e:
+        mmm.plan_baseline(arm, path, "tip")
+    assert e.value.index == 0
