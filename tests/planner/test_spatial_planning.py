@@ -74,7 +74,7 @@ def test_a_point_reachable_by_distance_but_not_by_the_limits_is_a_user_error(opt
     reach shell, but no division point of its region is feasible within the joint limits."""
     arm = mmm.load("spatial_6dof")
     path = mmm.paths.random_circles(arm, 3, 0, radius=(0.05, 0.12), samples=40, duration=3.0)[1]
-    with pytest.raises(mmm.UnreachableError, match="path sample 8 .*joint limits") as e:
+    with pytest.raises(mmm.UnreachableError, match=r"path sample 8 .*joint limits") as e:
         mmm.plan(arm, path, seed=0, optimizer=optimizer)
     assert e.value.index == 8
     np.testing.assert_array_equal(e.value.point, path.points[8])
