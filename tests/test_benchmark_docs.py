@@ -1,0 +1,70 @@
+"""README's speed figures are those of the committed benchmark outputs (benchmarks/results/).
+
+The benchmarks print figures (no pass/fail); their outputs from the run quoted in README are
+committed, and this test fails when README's Speed table or the sweep paragraph disagrees
+with them.  To refresh: rerun the benchmark, save its output there, update README.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+README = (ROOT / "README.md").read_text()
+
+
+def _speed_table() -> str:
+    block = README.split("## Speed", 1)[1]
+    return block.split("\n\n", 2)[1]
+
+
+def _find(pattern: str, text: str) -> re.Match[str]:
+    m = re.search(pattern, text)
+    assert m, f"pattern {pattern!r} not found"
+    return m
+
+
+def test_plan_speed_row():
+    out = (RESULTS / "plan_speed.txt").read_text()
+    table = _speed_table()
+    whole = _find(r"default whole-path plan .*?: ([\d.]+) s wall, ([\d.]+) s CPU", out)
+    totals = _find(r"sum_k \(a2 Ie - a1 Ic\): ([-\d.]+), the GA's ([-\d.]+)", out)
+    assert (
+        f"| {whole.group(1)} s (wall = CPU); total objective {totals.group(1)} against the "
+        f"paper's GA's {totals.group(2)}" in table
+    )
+    ga = _find(r"GA default \(pop 48, 4 islands\)\s+([\d.]+)\s+([\d.]+)\s+\d+\s+[\d,]+\s+([\d.]+)"
+               r"\s+([\d.]+)", out)  # fmt: skip
+    assert f"| {ga.group(1)} s; {float(ga.group(3)):.0f}x a per-candidate" in table
+    assert f"{float(ga.group(4)):.1f}x less CPU than the exhaustive grid" in table
+    assert "load average 0.70 at start" in out and "idle" in README.split("## Speed", 1)[1][:200]
+
+
+def test_sim_speed_rows():
+    out = (RESULTS / "sim_speed.txt").read_text()
+    table = _speed_table()
+    ext = _find(r"n_segments= 8 rk4-extrapolated:\s+([\d.]+)x real time .*?([\d.]+)x per CPU", out)
+    rk4 = _find(r"n_segments= 8 rk4 \s*:\s+([\d.]+)x real time", out)
+    assert f"{ext.group(1)}x real time ({ext.group(2)}x per CPU second)" in table
+    assert f"{rk4.group(1)}x with exact RK4" in table
+    levels = [
+        _find(rf"{name}\s+\(n_segments=\s*\d+.*?:\s+([\d.]+)x real time \(wall\),\s+([\d.]+)x", out)
+        for name in ("fast", "default", "fine")
+    ]
+    walls = ", ".join(f"{m.group(1)}x" for m in levels)
+    cpus = ", ".join(f"{m.group(2)}x" for m in levels)
+    assert f"{walls} real time ({cpus} per CPU second)" in table
+
+
+def test_sweep_speed_paragraph():
+    small = (RESULTS / "sweep_speed_24.txt").read_text()
+    large = (RESULTS / "sweep_speed_100.txt").read_text()
+    for out, n in ((small, 24), (large, 100)):
+        m = _find(r"speed-up ([\d.]+)x; same table: True", out)
+        assert f"{float(m.group(1)):.1f}x" in README, (n, m.group(1))
+    docs = (ROOT / "docs" / "sweep.md").read_text()
+    s = _find(r"serial:\s+([\d.]+) s wall", small)
+    c = _find(r"local cluster, 2 workers:\s+([\d.]+) s wall", small)
+    assert f"24 circles, serial {s.group(1)} s" in docs and f"local cluster {c.group(1)} s" in docs
