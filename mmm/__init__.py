@@ -4,7 +4,7 @@ Load an annotated URDF (:func:`load`), compensate measured deflections with the 
 (:meth:`Arm.compensate`), measure compensability (:meth:`Arm.compensability`, eq. 32), plan a
 path by task space division (:func:`plan`, eqs. 14-34), run it through the flexible dynamics
 (:func:`simulate`) and look at it in the browser (:func:`view`).  The layers, bottom up:
-description -> kinematics -> {planner, dynamics} -> simulation -> viewer -> {reproduce, cli};
+description -> kinematics -> {planner, dynamics} -> simulation -> viewer -> {reproduce, study} -> cli;
 see README's "Architecture" section.  Library messages go to the ``mmm`` logger (at level info:
 no output unless the application configures logging; the ``mmm`` command does, ``--verbose``).
 """
