@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 from hypothesis import settings
 
-import mmm
+if TYPE_CHECKING:  # imported in the fixtures: tests that parse the sources need no dependency
+    import mmm
 
 # Property tests explore deterministically: the same examples on every run and machine.
 settings.register_profile("mmm", derandomize=True, deadline=None)
@@ -19,6 +21,8 @@ PAPER_URDF = ROOT / "urdf" / "paper_4dof.urdf"
 
 @pytest.fixture(scope="session")
 def paper_arm() -> mmm.Arm:
+    import mmm
+
     return mmm.load(PAPER_URDF)
 
 

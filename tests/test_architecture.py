@@ -1,6 +1,7 @@
 """The package layout stays as README's "Architecture" section draws it.
 
-Every module's imports are parsed with ``ast`` (nothing is imported): no import cycle between
+Every module's imports are parsed with ``ast`` (nothing of mmm is imported, so these tests run
+without its dependencies; ``mmm/errors.py`` is loaded on its own): no import cycle between
 modules, no import against the layer order, exception classes only in ``mmm/errors.py``, and
 ``__init__.py`` files that only re-export.
 """
@@ -8,6 +9,7 @@ modules, no import against the layer order, exception classes only in ``mmm/erro
 from __future__ import annotations
 
 import ast
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -175,8 +177,16 @@ def test_exceptions_live_in_errors_py():
     assert not bad, f"define these in mmm/errors.py: {bad}"
 
 
+def _errors_module():
+    """``mmm/errors.py`` loaded on its own (standard library only), not through ``mmm``."""
+    spec = importlib.util.spec_from_file_location("_mmm_errors", PACKAGE / "errors.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_every_exception_is_an_mmm_error_or_a_warning():
-    import mmm.errors as errors
+    errors = _errors_module()
 
     for name in errors.__all__:
         obj = getattr(errors, name)
