@@ -35,6 +35,7 @@ from ..description.model import ArmDescription, FlexibleLink, JointInfo
 from ..errors import ArmMismatchError, InputError, InternalError, SingularityWarning
 from ..linalg import checked_array, damped_pinv, wrap_angle
 from .compensability import compensability_from_jacobians
+from .configuration import configuration_map
 from .fingerprint import fingerprint
 from .planar import PlanarChain
 from .reach import Reach, ReachGeometry, Workspace, reach, reach_geometry, workspace
@@ -878,19 +879,9 @@ class Arm:
 
     @cached_property
     def _fast_to_pin(self) -> Callable[[np.ndarray], np.ndarray]:
-        """Unchecked :meth:`to_pin` in few numpy calls: ``q0 + P [cos q; sin q; q]``."""
-        n = self.n_joints
-        q0 = self._q_neutral_pin.copy()
-        P = np.zeros((self.model.nq, 3 * n))
-        for i, jt in enumerate(self.joints):
-            if jt.kind == "continuous":
-                q0[jt.idx_q : jt.idx_q + 2] = 0.0
-                P[jt.idx_q, i] = 1.0
-                P[jt.idx_q + 1, n + i] = 1.0
-            else:
-                q0[jt.idx_q] = 0.0
-                P[jt.idx_q, 2 * n + i] = 1.0
-        return lambda q: q0 + P.dot(np.concatenate((np.cos(q), np.sin(q), q)))
+        """Unchecked :meth:`to_pin` in few numpy calls
+        (:func:`~mmm.kinematics.configuration.configuration_map`)."""
+        return configuration_map(self.joints, self.model)
 
     def _deflected_tip(self, q: ArrayLike, delta: np.ndarray) -> np.ndarray:
         self._deflected_forward(q, delta)

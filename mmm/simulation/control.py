@@ -35,6 +35,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..dynamics import rotor_inertias
+from ..kinematics.configuration import configuration_map
 
 if TYPE_CHECKING:
     from ..dynamics import PlanarMeasure
@@ -165,25 +166,7 @@ def rigid_configuration(arm: Arm, rigid: pin.Model) -> Callable[[np.ndarray], np
         A function of the joint angles ``q`` (n_joints,) rad giving the Pinocchio
         configuration (rigid.nq,).
     """
-    n = arm.n_joints
-    if rigid.nq == 2 * n and all(
-        jt.kind == "continuous" and jt.idx_q == 2 * i for i, jt in enumerate(arm.joints)
-    ):
-        # [cos q0, sin q0, cos q1, ...] = cos(q[idx] - [0, pi/2, 0, pi/2, ...])
-        idx = np.repeat(np.arange(n), 2)
-        off = np.tile([0.0, 0.5 * np.pi], n)
-        return lambda q: np.cos(q[idx] - off)
-    q0 = pin.neutral(rigid)
-    P = np.zeros((rigid.nq, 3 * n))
-    for i, jt in enumerate(arm.joints):
-        if jt.kind == "continuous":
-            q0[jt.idx_q : jt.idx_q + 2] = 0.0
-            P[jt.idx_q, i] = 1.0
-            P[jt.idx_q + 1, n + i] = 1.0
-        else:
-            q0[jt.idx_q] = 0.0
-            P[jt.idx_q, 2 * n + i] = 1.0
-    return lambda q: q0 + P.dot(np.concatenate((np.cos(q), np.sin(q), q)))
+    return configuration_map(arm.joints, rigid)
 
 
 class ComputedTorque:
