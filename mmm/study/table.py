@@ -9,12 +9,12 @@ line: the exception's type and message).
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..files import atomic_save
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -35,28 +35,21 @@ def to_frame(rows: Sequence[dict[str, Any]]) -> pd.DataFrame:
 
 
 def write_table(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
-    """Write ``df`` to ``path`` (``.parquet`` or ``.csv``) atomically: a temporary file in the
-    same folder, flushed and fsynced, then renamed over the target (a reader never sees a
-    partial file; of two concurrent writers one complete file remains)."""
+    """Write ``df`` to ``path`` (``.parquet`` or ``.csv``) atomically
+    (:func:`mmm.files.atomic_save`: a reader never sees a partial file; of two concurrent
+    writers one complete file remains).
+
+    Raises:
+        InputError: another extension.
+        OutputError: the file cannot be written (the previous table is unchanged).
+    """
     path = Path(path)
     if path.suffix not in (".parquet", ".csv"):
         raise InputError(f"{str(path)!r}: a sweep table is a .parquet or .csv file")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a table is an ordinary file
-        with os.fdopen(fd, "wb") as f:
-            if path.suffix == ".parquet":
-                df.to_parquet(f, engine="pyarrow", index=False)
-            else:
-                df.to_csv(f, index=False)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    if path.suffix == ".parquet":
+        atomic_save(path, lambda fh: df.to_parquet(fh, engine="pyarrow", index=False))
+    else:
+        atomic_save(path, lambda fh: df.to_csv(fh, index=False))
     return path
 
 
