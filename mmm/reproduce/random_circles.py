@@ -99,13 +99,13 @@ class RandomCircleStudy:
             lines.append(
                 f"| {i}: ({c}) m, {r.radius:.3f} m | " + " | ".join(cells) + f" | {ratio:.0f}x |"
             )
-        for name, fn in (("median", np.median), ("worst", np.max)):
+        ratio = self.ratio()
+        for name, fn, ratio_cell in (
+            ("median", np.median, f"{np.median(ratio):.0f}x"),
+            ("worst", np.max, f"{np.min(ratio):.0f}x (least)"),
+        ):
             cells = [f"{1e3 * fn(self.column(x)):.3g}" for x in labels]
-            lines.append(
-                f"| **{name}** | " + " | ".join(cells) + f" | {np.min(self.ratio()):.0f}x (least) |"
-                if name == "worst"
-                else f"| **{name}** | " + " | ".join(cells) + f" | {np.median(self.ratio()):.0f}x |"
-            )
+            lines.append(f"| **{name}** | " + " | ".join(cells) + f" | {ratio_cell} |")
         return "\n".join(lines)
 
     def summary(self) -> dict[str, Any]:
