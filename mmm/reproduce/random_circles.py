@@ -99,10 +99,10 @@ class RandomCircleStudy:
             lines.append(
                 f"| {i}: ({c}) m, {r.radius:.3f} m | " + " | ".join(cells) + f" | {ratio:.0f}x |"
             )
-        ratio = self.ratio()
+        ratios = self.ratio()
         for name, fn, ratio_cell in (
-            ("median", np.median, f"{np.median(ratio):.0f}x"),
-            ("worst", np.max, f"{np.min(ratio):.0f}x (least)"),
+            ("median", np.median, f"{np.median(ratios):.0f}x"),
+            ("worst", np.max, f"{np.min(ratios):.0f}x (least)"),
         ):
             cells = [f"{1e3 * fn(self.column(x)):.3g}" for x in labels]
             lines.append(f"| **{name}** | " + " | ".join(cells) + f" | {ratio_cell} |")
