@@ -15,8 +15,8 @@ so its eigenvalues ``z`` give the growth rate ``log|z| / dt`` (1/s) of every clo
 
 Cancelling a flexural mode with a stiff micro can destabilise it: the micro's reaction on the
 beam tip acts as a negative inertia on the modes whose tip motion the micro follows.  On the
-paper arm with the default 20 Hz micro, cancelling the first two locked-joint modes (about 1
-and 4 Hz) is stable, cancelling the third (about 19 Hz) grows at 30 1/s: the loop diverges in
+paper arm with the default 20 Hz micro, cancelling the first two locked-joint modes (about 1.4
+and 3 Hz) is stable, cancelling the third (about 18 Hz) grows at 28 1/s: the loop diverges in
 a fraction of a second (docs/dynamics.md, "Endpoint compensation").
 :func:`select_modes` keeps the most modes that leave the loop stable along the plan, and
 drops the macro-error term where even that is unstable (a near-singular micro, whose damped
