@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 import mmm
-from mmm.cli import Progress
+from mmm import Progress
 from mmm.kinematics import numeric_ik
 from mmm.simulation import Disturbance, default_gains, sinusoid
 

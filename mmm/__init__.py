@@ -63,6 +63,7 @@ from .kinematics import (
 )
 from .paths import Path
 from .planner import Plan, plan, plan_baseline
+from .progress import Progress
 from .simulation import Simulation, SimulationOptions, Simulator, simulate
 from .study import SweepResult, SweepSpec, sweep
 from .viewer import View, view
@@ -100,6 +101,7 @@ __all__ = [
     "PathError",
     "Plan",
     "PlanFileError",
+    "Progress",
     "Reach",
     "SegmentModelError",
     "Simulation",

@@ -36,6 +36,7 @@ from .planner import plan as make_plan
 from .planner.plan_file import FORMATS as PLAN_FORMATS
 from .planner.plan_file import sidecar_of
 from .planner.timing import DEFAULT_MAX_ACCELERATION
+from .progress import Progress
 from .simulation import Simulation, simulate
 from .simulation.validity import MODES as VALIDITY_MODES
 from .viewer import view
@@ -48,91 +49,6 @@ __all__ = ["Progress", "build_parser", "main", "table"]
 
 EXIT_USER_ERROR = 2
 EXIT_BUG = 1
-
-
-class Progress:
-    """Progress of a long command on stderr: a tqdm bar with ETA on a terminal, a plain line
-    every ``interval`` s (with the ETA) when the stream is piped; silent when ``quiet``.
-
-    Call it as ``progress(done, total)`` (or ``progress(done, total, note)``): it can be passed
-    to functions that report progress (:func:`mmm.plan`, :func:`mmm.reproduce.run`).
-
-    Args:
-        label: the text before the bar.
-        quiet: print nothing.
-        stream: where to print (default: ``sys.stderr``).
-        interval: seconds between two plain lines when the stream is not a terminal.
-    """
-
-    def __init__(
-        self,
-        label: str,
-        quiet: bool = False,
-        stream: TextIO | None = None,
-        interval: float = 5.0,
-    ) -> None:
-        self.label = label
-        self.quiet = quiet
-        self.stream = stream if stream is not None else sys.stderr
-        self.interval = float(interval)
-        self.start = time.perf_counter()
-        self._last_line = -np.inf
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._bar: Any = None
-
-    def __call__(self, done: Any, total: int | None = None, note: str | None = None) -> None:
-        """Show the progress.
-
-        Args:
-            done: items done (a number, with ``total``), or anything shown after the label.
-            total: items in all, or ``None``.
-            note: what was just done (shown beside the bar).
-        """
-        if self.quiet:
-            return
-        if not total:
-            print(f"{self.label} ... {done}", file=self.stream, flush=True)
-            return
-        done = int(done)
-        if self._tty:
-            if self._bar is None:
-                from tqdm import tqdm
-
-                self._bar = tqdm(total=int(total), desc=self.label, file=self.stream,
-                                 leave=False, dynamic_ncols=True)  # fmt: skip
-                self._bar.start_t = self._bar._time() - (time.perf_counter() - self.start)
-            self._bar.update(done - self._bar.n)
-            if note:
-                self._bar.set_postfix_str(note, refresh=True)
-            return
-        now = time.perf_counter()
-        if now - self._last_line < self.interval and done < total:
-            return
-        self._last_line = now
-        elapsed = now - self.start
-        eta = elapsed * (total - done) / done if done else float("nan")
-        eta_text = f", ETA {eta:.0f} s" if done and done < total else ""
-        tail = f": {note}" if note else ""
-        print(
-            f"{self.label}: {done}/{total} ({100 * done / total:.0f} %), "
-            f"{elapsed:.0f} s elapsed{eta_text}{tail}",
-            file=self.stream,
-            flush=True,
-        )
-
-    def done(self, message: str = "") -> None:
-        """Close the bar; print the label, the time since construction (s) and ``message``.
-
-        Args:
-            message: appended after the time.
-        """
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-        if self.quiet:
-            return
-        dt = time.perf_counter() - self.start
-        print(f"{self.label}: done in {dt:.1f} s{message}", file=self.stream, flush=True)
 
 
 class _StderrHandler(logging.StreamHandler):

@@ -25,6 +25,7 @@ LAYERS = {
     "mmm.files": 0,
     "mmm.linalg": 0,
     "mmm.paths": 0,
+    "mmm.progress": 0,
     "mmm.description": 1,
     "mmm.kinematics": 2,
     "mmm.planner": 3,
@@ -36,8 +37,15 @@ LAYERS = {
     "mmm.cli": 7,
     "mmm": 8,
 }
-# inside the bottom layer: errors first, then files, linalg, then paths
-BOTTOM_ORDER = ["mmm._version", "mmm.errors", "mmm.files", "mmm.linalg", "mmm.paths"]
+# inside the bottom layer: errors first, then files, linalg, paths, then progress
+BOTTOM_ORDER = [
+    "mmm._version",
+    "mmm.errors",
+    "mmm.files",
+    "mmm.linalg",
+    "mmm.paths",
+    "mmm.progress",
+]
 
 
 def _module_name(path: Path) -> str:

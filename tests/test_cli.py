@@ -491,7 +491,7 @@ def test_table_alignment_rule():
 def test_piped_progress_prints_periodic_lines_with_eta():
     import io
 
-    from mmm.cli import Progress
+    from mmm import Progress
 
     stream = io.StringIO()
     p = Progress("work", stream=stream, interval=0.0)
@@ -517,7 +517,7 @@ def test_piped_progress_prints_periodic_lines_with_eta():
 def test_terminal_progress_is_a_tqdm_bar():
     import io
 
-    from mmm.cli import Progress
+    from mmm import Progress
 
     class Tty(io.StringIO):
         def isatty(self):

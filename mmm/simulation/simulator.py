@@ -18,7 +18,6 @@ compensates, through a damped inverse near its singularity).
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -40,6 +39,7 @@ from ..dynamics import (
 )
 from ..errors import (
     CompensationWarning,
+    InputError,
     ModelError,
     SimulationError,
     SingularityWarning,
@@ -48,6 +48,7 @@ from ..errors import (
 from ..linalg import checked_real
 from ..paths import AT_REST
 from ..planner import plan_baseline
+from ..progress import Progress
 from .compensation import EndpointCompensation, modal_filters
 from .control import (
     CompensationMaps,
@@ -582,7 +583,7 @@ class Simulator:
         """
         micro = self.arm.micro_idx
         kp, kd = self.gains.kp, self.gains.kd
-        rec = self._integrate(law, progress=False, monitor=False)
+        rec = self._integrate(law, progress=None, monitor=False)
         if isinstance(law, EndpointCompensation):
             c, c_rate = law.corrections.copy(), law.rates.copy()
             law.reset()
@@ -658,7 +659,7 @@ class Simulator:
     def _integrate(
         self,
         law: ControlLaw,
-        progress: bool | Callable[[float, float], Any] = False,
+        progress: Callable[[float, float], Any] | Progress | None = None,
         monitor: bool = True,
     ) -> dict[str, Any]:
         """The closed loop of ``law`` over the reference: the records of the run (state ``y``
@@ -685,6 +686,7 @@ class Simulator:
         delta = rate_extra = np.zeros(nd)
         extra_prev = rate_extra
         next_report = 0.1
+        report = progress
         # the validity monitor: a cheap in-loop test every 20 steps, the verdict on the records
         monitor = monitor and opts.validity != "off" and bool(arm.flexible)
         bound = self._deflection_bound()
@@ -731,10 +733,12 @@ class Simulator:
                     if opts.validity == "error" and not verdict.valid:
                         raise SimulationError(verdict.message + self._loop_hint())
                     monitor = opts.validity == "error"  # "warn": report once, at the end
-            if progress and (k + 1) / T >= next_report and next_report < 0.95:
-                next_report = _report(progress, self.strategy, (k + 1) / T, t[k], next_report)
-        if progress:
-            _report(progress, self.strategy, 1.0, t[-1], next_report)
+            if report is not None and (k + 1) / T >= next_report and next_report < 0.95:
+                next_report = _report(report, (k + 1) / T, t[k], next_report)
+        if report is not None:
+            _report(report, 1.0, t[-1], next_report)
+            if isinstance(report, Progress):
+                report.done()
         if not np.isfinite(rec_y).all():
             self._diverged(T - 1, rec_y, rec_defl, per_step)
         if isinstance(law, EndpointCompensation):
@@ -757,7 +761,8 @@ class Simulator:
         """Run the simulation.
 
         Args:
-            progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+            progress: ``True`` shows a :class:`~mmm.Progress` bar on stderr (ETA; a plain line
+            every 5 s when piped); a callable gets ``(fraction, t_s)`` every 10 %.
 
         Returns:
             The :class:`~mmm.simulation.result.Simulation`.
@@ -770,7 +775,7 @@ class Simulator:
         n, nx = arm.n_joints, fm.nx
         t = ref.t
         T = len(t)
-        rec = self._integrate(law, progress)
+        rec = self._integrate(law, _progress(progress, self.strategy))
         rec_y, rec_tau, rec_defl = rec["y"], rec["tau"], rec["deflections"]
         rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
         validity = check_validity(arm, t, rec_defl, opts.validity_limits, self.duration)
@@ -838,17 +843,34 @@ class Simulator:
         )
 
 
+def _progress(
+    progress: bool | Callable[[float, float], Any] | None, strategy: str
+) -> Callable[[float, float], Any] | Progress | None:
+    """What reports the run's progress: ``True`` a :class:`~mmm.Progress` bar on stderr (ETA;
+    plain lines when piped), a callable itself, ``False``/``None`` nothing."""
+    if progress is True:
+        return Progress(f"mmm.simulate [{strategy}]")
+    if progress is False or progress is None:
+        return None
+    if not callable(progress):
+        raise InputError(
+            f"progress = {progress!r}; expected True, False or a callable(fraction, t_s)"
+        )
+    return progress
+
+
 def _report(
-    progress: bool | Callable[[float, float], Any],
-    strategy: str,
+    progress: Callable[[float, float], Any] | Progress,
     frac: float,
     t: float,
     next_report: float,
 ) -> float:
-    if callable(progress):
-        progress(frac, t)
+    """Report ``frac`` done at simulated time ``t`` (s): to a :class:`~mmm.Progress` in
+    percent (with the simulated time as its note), to a callable as ``(fraction, t)``."""
+    if isinstance(progress, Progress):
+        progress(round(100 * frac), 100, f"t = {t:.2f} s")
     else:
-        print(f"mmm.simulate [{strategy}]: {100 * frac:3.0f} % (t = {t:.2f} s)", file=sys.stderr)
+        progress(frac, t)
     return next_report + 0.1
 
 
@@ -878,7 +900,8 @@ def simulate(
             ``duration=2.0, dt=5e-4, integrator="rk4"``) replace single fields.
         model: a :class:`~mmm.dynamics.FlexibleModel` of ``arm`` to reuse.
         seed: seed of the baseline planning (``"fixed"``).
-        progress: True prints to stderr every 10 %; a callable gets ``(fraction, t)``.
+        progress: ``True`` shows a :class:`~mmm.Progress` bar on stderr (ETA; a plain line
+            every 5 s when piped); a callable gets ``(fraction, t_s)`` every 10 %.
 
     Returns:
         The :class:`~mmm.simulation.result.Simulation`.

@@ -11,7 +11,6 @@ scheduler at ``scheduler``), and writes the tidy table atomically as it goes (ev
 from __future__ import annotations
 
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..progress import Progress
 from .spec import SweepSpec, Task, load_spec
 from .table import read_table, to_frame, write_table
 from .task import _one_line, failed_rows, run_task
@@ -53,41 +53,6 @@ class SweepResult:
     wall_time_s: float
     scheduler: str
     workers: int
-
-
-class _Progress:
-    """A one-line progress report with ETA on stderr: redrawn on a terminal, a plain line
-    every ``every_s`` seconds when piped."""
-
-    def __init__(self, total: int, enabled: bool, every_s: float = 10.0) -> None:
-        self.total, self.enabled, self.every = total, enabled, every_s
-        self.t0 = time.perf_counter()
-        self.last = -1e9
-        self.tty = sys.stderr.isatty()
-
-    def __call__(self, done: int, failed: int) -> None:
-        if not self.enabled or self.total == 0:
-            return
-        now = time.perf_counter()
-        if not self.tty and now - self.last < self.every and done < self.total:
-            return
-        self.last = now
-        el = now - self.t0
-        eta = el / done * (self.total - done) if done else float("nan")
-        bar = "#" * int(25 * done / self.total)
-        line = (
-            f"sweep [{bar:<25s}] {done}/{self.total} tasks ({100 * done / self.total:3.0f} %), "
-            f"{failed} failed rows, {el:.0f} s elapsed, ETA {_clock(eta)}"
-        )
-        end = "\n" if (not self.tty or done == self.total) else ""
-        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
-
-
-def _clock(s: float) -> str:
-    if s != s:  # nan
-        return "?"
-    m, sec = divmod(round(s), 60)
-    return f"{m}:{sec:02d}"
 
 
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any, str, int]:
@@ -173,7 +138,7 @@ def sweep(
     old = [r for r in old if r.get("task_id") in done_ids]
     todo = [t for t in tasks if t.task_id not in done_ids]
     rows: list[dict[str, Any]] = list(old)
-    report = _Progress(len(todo), progress)
+    report = Progress(f"sweep of {len(todo)} tasks", quiet=not progress, interval=10.0)
     failed = 0
     last_write = time.perf_counter()
 
@@ -184,7 +149,7 @@ def sweep(
         if on_row is not None:
             for r in new:
                 on_row(r)
-        report(finished, failed)
+        report(finished, len(todo), f"{failed} failed rows")
         if out_path is not None and time.perf_counter() - last_write > checkpoint_s:
             write_table(to_frame(rows), out_path)
             last_write = time.perf_counter()
@@ -195,6 +160,8 @@ def sweep(
             collect(run_task(task), i + 1)
     else:
         name, n_workers = _run_dask(todo, scheduler, workers, collect)
+    if todo:
+        report.done(f": {failed} failed rows")
     table = to_frame(rows)
     if out_path is not None:
         write_table(table, out_path)

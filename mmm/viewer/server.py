@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 __all__ = ["DEFAULT_HOST", "main"]
@@ -23,14 +24,50 @@ def _bridge_class() -> Any:
         warnings.simplefilter("ignore", DeprecationWarning)
         from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
+    import tornado.routing
+    import tornado.web
+
+    class Page(tornado.web.RequestHandler):
+        """The page at ``/static/``: the bridge's ``mmm_page``, or meshcat's own."""
+
+        def initialize(self, bridge: Any, fallback: str) -> None:
+            self.bridge, self.fallback = bridge, fallback
+
+        def get(self) -> None:
+            self.set_header("Cache-Control", "no-store, no-cache, must-revalidate, max-age=0")
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            page = self.bridge.mmm_page
+            self.write(page if page is not None else self.fallback)
+
     class Bridge(ZMQWebSocketBridge):
-        """meshcat's bridge whose web server listens on ``host`` only."""
+        """meshcat's bridge whose web server listens on ``host`` only and serves mmm's page."""
+
+        mmm_page: str | None = None
 
         def make_app(self) -> Any:
+            from meshcat.servers.zmqserver import VIEWER_HTML, VIEWER_ROOT
+
             app = super().make_app()
+            fallback = (Path(VIEWER_ROOT) / VIEWER_HTML).read_text()
+            # before meshcat's static handler: the page itself; its script files stay meshcat's
+            app.wildcard_router.rules.insert(
+                0,
+                tornado.routing.Rule(
+                    tornado.routing.PathMatches(r"/static/(?:index\.html)?$"),
+                    Page,
+                    {"bridge": self, "fallback": fallback},
+                ),
+            )
             listen = app.listen
             app.listen = lambda port, **kw: listen(port, address=self.host, **kw)
             return app
+
+        def handle_zmq(self, frames: list[bytes]) -> None:
+            if frames[0] == b"mmm_page":
+                self.mmm_page = frames[2].decode() if len(frames) == 3 else None
+                self.zmq_socket.send(b"ok")
+                return
+            super().handle_zmq(frames)
 
     return Bridge
 

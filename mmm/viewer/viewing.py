@@ -7,8 +7,8 @@ of radius = micro reach around the task point, eq. 20) and, for a simulation, th
 trace (red).  The motion plays as a meshcat animation with a time slider ("Animations" panel).
 A planar arm is seen from above its plane with an orthographic camera, a spatial one framed to
 its bounding box; a floor grid and the world axes give scale and orientation (``grid=False``
-hides them).  Exported pages carry a legend, the animation's time and the exaggeration factor;
-``page.html#t=1.5`` shows the moment 1.5 s, paused.
+hides them).  Exported pages and the live viewer's page carry a legend, the animation's time and
+the exaggeration factor; ``page.html#t=1.5`` shows the moment 1.5 s of an exported page, paused.
 
 Deflections drawn (``deflection="auto"``): a simulation's own ``eps``/``alpha``; for a plan
 alone the *quasi-static* deflection of the planned rigid motion
@@ -499,7 +499,7 @@ def view(
         if open_browser:
             open_in_browser(url)
         return View(url, html=out, exaggeration=exaggeration, deflection=source.source)
-    server = ServerWindow(host=host, port=port)
+    server = ServerWindow(host=host, port=port, page=scene.window.live_page())
     try:
         server.replay(scene.window.commands)
     except BaseException:

@@ -30,9 +30,7 @@ _HTML = """<!DOCTYPE html>
   <body>
     <div id="meshcat-pane"></div>
 {overlay}
-    <script>
-{mainminjs}
-    </script>
+{viewer_script}
     <script>
       var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
       // an orthographic camera keeps the window's aspect ratio (its half-height is camera.top)
@@ -86,6 +84,14 @@ _HTML = """<!DOCTYPE html>
     <script id="embedded-json"></script>
   </body>
 </html>
+"""
+
+
+_CONNECT_JS = """      try {
+        viewer.connect();
+      } catch (e) {
+        console.info("Not connected to the MeshCat websocket server: ", e);
+      }
 """
 
 
@@ -192,8 +198,23 @@ class RecordingWindow:
         return _HTML.format(
             title=html.escape(self.title),
             overlay=self.overlay,
-            mainminjs=_viewer_js(),
+            viewer_script="    <script>\n" + _viewer_js() + "\n    </script>",
             commands="".join(parts),
+        )
+
+    def live_page(self) -> str:
+        """The page a live server shows (:class:`ServerWindow`): the exported page's legend,
+        readouts and camera handling, with the scene streamed from the server
+        (``viewer.connect()``) instead of embedded.
+
+        Returns:
+            The page's HTML text (it loads meshcat's viewer script from the server).
+        """
+        return _HTML.format(
+            title=html.escape(self.title),
+            overlay=self.overlay,
+            viewer_script='    <script type="text/javascript" src="main.min.js"></script>',
+            commands=_CONNECT_JS,
         )
 
     def open(self) -> RecordingWindow:  # pragma: no cover - there is nothing to open
@@ -242,13 +263,19 @@ class ServerWindow:
         timeout: seconds to wait for the server's answer to each message.
         host: the address the web server and the zmq socket listen on.
         port: the web port (``None``: the first free one from 7000).
+        page: the HTML served at ``web_url`` (e.g. :meth:`RecordingWindow.live_page`, with
+            mmm's legend and readouts); ``None``: meshcat's own page.
 
     Raises:
         RuntimeError: the server exited before telling its URLs.
     """
 
     def __init__(
-        self, timeout: float = 20.0, host: str = "127.0.0.1", port: int | None = None
+        self,
+        timeout: float = 20.0,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        page: str | None = None,
     ) -> None:
         import zmq
 
@@ -295,6 +322,8 @@ class ServerWindow:
             self.socket.setsockopt(zmq.LINGER, 0)
             self.socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
             self.socket.connect(zmq_url)
+            if page is not None:
+                self.replay([(b"mmm_page", b"", page.encode())])
         except BaseException:
             self.close()
             raise

@@ -200,7 +200,13 @@ def test_progress(arm, plan, capsys):
     simulate(arm, plan, duration=0.1, strategy="none", progress=lambda frac, t: seen.append(frac))
     assert len(seen) >= 9 and seen[-1] == pytest.approx(1.0, abs=0.01)
     simulate(arm, plan, duration=0.05, strategy="none", progress=True)
-    assert "mmm.simulate" in capsys.readouterr().err
+    lines = capsys.readouterr().err.splitlines()
+    # the shared mmm.Progress: piped, a first line with an ETA, the last at 100 %, then "done"
+    assert lines[0].startswith("mmm.simulate [none]: ") and "ETA" in lines[0], lines
+    assert lines[-2].startswith("mmm.simulate [none]: 100/100 (100 %)"), lines
+    assert "t = 0.05 s" in lines[-2] and lines[-1].startswith("mmm.simulate [none]: done in")
+    with pytest.raises(mmm.InputError, match="progress = 'yes'"):
+        simulate(arm, plan, duration=0.05, strategy="none", progress="yes")
 
 
 def test_stepper_rk4_is_rk4_step(fm):

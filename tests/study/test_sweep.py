@@ -190,15 +190,20 @@ def test_an_existing_scheduler_runs_the_same_code_path(serial):
 
 
 @pytest.mark.parametrize("ext", [".parquet", ".csv"])
-def test_a_resumed_run_does_not_recompute_finished_tasks(tmp_path, ext):
+def test_a_resumed_run_does_not_recompute_finished_tasks(tmp_path, ext, capsys):
     out = tmp_path / f"study{ext}"
     first = sweep(small_spec(kind="random_circles", count=1, seed=0, samples=30, duration=3.0),
                   out, scheduler="serial", progress=False)  # fmt: skip
     assert first.ran == 1
     seen = []
     spec = small_spec(kind="random_circles", count=2, seed=0, samples=30, duration=3.0)
-    second = sweep(spec, out, scheduler="serial", progress=False, on_row=seen.append)
+    capsys.readouterr()
+    second = sweep(spec, out, scheduler="serial", progress=True, on_row=seen.append)
     assert second.ran == 1 and second.skipped == 1
+    # progress through the shared mmm.Progress (piped here: plain lines), of the tasks to run
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("sweep of 1 tasks: 1/1 (100 %)") and "failed rows" in err[0], err
+    assert err[1].startswith("sweep of 1 tasks: done in"), err
     assert {r["task_index"] for r in seen} == {1}  # only the new task ran
     table = read_table(out)
     assert len(table) == 4
@@ -208,8 +213,9 @@ def test_a_resumed_run_does_not_recompute_finished_tasks(tmp_path, ext):
         table.loc[table["task_index"] == 0, "planning_time_s"].to_numpy(),
         old["planning_time_s"].to_numpy(),
     )
-    third = sweep(spec, out, scheduler="serial", progress=False)
+    third = sweep(spec, out, scheduler="serial", progress=True)
     assert third.ran == 0 and third.skipped == 2
+    assert capsys.readouterr().err == ""  # nothing to run, nothing to report
 
 
 def test_a_failed_write_leaves_the_previous_table(tmp_path, monkeypatch):

@@ -281,7 +281,8 @@ def test_deflected_pose_is_drawn_deflected(tmp_path):
 
 
 def test_live_viewer_shows_the_same_scene_as_the_export(tmp_path):
-    """Chromium on the live meshcat server's URL draws what the exported page draws."""
+    """Chromium on the live meshcat server's URL draws what the exported page draws, legend
+    and readouts included (the live server serves mmm's page, not meshcat's bare one)."""
     arm = mmm.load(PAPER)
     q = np.array([0.3, -0.6, 0.9, 0.4])
     page = mmm.view(arm, q=q, html=tmp_path / "page.html")
@@ -290,5 +291,8 @@ def test_live_viewer_shows_the_same_scene_as_the_export(tmp_path):
         served = _image(screenshot(str(live), tmp_path / "live.png", 3000, SIZE))
     assert _dark(served).sum() > 300 and _orange(served).sum() > 100
     differ = np.any(np.abs(served - exported) > 0.1, axis=-1)
-    differ[:260, :600] = False  # the exported page's legend (meshcat's own page has none)
     assert differ.mean() < 0.002, f"{differ.sum()} pixels differ"
+    # the legend (top left) is on both: its text, dark pixels where the scene has none
+    legend = (slice(15, 60), slice(15, 200))
+    assert np.all(served[legend] < 0.3, axis=-1).mean() > 0.02
+    assert np.abs(served[legend] - exported[legend]).max() < 0.1
