@@ -7,7 +7,7 @@ the S-curve and the constant time law, simulates ``none`` and ``full`` without s
 the ZV and ZVD shapers of the first flexural mode (``SimulationOptions.shaping``), each held for
 1.5 s after the motion ends.  Prints, per setting, the median over the circles of the tip error
 RMS during the motion and of the *residual vibration*: the RMS of the tip error over the last
-second of the hold (mm).  docs/dynamics.md quotes its output.
+second of the hold (mm).  docs/dynamics.md quotes its output.  Progress (bar with ETA) on stderr.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import warnings
 import numpy as np
 
 import mmm
+from mmm import Progress
 
 HOLD_S = 1.5
 
@@ -52,18 +53,25 @@ def main() -> None:
         "| time law | strategy | shaping | tip error RMS, moving (mm) | residual vibration (mm) |"
     )
     print("|---|---|---|---|---|")
+    bar = Progress("input shaping runs")
+    total, done = 2 * 2 * 3 * args.count, 0
     for law in ("s-curve", "constant"):
         circles = mmm.paths.random_circles(arm, args.count, 0, time_law=law)
         plans = [mmm.plan(arm, c, seed=0, check_limits=False) for c in circles]
         for strategy in ("none", "full"):
             for shaping in (None, "zv", "zvd"):
-                res = np.array([run(arm, p, strategy, shaping) for p in plans])
-                med = np.median(res, axis=0)
+                res = []
+                for p in plans:
+                    res.append(run(arm, p, strategy, shaping))
+                    done += 1
+                    bar(done, total, f"{law}, {strategy}, {shaping or 'no shaping'}")
+                med = np.median(np.array(res), axis=0)
                 print(
                     f"| {law} | `{strategy}` | {shaping or 'none'} | {1e3 * med[0]:.3g} | "
                     f"{1e3 * med[1]:.3g} |",
                     flush=True,
                 )
+    bar.done()
 
 
 if __name__ == "__main__":

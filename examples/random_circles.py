@@ -6,7 +6,7 @@ Each circle (radius 0.1-0.25 m, 120 samples over 4 s, s-curve time law; family s
 planned with the default whole-path optimiser (seed 0) and simulated in closed loop with
 ``none``, ``fixed``, ``tip``, ``full`` and ``full`` with the dynamic feed-forward.  Prints the
 Markdown table of tip error RMS (mm) that README shows; ``--out`` also writes the numbers as JSON
-(m).  Takes about a minute.
+(m).  Takes about a minute (a progress bar with ETA on stderr; plain lines when piped).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import argparse
 import json
 import time
 
+from mmm import Progress
 from mmm.reproduce import random_circles
 
 
@@ -30,7 +31,11 @@ def main() -> None:
     ap.add_argument("--out", help="also write the study's numbers to this JSON file")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    study = random_circles.run(count=args.count, family_seed=args.seed, paper_law=args.paper_law)
+    bar = Progress(f"{args.count} circles")
+    study = random_circles.run(
+        count=args.count, family_seed=args.seed, paper_law=args.paper_law, progress=bar
+    )
+    bar.done()
     print(study.markdown())
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     if args.out:

@@ -12,6 +12,7 @@ shows; ``tests/simulation/test_random_circles.py`` checks README's numbers again
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -138,6 +139,7 @@ def run(
     samples: int = 120,
     duration: float = 4.0,
     paper_law: bool = False,
+    progress: Callable[[int, int, str], object] | None = None,
 ) -> RandomCircleStudy:
     """Plan and simulate every strategy on ``count`` random reachable circles.
 
@@ -151,6 +153,8 @@ def run(
         paper_law: simulate with the paper's compensation law
             (:meth:`~mmm.simulation.SimulationOptions.paper`: one-step eq. 11 on every mode,
             2 Hz micro gains) instead of the default endpoint law.
+        progress: called as ``progress(done, total, note)`` after each circle (e.g. an
+            :class:`mmm.Progress`).
 
     Returns:
         a :class:`RandomCircleStudy`.
@@ -158,7 +162,7 @@ def run(
     arm = arm or paper_arm()
     circles = paths.random_circles(arm, count, family_seed, samples=samples, duration=duration)
     rows = []
-    for path in circles:
+    for i, path in enumerate(circles):
         plan = make_plan(arm, path, seed=plan_seed)
         rms, mx, valid = {}, {}, {}
         peak = 0.0
@@ -187,6 +191,8 @@ def run(
                 peak_deflection_m=peak,
             )
         )
+        if progress is not None:
+            progress(i + 1, len(circles), f"circle {i + 1}: full {1e3 * rms['full']:.3g} mm RMS")
     settings = {"samples": samples, "duration_s": duration, "time_law": "s-curve",
                 "radius_m": [0.1, 0.25], "law": "paper" if paper_law else "endpoint"}  # fmt: skip
     return RandomCircleStudy(rows, family_seed, plan_seed, settings)
