@@ -33,6 +33,7 @@ from .files import check_output
 from .kinematics import compose, load
 from .planner import OPTIMIZERS, Plan, plan_baseline
 from .planner import plan as make_plan
+from .planner.floor import DEFAULT_MIN_COMPENSABILITY
 from .planner.plan_file import FORMATS as PLAN_FORMATS
 from .planner.plan_file import sidecar_of
 from .planner.timing import DEFAULT_MAX_ACCELERATION
@@ -417,6 +418,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             max_acceleration=args.max_acceleration,
             check_limits=not args.no_limit_check,
             **_budget(args),
+            **_floor(args),
         )
     else:
         plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
@@ -430,6 +432,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
         f"wrote {out}{side} ({len(path)} samples, strategy {plan.strategy}, arm {arm.hash[:12]})",
     )
     return 0
+
+
+def _floor(args: argparse.Namespace) -> dict[str, float]:
+    """``min_compensability`` when ``--min-compensability`` is given (path optimiser only)."""
+    value = getattr(args, "min_compensability", None)
+    if value is None:
+        return {}
+    if args.optimizer != "path":
+        raise InputError(
+            f"--min-compensability applies to --optimizer path, not {args.optimizer!r} (the "
+            "per-sample optimisers follow the paper's objective as printed)"
+        )
+    return {"min_compensability": float(value)}
 
 
 def _budget(args: argparse.Namespace) -> dict[str, int]:
@@ -1012,6 +1027,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=integer(1, "a bit count"),
         metavar="N",
         help="The grid bits per division coordinate (default: the optimiser's).",
+    )
+    o.add_argument(
+        "--min-compensability",
+        type=number(0, what="a fraction"),
+        metavar="F",
+        help="With --optimizer path: every sample keeps at least this fraction of the best "
+        f"compensability of its division region (default: {DEFAULT_MIN_COMPENSABILITY}; 0: "
+        "no floor).",
     )
     o.add_argument(
         "--strategy",

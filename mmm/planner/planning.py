@@ -20,6 +20,7 @@ from ..linalg import checked_real
 from ..paths import AT_REST, Path, check_reachable
 from .baseline import fixed_micro, fixed_micro_search, tip_division
 from .evaluators import make_evaluator
+from .floor import DEFAULT_MIN_COMPENSABILITY
 from .ga import GAOptions
 from .optimizers import OPTIMIZERS, de_step, ga_step, grid_step
 from .refine import refine_point
@@ -51,7 +52,7 @@ _GA_KEYS = (
 )
 _COMMON_KEYS = ("bits", "evaluator", "warm_start", "warm_fraction", "first_population")
 _DE_KEYS = ("maxiter", "popsize")
-_PATH_KEYS = ("smoothness", "spacing", "band", "min_step", "max_passes")
+_PATH_KEYS = ("smoothness", "spacing", "band", "min_step", "max_passes", "min_compensability")
 _VALID = {
     "path": ("bits", "evaluator", "refine", "first_population", *_PATH_KEYS, *_GA_KEYS),
     "ga": (*_COMMON_KEYS, *_GA_KEYS, "refine"),
@@ -96,7 +97,12 @@ def plan(
     ``warm_fraction`` (0.25), ``first_population`` (384, at least population: the cold-started
     first sample, whose pure-compensability landscape is the most multimodal), ``islands``
     (True: one sub-population per IK branch combination); DE: ``maxiter`` (100),
-    ``popsize`` (15).  The same ``seed`` gives the same plan.  ``progress``: optional callable
+    ``popsize`` (15); whole path (``optimizer="path"``, the default): ``smoothness``,
+    ``spacing``, ``band``, ``min_step``, ``max_passes`` (:func:`~mmm.planner.whole_path.\
+optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at least this
+    fraction of the best compensability of its division region, so no sample sits near a micro
+    singularity whatever the arm's scale; 0 turns it off; :mod:`mmm.planner.floor`).  The same
+    ``seed`` gives the same plan.  ``progress``: optional callable
     ``progress(done, total)``, called after each planned sample with the number of samples
     done so far (1, 2, ..., N) and N (e.g. a progress bar; it must not raise).  Raises
     :class:`~mmm.errors.UnreachableError` for a path sample out of reach.
@@ -277,6 +283,7 @@ def _plan_whole_path(
     """:func:`plan` with ``optimizer="path"``: :func:`~mmm.planner.whole_path.optimize_path`."""
     kw = {k: options[k] for k in _PATH_KEYS if k in options}
     kw.setdefault("smoothness", DEFAULT_SMOOTHNESS)
+    kw.setdefault("min_compensability", DEFAULT_MIN_COMPENSABILITY)
     sol = optimize_path(
         ev, path.points, a1, a2, lam, bits, rng, refine=refine, ga_options=ga_opts,
         first_population=first_pop, **kw,

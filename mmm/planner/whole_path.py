@@ -84,6 +84,11 @@ import numpy as np
 from scipy.linalg import solveh_banded
 
 from ..errors import InputError, InternalError, UnreachableError
+from .floor import (
+    DEFAULT_MIN_COMPENSABILITY,
+    CompensabilityFloor,
+    check_min_compensability,
+)
 from .ga import GAOptions, run_ga
 from .optimizers import warm_genome
 from .planar_evaluator import PlanarEvaluator
@@ -154,14 +159,25 @@ class _Costs:
     kw: np.ndarray  # (n,) a2 * lam * k_i
     wrapped: np.ndarray  # (n,) bool: continuous joints
     smoothness: float
+    floor: CompensabilityFloor | None = None  # per-sample Ic floor (set by the discrete stage)
 
     @classmethod
-    def of(cls, arm: Arm, N: int, a1: float, a2: float, lam: float, smoothness: float) -> _Costs:
-        w1 = np.full(N, float(a1))
+    def of(
+        cls,
+        arm: Arm,
+        P: np.ndarray,
+        a1: float,
+        a2: float,
+        lam: float,
+        smoothness: float,
+        min_compensability: float = 0.0,
+    ) -> _Costs:
+        w1 = np.full(len(P), float(a1))
         w1[0] = 1.0
         wrapped = np.array([j.kind == "continuous" for j in arm.joints], dtype=bool)
         kw = a2 * lam * np.asarray(arm.weights, dtype=float)
-        return cls(w1, float(a2), float(lam), kw, wrapped, float(smoothness))
+        floor = CompensabilityFloor(min_compensability, P) if min_compensability > 0 else None
+        return cls(w1, float(a2), float(lam), kw, wrapped, float(smoothness), floor)
 
     def energy(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
         """``a2 Ie`` between configurations (rad; broadcast over leading axes)."""
@@ -358,7 +374,11 @@ def _lattice_dp(
         li, ic = li[ok], ic[..., ok]
         n_states += 4 * li.size
         c_flat = np.full((2, 2, W * W), np.inf)
-        c_flat[:, :, li] = np.where(np.isnan(ic), np.inf, -costs.w1[k] * ic)  # nan: limits
+        bad = np.isnan(ic)  # nan: joint limits
+        if costs.floor is not None:  # the whole lattice of the region: its best Ic
+            finite = ic[np.isfinite(ic)]
+            bad |= ic < costs.floor.set(k, float(finite.max()) if finite.size else 0.0)
+        c_flat[:, :, li] = np.where(bad, np.inf, -costs.w1[k] * ic)
         c = c_flat.reshape(2, 2, W, W)
         if not use_e:
             starts.append(_independent_starts(c, ax, ay, h, combos))
@@ -545,6 +565,9 @@ def _candidate_dp(
         if not ok[best]:
             raise InternalError(f"sample {k}: the GA's best candidate is infeasible")
         greedy_total += res.fitness
+        if costs.floor is not None:  # the best Ic the GA's population found
+            fl = costs.floor.set(k, float(np.max(ic[ok])))
+            ok = ok & (ic >= fl)
         keep = np.flatnonzero(ok)
         sets.append((pts[keep], brs[keep], q[keep], ic[keep]))
         bp, bb = pts[best], (int(brs[best, 0]), int(brs[best, 1]))
@@ -583,10 +606,20 @@ def _candidate_dp(
 
 
 def _candidates(
-    ev: Evaluator, P: np.ndarray, pts: np.ndarray, brs: np.ndarray, seeds: np.ndarray | None
+    ev: Evaluator,
+    P: np.ndarray,
+    pts: np.ndarray,
+    brs: np.ndarray,
+    seeds: np.ndarray | None,
+    floor: CompensabilityFloor | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``ev.candidates``; with a ``floor``, candidates below their sample's floor count as
+    infeasible (``ok`` False)."""
     seed = None if isinstance(ev, PlanarEvaluator) else seeds
-    return ev.candidates(P, pts, brs, seed)
+    q, ic, ok = ev.candidates(P, pts, brs, seed)
+    if floor is not None:
+        ok = ok & floor.admits(P, ic)
+    return q, ic, ok
 
 
 def _independent_refine(
@@ -612,7 +645,9 @@ def _independent_refine(
         a, S, _ = cand.shape
         rows = np.repeat(idx, S)
         sd = None if seed_rows is None else seed_rows[rows]
-        _, ic, ok = _candidates(ev, P[sample[rows]], cand.reshape(a * S, d), B0[rows], sd)
+        _, ic, ok = _candidates(
+            ev, P[sample[rows]], cand.reshape(a * S, d), B0[rows], sd, costs.floor
+        )
         f = np.where(ok, -costs.w1[sample[rows]] * np.nan_to_num(ic), np.inf)
         return f.reshape(a, S)
 
@@ -673,7 +708,7 @@ def _idp(
             if Q is not None:
                 nq = Q.shape[-1]
                 seeds = np.broadcast_to(Q[active][:, :, None, :], (a_n, N, S, nq)).reshape(rows, nq)
-            q, ic, ok = _candidates(ev, Pr, cand.reshape(rows, d), Br, seeds)
+            q, ic, ok = _candidates(ev, Pr, cand.reshape(rows, d), Br, seeds, costs.floor)
             evaluations += rows
             passes += 1
             level_passes += 1
@@ -995,6 +1030,7 @@ def optimize_path(
     race_step: float | None = None,
     ga_options: GAOptions | None = None,
     first_population: int | None = None,
+    min_compensability: float = DEFAULT_MIN_COMPENSABILITY,
 ) -> PathSolution:
     """Minimise the path's total objective jointly over all samples (module docstring).
 
@@ -1028,6 +1064,9 @@ def optimize_path(
         ga_options: GA settings of the general stage (default ``GAOptions()``).
         first_population: population of the cold-started first sample's GA (default
             ``max(384, population)``, as :func:`mmm.plan`).
+        min_compensability: the compensability floor (:mod:`mmm.planner.floor`): each
+            sample's ``Ic`` at least this fraction of the best ``Ic`` among the candidates the
+            discrete stage evaluated there, in [0, 1); 0: no floor.
 
     Returns:
         The :class:`PathSolution`.
@@ -1046,9 +1085,11 @@ def optimize_path(
         raise InputError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
     arm = evaluator.arm
     N = len(P)
-    costs = _Costs.of(arm, N, a1, a2, lam, smooth)
+    rho = check_min_compensability(min_compensability)
+    costs = _Costs.of(arm, P, a1, a2, lam, smooth, rho)
     t0 = time.process_time()
     diag: dict[str, Any] = {"samples": N, "a1": a1, "a2": a2, "lam": lam, "smoothness": smooth}
+    diag["min_compensability"] = rho
     Q: np.ndarray | None = None
     starts: np.ndarray | None = None
     start_seeds: np.ndarray | None = None
@@ -1093,7 +1134,7 @@ def optimize_path(
             diag.update(rinfo)
     t2 = time.process_time()
     diag["cpu_refine_s"] = t2 - t1
-    q, ic, ok = _candidates(evaluator, P, X, B, Q)
+    q, ic, ok = _candidates(evaluator, P, X, B, Q, costs.floor)
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         raise InternalError(
@@ -1132,7 +1173,7 @@ def _total_and_q(
     ev: Evaluator, P: np.ndarray, X: np.ndarray, B: np.ndarray, Q: np.ndarray | None, c: _Costs
 ) -> tuple[float, np.ndarray | None]:
     """J of a chain and its configurations (``(inf, None)`` when a sample is infeasible)."""
-    q, ic, ok = _candidates(ev, P, X, B, Q)
+    q, ic, ok = _candidates(ev, P, X, B, Q, c.floor)
     if not ok.all():
         return float("inf"), None
     tot = float(-(c.w1 * ic).sum())
