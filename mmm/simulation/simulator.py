@@ -49,6 +49,7 @@ from ..linalg import checked_real
 from ..paths import AT_REST
 from ..planner import plan_baseline
 from ..progress import Progress
+from .advice import motion_advice
 from .compensation import EndpointCompensation, modal_filters
 from .control import (
     CompensationMaps,
@@ -628,7 +629,15 @@ class Simulator:
     def _verdict(self, k: int, rec_y: np.ndarray, rec_defl: np.ndarray, per_step: bool):
         defl = self._records(k, rec_y, rec_defl, per_step)
         t = self.reference.t[: len(defl)]
-        return check_validity(self.arm, t, defl, self.options.validity_limits, self.duration)
+        return check_validity(
+            self.arm, t, defl, self.options.validity_limits, self.duration, self._advice
+        )
+
+    def _advice(self) -> str:
+        """What to change when the run leaves the model's range (too fast a motion, the arm's
+        weight, or the closed loop: :func:`~mmm.simulation.advice.motion_advice`)."""
+        lim = self.options.validity_limits or ValidityLimits()
+        return motion_advice(self.arm, self.plan.t, self.plan.q, lim)
 
     def _loop_hint(self) -> str:
         """What to say about the compensation when a run fails: cancelling modes the stability
@@ -778,7 +787,9 @@ class Simulator:
         rec = self._integrate(law, _progress(progress, self.strategy))
         rec_y, rec_tau, rec_defl = rec["y"], rec["tau"], rec["deflections"]
         rec_x, rec_xd = rec_y[:, :nx], rec_y[:, nx:]
-        validity = check_validity(arm, t, rec_defl, opts.validity_limits, self.duration)
+        validity = check_validity(
+            arm, t, rec_defl, opts.validity_limits, self.duration, self._advice
+        )
         if not validity.valid and opts.validity == "error":
             raise SimulationError(validity.message + self._loop_hint())
         if not validity.valid and opts.validity == "warn":

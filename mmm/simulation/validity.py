@@ -28,6 +28,7 @@ limit, reported by the tip error, not a reason to distrust the run.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -90,9 +91,8 @@ class Validity:
 def _advice(duration: float | None) -> str:
     longer = f" (this one is {duration:.3g} s)" if duration else ""
     return (
-        "the motion is too fast for this flexible arm: plan a longer duration"
-        f"{longer}, e.g. mmm.plan(..., duration='auto') or mmm plan --duration, or lower the "
-        "controller gains"
+        f"plan a longer duration{longer} (mmm.plan(..., duration=...) or mmm plan --duration) "
+        "or lower the controller gains"
     )
 
 
@@ -102,6 +102,7 @@ def check_validity(
     deflections: np.ndarray,
     limits: ValidityLimits | None = None,
     duration: float | None = None,
+    advice: Callable[[], str] | None = None,
 ) -> Validity:
     """Check recorded deflections against the limits.
 
@@ -111,6 +112,8 @@ def check_validity(
         deflections: ``[eps; alpha]`` per step (T, n_deflection) (m, rad).
         limits: the thresholds (default :class:`ValidityLimits`).
         duration: the plan's duration, s (for the advice in the message).
+        advice: called for what to change when the run is invalid (the simulator's:
+            :func:`mmm.simulation.advice.motion_advice`); default: plan a longer duration.
 
     Returns:
         The :class:`Validity` verdict.
@@ -168,7 +171,7 @@ def check_validity(
     return Validity(
         False,
         f"{what} at t = {t[k0]:.3g} s (peak {1e3 * peak_e[i] * f.length:.3g} mm, "
-        f"{peak_a[i]:.3g} rad): {_advice(duration)}",
+        f"{peak_a[i]:.3g} rad): {advice() if advice is not None else _advice(duration)}",
         peak_e,
         peak_a,
         lim,
