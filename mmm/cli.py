@@ -240,20 +240,61 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------- plan
+_WAYPOINT_COLUMNS = (("x", "y", "z"), ("p_x", "p_y", "p_z"))
+
+
 def _read_waypoints(path: str) -> np.ndarray:
+    """The points of a waypoints file: JSON ``[[x, y], ...]``, or text with one ``x y [z]``
+    per line (commas or spaces; ``#`` comments), optionally under a header line of column
+    names, of which ``x y [z]`` or ``p_x p_y [p_z]`` (a plan's CSV) are used."""
     p = _existing(path, "waypoints file")
+    what = (
+        f"waypoints file {path!r} is not a list of points (one 'x y [z]' per line, optionally "
+        "under a header line naming the columns x, y[, z] or p_x, p_y[, p_z]; or JSON "
+        "[[x, y], ...])"
+    )
     try:
         if p.suffix.lower() == ".json":
-            pts = np.asarray(json.loads(p.read_text()), dtype=float)
-        else:
-            text = p.read_text().replace(",", " ")
-            pts = np.loadtxt(text.splitlines(), ndmin=2)
-    except (ValueError, TypeError) as exc:
+            return np.asarray(json.loads(p.read_text()), dtype=float)
+        lines = [ln.split("#", 1)[0].replace(",", " ").split() for ln in p.read_text().splitlines()]
+        rows = [ln for ln in lines if ln]
+        columns = None
+        if rows and not all(_is_number(v) for v in rows[0]):
+            header, rows = [v.lower() for v in rows[0]], rows[1:]
+            for names in _WAYPOINT_COLUMNS:
+                if names[0] in header and names[1] in header:
+                    columns = [header.index(n) for n in names if n in header]
+                    break
+            else:
+                raise InputError(f"{what}: its header {header} names none of them")
+        widths = sorted({len(r) for r in rows})
+        if len(widths) > 1:
+            bad = next(i for i, r in enumerate(rows) if len(r) != len(rows[0]))
+            raise InputError(
+                f"{what}: point {bad} has {len(rows[bad])} values, the first has {len(rows[0])}"
+            )
+        pts = np.array([[float(v) for v in r] for r in rows], dtype=float)
+        if columns is not None and pts.size:
+            pts = pts[:, columns]
+    except InputError:
+        raise
+    except (ValueError, TypeError, IndexError) as exc:
+        raise InputError(f"{what}: {exc}") from None
+    if pts.ndim == 2 and not np.isfinite(pts).all():
+        bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
         raise InputError(
-            f"waypoints file {path!r} is not a list of points (one 'x y [z]' per line, or JSON "
-            f"[[x, y], ...]): {exc}"
-        ) from None
+            f"waypoints file {path!r}: point {bad} is {pts[bad].tolist()}; expected finite "
+            "coordinates (m)"
+        )
     return pts
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _make_path(args: argparse.Namespace) -> TaskPath:

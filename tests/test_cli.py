@@ -184,6 +184,35 @@ def test_plan_line_and_waypoints(tmp_path):
     np.testing.assert_allclose(Plan.load(out2).path.points, [[0.7, 0], [0.8, 0.1], [0.9, 0.1]])
 
 
+def test_waypoints_with_a_header_line_and_a_plans_csv(tmp_path, capsys):
+    """A CSV as spreadsheets write it (a header of column names) and a plan's own CSV
+    (columns p_x, p_y among others) are waypoints files; damaged ones are one-line errors."""
+    from mmm.planner import Plan
+
+    pts = tmp_path / "pts.csv"
+    pts.write_text("x,y  # metres\n0.7,0.0\n0.8,0.1\n0.9,0.1\n")
+    out = tmp_path / "wp.json"
+    assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(out), "-q"]) == 0
+    first = Plan.load(out)
+    np.testing.assert_allclose(first.path.points, [[0.7, 0], [0.8, 0.1], [0.9, 0.1]])
+    as_csv = tmp_path / "plan.csv"
+    assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(as_csv), "-q"]) == 0
+    again = tmp_path / "again.json"
+    assert main(["plan", PAPER, "--waypoints", str(as_csv), "--out", str(again), "-q"]) == 0
+    np.testing.assert_allclose(Plan.load(again).path.points, first.path.points, atol=1e-15)
+    capsys.readouterr()
+    bad = {
+        "a b\n0.7 0.0\n0.8 0.1\n": "its header ['a', 'b'] names none of them",
+        "0.7 0.0\n0.8\n": "point 1 has 1 values, the first has 2",
+        "x y\n0.7 0.0\nnan 0.1\n": "point 1 is [nan, 0.1]; expected finite",
+    }
+    for text, message in bad.items():
+        pts.write_text(text)
+        assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(out), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+
+
 def test_plan_baseline_strategy(tmp_path):
     from mmm.planner import Plan
 
