@@ -44,6 +44,7 @@ class Progress:
         self.interval = float(interval)
         self.start = time.perf_counter()
         self._last_line = -float("inf")
+        self._first: tuple[float, int] | None = None  # (time, done) of the first report
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._bar: Any = None
 
@@ -61,6 +62,8 @@ class Progress:
             print(f"{self.label} ... {done}", file=self.stream, flush=True)
             return
         done = int(done)
+        if self._first is None:
+            self._first = (time.perf_counter(), done)
         if self._tty:
             if self._bar is None:
                 from tqdm import tqdm
@@ -77,8 +80,10 @@ class Progress:
             return
         self._last_line = now
         elapsed = now - self.start
-        eta = elapsed * (total - done) / done if done else float("nan")
-        eta_text = f", ETA {eta:.0f} s" if done and done < total else ""
+        # the rate since the first report (the set-up before it is not work per item)
+        t1, d1 = self._first
+        eta = (now - t1) * (total - done) / (done - d1) if done > d1 else float("nan")
+        eta_text = f", ETA {eta:.0f} s" if eta == eta and done < total else ""
         tail = f": {note}" if note else ""
         print(
             f"{self.label}: {done}/{total} ({100 * done / total:.0f} %), "

@@ -528,7 +528,10 @@ def test_piped_progress_prints_periodic_lines_with_eta():
         p(k, 4, f"step {k}")
     p.done()
     lines = stream.getvalue().splitlines()
-    assert lines[0].startswith("work: 1/4 (25 %)") and "ETA" in lines[0] and "step 1" in lines[0]
+    # the ETA is the rate since the first report: none on the first line, then one
+    assert lines[0].startswith("work: 1/4 (25 %)") and "ETA" not in lines[0]
+    assert "step 1" in lines[0]
+    assert lines[1].startswith("work: 2/4 (50 %)") and "ETA" in lines[1]
     assert lines[3].startswith("work: 4/4 (100 %)") and "ETA" not in lines[3]
     assert lines[4].startswith("work: done in")
     quiet = io.StringIO()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -201,8 +202,8 @@ def test_progress(arm, plan, capsys):
     assert len(seen) >= 9 and seen[-1] == pytest.approx(1.0, abs=0.01)
     simulate(arm, plan, duration=0.05, strategy="none", progress=True)
     lines = capsys.readouterr().err.splitlines()
-    # the shared mmm.Progress: piped, a first line with an ETA, the last at 100 %, then "done"
-    assert lines[0].startswith("mmm.simulate [none]: ") and "ETA" in lines[0], lines
+    # the shared mmm.Progress: piped, a first line, the last at 100 %, then "done"
+    assert re.match(r"mmm\.simulate \[none\]: \d+/100 \(\d+ %\)", lines[0]), lines
     assert lines[-2].startswith("mmm.simulate [none]: 100/100 (100 %)"), lines
     assert "t = 0.05 s" in lines[-2] and lines[-1].startswith("mmm.simulate [none]: done in")
     with pytest.raises(mmm.InputError, match="progress = 'yes'"):
