@@ -34,6 +34,7 @@ __all__ = [
     "build_scene",
     "compensate_track",
     "nice_step",
+    "skeleton_links",
     "visual_model",
 ]
 
@@ -42,6 +43,8 @@ DIVISION_COLOR = 0x1A9E3A
 TIP_COLOR = 0xD0202A
 GHOST_OPACITY = 0.25
 GRID_COLOR = 0xB8BEC8
+#: skeleton segments of rigid links without visual geometry: macro, micro
+SKELETON_COLORS = (0x3A3F4A, 0xD9591A)
 
 
 @dataclass(frozen=True)
@@ -66,13 +69,15 @@ class Frames:
 
 @dataclass(frozen=True)
 class SceneInfo:
-    """A built scene: the recording ``window`` (holds the HTML), the ``fps`` of the animation
-    and the world-frame ``center`` (m) the camera looks at."""
+    """A built scene: the recording ``window`` (holds the HTML), the ``fps`` of the animation,
+    the world-frame ``center`` (m) the camera looks at, the floor grid's ``grid_step`` (m, 0
+    without a grid) and the joints whose links are drawn as a ``skeleton`` (no visuals)."""
 
     window: RecordingWindow
     fps: float
     center: np.ndarray
     grid_step: float = 0.0
+    skeleton: tuple[str, ...] = ()
 
 
 def visual_model(arm: Arm) -> pin.GeometryModel:
@@ -93,6 +98,48 @@ def visual_model(arm: Arm) -> pin.GeometryModel:
         return pin.buildGeomFromUrdfString(
             arm.model, arm.urdf_xml, pin.GeometryType.VISUAL, package_dirs=dirs
         )
+
+
+def skeleton_links(arm: Arm, geom: pin.GeometryModel) -> list[tuple[str, int, str | None]]:
+    """The rigid chain links that have no visual geometry (a URDF written for dynamics only):
+    each is drawn as a segment from its joint to the next chain joint (or to the tip frame).
+
+    Args:
+        arm: the arm.
+        geom: its visual geometry (:func:`visual_model`).
+
+    Returns:
+        ``(joint name, Pinocchio joint id, next joint name or None for the tip frame)``, base
+        to tip.
+    """
+    with_visuals = {g.parentJoint for g in geom.geometryObjects}
+    flexible = {f.joint_id for f in arm.flexible}
+    chain = list(arm.joints)
+    out = []
+    for k, j in enumerate(chain):
+        if j.joint_id in with_visuals or j.joint_id in flexible:
+            continue
+        nxt = chain[k + 1].name if k + 1 < len(chain) else None
+        out.append((j.name, j.joint_id, nxt))
+    return out
+
+
+def _cylinder_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The 4x4 transform of meshcat's unit-height cylinder (axis y) from ``a`` to ``b`` (m):
+    rotated so that y runs along ``b - a``, scaled to the distance, centred between them."""
+    d = b - a
+    n = float(np.linalg.norm(d))
+    T = np.eye(4)
+    T[:3, 3] = 0.5 * (a + b)
+    if n < 1e-12:
+        T[:3, :3] *= 1e-9
+        return T
+    y = d / n
+    x = np.cross(y, [0.0, 0.0, 1.0] if abs(y[2]) < 0.9 else [1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    z = np.cross(x, y)
+    T[:3, :3] = np.column_stack([x, n * y, z])
+    return T
 
 
 def _segment_frames(P: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
@@ -282,6 +329,16 @@ def build_scene(
             seg = f.length / segments
             vis[f"beams/{f.link}/{j:02d}"].set_object(mg.Box([seg * 1.02, t1, t2]), mat)
 
+    # rigid links without visual geometry: segments (and hubs) along the kinematic chain
+    skeleton = skeleton_links(arm, geom)
+    micro_names = set(arm.joint_names[arm.n_macro :])
+    thick = 0.01 * max(float(arm.reach().macro_max + arm.reach().micro_max), 0.1)
+    for name, _, _ in skeleton:
+        color = SKELETON_COLORS[name in micro_names]
+        mat = mg.MeshLambertMaterial(color=color)
+        vis[f"skeleton/{name}/link"].set_object(mg.Cylinder(1.0, 0.35 * thick), mat)
+        vis[f"skeleton/{name}/hub"].set_object(mg.Sphere(0.7 * thick), mat)
+
     # static overlays
     # planar arms have both a plane and its normal, spatial ones neither
     normal = arm.normal if arm.normal is not None else np.array([0.0, 0.0, 1.0])
@@ -355,6 +412,17 @@ def build_scene(
             for j, T in enumerate(_segment_frames(Pw, n1w)):
                 fr[f"beams/{f.link}/{j:02d}"].set_transform(T)
             points.extend(Pw)
+        for name, jid, nxt in skeleton:
+            a = oMi[jid].translation
+            if nxt is None:
+                b = _frame_world(arm, oMi, arm.tip_frame, frames.eps[k], frames.alpha[k])
+            else:
+                b = oMi[arm.model.getJointId(nxt)].translation
+            fr[f"skeleton/{name}/link"].set_transform(_cylinder_between(a, b))
+            T = np.eye(4)
+            T[:3, 3] = a
+            fr[f"skeleton/{name}/hub"].set_transform(T)
+            points.extend([a, b])
         p_div = _frame_world(arm, oMi, arm.division_frame, frames.eps[k], frames.alpha[k])
         T = np.eye(4)
         T[:3, 3] = p_div
@@ -389,7 +457,13 @@ def build_scene(
     planar = arm.plane is not None
     step = _draw_grid(vis, lo, hi, normal, planar, grid)
     _set_camera(vis, lo, hi, normal, planar)
-    return SceneInfo(window=window, fps=fps, center=center, grid_step=step)
+    return SceneInfo(
+        window=window,
+        fps=fps,
+        center=center,
+        grid_step=step,
+        skeleton=tuple(name for name, _, _ in skeleton),
+    )
 
 
 class _Both:

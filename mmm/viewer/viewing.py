@@ -230,6 +230,7 @@ def _legend(
     how: str,
     duration: float,
     grid_step: float,
+    skeleton: bool = False,
 ) -> str:
     """The HTML legend and readouts shown over an exported page."""
     import html
@@ -264,6 +265,10 @@ def _legend(
                            "the same links undeformed (translucent)"))  # fmt: skip
     rows.append(swatch("background: linear-gradient(90deg, #262629, #d95a1a);",
                        "rigid links and motors: URDF colours"))  # fmt: skip
+    if skeleton:
+        rows.append(swatch("background: linear-gradient(90deg, #3a3f4a, #d9591a);",
+                           "rigid links without visuals: joint-to-joint segments "
+                           "(grey macro, orange micro)"))  # fmt: skip
     if grid_step > 0:
         rows.append(f"<div>grid: {grid_step:g} m squares; axes x red, y green, z blue</div>")
     rows.append(
@@ -491,6 +496,7 @@ def view(
         how=how,
         duration=float(frames.t[-1]),
         grid_step=scene.grid_step if grid else 0.0,
+        skeleton=bool(scene.skeleton),
     )
     if html is not None:
         out = Path(html)

@@ -859,3 +859,35 @@ def test_view_reports_progress_per_frame(arm, plan, tmp_path):
         ]
     )
     assert calls == [(k, frames) for k in range(1, frames + 1)]
+
+
+def test_rigid_links_without_visuals_are_drawn_as_a_skeleton(tmp_path):
+    """A URDF written for dynamics only (the De Luca arm: no <visual> at all) still shows its
+    rigid micro: one segment per link from its joint to the next joint (the last one to the
+    tip frame), at the deflected kinematics, and a legend row saying so.  An arm with visuals
+    (the paper arm) gets none."""
+    arm = mmm.load("deluca_2link")
+    q = np.array([0.3, 1.2, 0.4, 0.9])
+    eps, alpha = np.array([0.01, -0.02]), np.array([0.05, 0.03])
+    page = mmm.view(arm, q=q, deflection=(eps, alpha), exaggeration=1, html=tmp_path / "d.html")
+    text = page.html.read_text()
+    assert "rigid links without visuals" in text
+    msgs = html_messages(text)
+    T = {
+        m["path"].split("/skeleton/")[1]: np.array(m["matrix"]).reshape(4, 4).T
+        for m in msgs
+        if m["type"] == "set_transform" and "/skeleton/" in m["path"]
+    }
+    assert set(T) == {"joint3/link", "joint3/hub", "joint4/link", "joint4/hub"}
+    oMi = arm.deflected_joint_placements(q, eps, alpha)
+    j3, j4 = (oMi[arm.model.getJointId(n)].translation for n in ("joint3", "joint4"))
+    tip = arm.from_task(arm.tip(q, eps, alpha))
+    for name, a, b in (("joint3", j3, j4), ("joint4", j4, tip)):
+        M = T[f"{name}/link"]
+        half = 0.5 * M[:3, 1]  # meshcat's cylinder runs along y, scaled to the length
+        np.testing.assert_allclose(M[:3, 3] - half, a, atol=1e-12)
+        np.testing.assert_allclose(M[:3, 3] + half, b, atol=1e-12)
+        np.testing.assert_allclose(T[f"{name}/hub"][:3, 3], a, atol=1e-12)
+    paper = mmm.view(mmm.load(PAPER), q=np.zeros(4), html=tmp_path / "p.html").html.read_text()
+    assert "/skeleton/" not in "".join(m["path"] for m in html_messages(paper))
+    assert "rigid links without visuals" not in paper
