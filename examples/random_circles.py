@@ -16,6 +16,7 @@ import json
 import time
 
 from mmm import Progress
+from mmm.files import atomic_write_text
 from mmm.reproduce import random_circles
 
 
@@ -39,8 +40,7 @@ def main() -> None:
     print(study.markdown())
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(study.summary(), f, indent=1)
+        atomic_write_text(args.out, json.dumps(study.summary(), indent=1))
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ import pinocchio as pin
 
 import mmm
 from mmm import Progress
+from mmm.files import atomic_write_text, save_figure
 from mmm.kinematics import numeric_ik
 from mmm.simulation import Disturbance, default_gains, sinusoid
 
@@ -162,7 +163,7 @@ def main(argv=None) -> dict:
     ax.set_title("UR5 (flexible upper arm and forearm) + 3-DOF micro: 3-D circle")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "ur5_tip_error.png", dpi=120)
+    save_figure(fig, out / "ur5_tip_error.png", dpi=120)
     plt.close(fig)
 
     fig = plt.figure(figsize=(6, 5))
@@ -182,7 +183,7 @@ def main(argv=None) -> dict:
     ax3.legend(loc="upper left")
     ax3.set_title("plan: arm snapshots, division points")
     fig.tight_layout()
-    fig.savefig(out / "ur5_plan.png", dpi=120)
+    save_figure(fig, out / "ur5_plan.png", dpi=120)
     plt.close(fig)
 
     fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -194,7 +195,7 @@ def main(argv=None) -> dict:
     axs[1].set_ylabel("compensability Ic")
     axs[1].set_xlabel("t (s)")
     fig.tight_layout()
-    fig.savefig(out / "ur5_joints.png", dpi=120)
+    save_figure(fig, out / "ur5_joints.png", dpi=120)
     plt.close(fig)
     timings["figures"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
@@ -227,7 +228,7 @@ def main(argv=None) -> dict:
         },
         "timings_s": timings,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     for s, v in summary["tip_error"].items():
         print(
             f"{s:>14}: tip error RMS {1e3 * v['rms_m']:.2f} mm, max {1e3 * v['max_m']:.2f} mm "

@@ -29,7 +29,7 @@ from ._version import __version__
 from .description.robots import robots, sidecar_file
 from .dynamics import natural_frequencies
 from .errors import InputError, InternalError, MissingFileError, MmmError, OutputError
-from .files import check_output
+from .files import atomic_write_text, check_output
 from .kinematics import compose, load
 from .planner import OPTIMIZERS, Plan, plan_baseline
 from .planner import plan as make_plan
@@ -535,6 +535,7 @@ def cmd_compose(args: argparse.Namespace) -> int:
     """
     import pinocchio as pin
 
+    out = check_output(args.out, (".urdf", ".xml"), "URDF")
     rpy = np.asarray(args.rpy, dtype=float)
     xyz = np.asarray(args.xyz, dtype=float)
     if not (np.all(np.isfinite(rpy)) and np.all(np.isfinite(xyz))):
@@ -549,8 +550,7 @@ def cmd_compose(args: argparse.Namespace) -> int:
         prefix=args.prefix,
         package_dirs=args.package_dir or None,
     )
-    out = Path(args.out)
-    out.write_text(arm.urdf_xml)
+    atomic_write_text(out, arm.urdf_xml)
     _say(args, f"wrote {out}: {arm!r}")
     return 0
 

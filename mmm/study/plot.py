@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..files import save_figure
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -68,7 +69,7 @@ def plot_strategies(
     ax.grid(True, which="both", axis="y", alpha=0.3)
     fig.tight_layout()
     if filename is not None:
-        fig.savefig(filename, dpi=120)
+        save_figure(fig, filename, dpi=120)
     return fig
 
 
@@ -104,7 +105,7 @@ def plot_metric(
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     if filename is not None:
-        fig.savefig(filename, dpi=120)
+        save_figure(fig, filename, dpi=120)
     return fig
 
 

@@ -113,6 +113,14 @@ def test_cli_list_info_compose_and_plan_by_name(tmp_path, capsys):
     assert main([*argv, "--out", str(combined), "-q"]) == 0
     arm = mmm.load(combined)
     np.testing.assert_allclose(arm.tip(Q6), mmm.load("ur5_flexible").tip(Q6), atol=1e-12)
+    # the output is checked before any work (one-line error, exit 2), written atomically
+    capsys.readouterr()
+    assert main([*argv, "--out", str(tmp_path / "no" / "x.urdf"), "-q"]) == 2
+    assert main([*argv, "--out", str(tmp_path / "x.txt"), "-q"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert "folder" in err[0] and "does not exist" in err[0]
+    assert "unknown extension '.txt' for a URDF" in err[1]
+    assert not list(tmp_path.glob(".*.tmp"))
 
     plan = tmp_path / "p.json"
     argv = ["plan", "paper_4dof", "--circle", "0.8", "0.2", "--start", "1.0", "0.2"]
