@@ -18,10 +18,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["compensability_from_jacobians"]
+__all__ = ["compensability_from_jacobians", "largest_eigenvalue_sym3"]
 
 #: relative smallest singular value of ``J_m`` below which the micro counts as singular
 RANK_TOLERANCE = 1e-10
+#: ``1 + cos(3 phi)`` below which :func:`largest_eigenvalue_sym3` falls back to ``eigvalsh``
+_DOUBLE_TOP = 1e-6
 
 
 def _rank_and_inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -43,6 +45,44 @@ def _rank_and_inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ok[unsure] = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
     inv = np.stack([c0, c1, c2], axis=-1) / np.where(ok, det, 1.0)[..., None, None]
     return ok, np.where(ok[..., None, None], inv, 0.0)
+
+
+def largest_eigenvalue_sym3(A: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of symmetric 3x3 matrices (..., 3, 3), in closed form.
+
+    The trigonometric solution of the characteristic cubic: with ``m = tr A / 3``,
+    ``B = A - m I`` and ``s = sqrt(tr(B^2) / 6)``, the eigenvalues are
+    ``m + 2 s cos(phi + 2 pi j / 3)`` where ``cos(3 phi) = det(B) / (2 s^3)``; the largest is
+    ``j = 0``.  Its error is a few ulps of ``||A||`` (an argument ``det / (2 s^3)`` pushed outside
+    ``[-1, 1]`` by rounding is clipped).  Near a double largest eigenvalue (``cos(3 phi)``
+    within :data:`_DOUBLE_TOP` of -1) the formula loses accuracy (its derivative grows like
+    ``1 / sqrt(1 + cos(3 phi))``): those rows get LAPACK's ``eigvalsh``, so the error stays
+    within about 1e3 ulps of ``||A||`` (tests: against ``eigvalsh``, 1e-12 relative).  Only
+    the upper triangle is read.
+
+    Args:
+        A: symmetric matrices, shape (..., 3, 3) (any unit u).
+
+    Returns:
+        The largest eigenvalues, shape (...), unit u.
+    """
+    shape = A.shape[:-2]
+    A = A.reshape(-1, 3, 3)
+    a00, a11, a22 = A[..., 0, 0], A[..., 1, 1], A[..., 2, 2]
+    a01, a02, a12 = A[..., 0, 1], A[..., 0, 2], A[..., 1, 2]
+    m = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - m, a11 - m, a22 - m
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    s = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+    det += a02 * (a01 * a12 - b11 * a02)
+    safe = np.where(s > 0, s, 1.0)
+    r = np.clip(np.where(s > 0, det / (2.0 * safe**3), 1.0), -1.0, 1.0)
+    lam = m + 2.0 * s * np.cos(np.arccos(r) / 3.0)
+    near = r < _DOUBLE_TOP - 1.0
+    if near.any():
+        lam[near] = np.linalg.eigvalsh(A[near])[..., -1]
+    return lam.reshape(shape)
 
 
 def compensability_from_jacobians(
@@ -87,7 +127,8 @@ def compensability_from_jacobians(
         * np.asarray(deflection_scale, dtype=float)
         / np.asarray(micro_costs, dtype=float)[:, None]
     )
-    lam = np.linalg.eigvalsh(Jt @ np.swapaxes(Jt, -1, -2))[..., -1]
+    JJ = Jt @ np.swapaxes(Jt, -1, -2)
+    lam = largest_eigenvalue_sym3(JJ) if d == 3 else np.linalg.eigvalsh(JJ)[..., -1]
     with np.errstate(divide="ignore"):
         ic = np.where(lam > 0, 1.0 / np.where(lam > 0, lam, 1.0), np.inf)
     return np.where(ok, ic, 0.0)

@@ -195,21 +195,31 @@ def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     return np.stack(out, axis=-1)
 
 
-def _canonical(
+def canonical_angles(
     arm: Arm, q: np.ndarray, idx: np.ndarray, ref: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Shift revolute/continuous angles by multiples of 2 pi as close to ``ref`` as the limits
-    allow; returns (q, within_limits)."""
-    q = q.copy()
+    """Sub-arm angles shifted by multiples of 2 pi as close to ``ref`` as the limits allow.
+
+    Args:
+        arm: the arm.
+        q: the sub-arm's joint values, shape (..., len(idx)), rad (m for prismatic joints).
+        idx: the sub-arm's joint indices in the arm.
+        ref: reference values broadcastable against ``q``, rad or m.
+
+    Returns:
+        ``(q, within_limits)``: the shifted values (same shape as ``q``) and (...,) bool.
+    """
+    q = np.array(q, dtype=float)
     ok = np.ones(q.shape[:-1], dtype=bool)
-    for k in idx:
-        if arm.joints[k].kind == "prismatic":
-            ok &= (q[..., k] >= arm.lower[k] - 1e-12) & (q[..., k] <= arm.upper[k] + 1e-12)
-            continue
+    for c, k in enumerate(idx):
         lo, hi = arm.lower[k], arm.upper[k]
-        base = ref[..., k] + wrap_angle(q[..., k] - ref[..., k])
+        if arm.joints[k].kind == "prismatic":
+            ok &= (q[..., c] >= lo - 1e-12) & (q[..., c] <= hi + 1e-12)
+            continue
+        r = ref[..., c]
+        base = r + wrap_angle(q[..., c] - r)
         if not (np.isfinite(lo) or np.isfinite(hi)):  # unbounded: the turn nearest ref
-            q[..., k] = base
+            q[..., c] = base
             continue
         best = np.full(base.shape, np.nan)
         for shift in (0.0, 2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi):
@@ -218,15 +228,39 @@ def _canonical(
             take = inside & np.isnan(best)
             best = np.where(take, np.clip(cand, lo, hi), best)
         ok &= ~np.isnan(best)
-        q[..., k] = np.where(np.isnan(best), q[..., k], best)
+        q[..., c] = np.where(np.isnan(best), q[..., c], best)
     return q, ok
 
 
-def _distance(arm: Arm, q: np.ndarray, ref: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    d = q[..., idx] - ref[..., idx]
+def _canonical(
+    arm: Arm, q: np.ndarray, idx: np.ndarray, ref: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Shift revolute/continuous angles by multiples of 2 pi as close to ``ref`` as the limits
+    allow; returns (q, within_limits)."""
+    q = q.copy()
+    q[..., idx], ok = canonical_angles(arm, q[..., idx], idx, ref[..., idx])
+    return q, ok
+
+
+def sub_distance(arm: Arm, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The eq. (33) metric ``sum_i k_i d_i^2`` of sub-arm differences (wrapped for continuous
+    joints).
+
+    Args:
+        arm: the arm.
+        d: differences of the sub-arm's joints, shape (..., len(idx)), rad or m.
+        idx: the sub-arm's joint indices in the arm.
+
+    Returns:
+        Shape (...), rad^2 (m^2 for prismatic joints).
+    """
     wrapped = np.array([arm.joints[k].kind == "continuous" for k in idx])
     d = np.where(wrapped, wrap_angle(d), d)
     return np.sum(arm.weights[idx] * d**2, axis=-1)
+
+
+def _distance(arm: Arm, q: np.ndarray, ref: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    return sub_distance(arm, q[..., idx] - ref[..., idx], idx)
 
 
 @dataclass(frozen=True)

@@ -360,9 +360,53 @@ class SerialChain:
         """
         return self._tip_and_deflection_jacobians(q)[1]
 
+    def beam_frames(
+        self, rotations: list[np.ndarray], origins: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World frames of the flexible links' beams, one ``(R_B, o_B)`` per flexible link.
+
+        Args:
+            rotations: world rotations (..., 3, 3) of the chain's joints, base first (at least
+                through the last flexible link's joint; :meth:`_walk` collects them).
+            origins: world joint origins (..., K, 3), m, the same joints.
+
+        Returns:
+            Per flexible link (the arm's order): the beam rotation (..., 3, 3) (columns u, n1,
+            n2) and the beam's tip point (..., 3), m.
+        """
+        out = []
+        for f in self.arm.flexible:
+            kk = f.macro_index
+            R = rotations[kk]
+            out.append((R @ f.beam_rotation, origins[..., kk, :] + R @ f.tip_point))
+        return out
+
+    def deflection_columns(
+        self, beams: list[tuple[np.ndarray, np.ndarray]], tip: np.ndarray
+    ) -> np.ndarray:
+        """World tip error per unit deflection, (..., 3, n_deflection): eps columns (m/m) then
+        alpha columns (m/rad), conventions of docs/design.md, "Deflection coordinates".
+
+        Args:
+            beams: :meth:`beam_frames` (broadcastable against ``tip``).
+            tip: world tip positions (..., 3), m.
+
+        Returns:
+            The columns, shape (..., 3, 2 * n_flexible * planes_per_link).
+        """
+        nf, k = len(beams), self.arm.planes_per_link
+        cols = np.empty((*tip.shape[:-1], 3, 2 * nf * k))
+        for i, (RB, oB) in enumerate(beams):
+            r = tip - oB
+            for plane in range(k):
+                c = i * k + plane
+                cols[..., c] = RB[..., :, 1 + plane]
+                axis = RB[..., :, 2] if plane == 0 else -RB[..., :, 1]
+                cols[..., nf * k + c] = np.cross(axis, r)
+        return cols
+
     def _tip_and_deflection_jacobians(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(:meth:`tip_jacobian`, :meth:`deflection_jacobian`) from one walk of the chain."""
-        arm = self.arm
         q = np.asarray(q, dtype=float)
         batch = q.shape[:-1]
         rots: list[np.ndarray] = []
@@ -374,18 +418,7 @@ class SerialChain:
         if self.prismatic.any():
             tcols = np.where(self.prismatic[:, None], axes, tcols)
         Jtip = np.swapaxes(tcols, -1, -2)
-        nf, k = len(arm.flexible), arm.planes_per_link
-        cols = np.empty((*batch, 3, 2 * nf * k))
-        for i, f in enumerate(arm.flexible):
-            kk = f.macro_index
-            RB = rots[kk] @ f.beam_rotation
-            oB = org[..., kk, :] + rots[kk] @ f.tip_point
-            r = tip - oB
-            for plane in range(k):
-                c = i * k + plane
-                cols[..., c] = RB[..., :, 1 + plane]
-                axis = RB[..., :, 2] if plane == 0 else -RB[..., :, 1]
-                cols[..., nf * k + c] = np.cross(axis, r)
+        cols = self.deflection_columns(self.beam_frames(rots, org), tip)
         if self.plane is not None:
             Pt = np.swapaxes(self.plane, 0, 1)
             return Pt @ Jtip, Pt @ cols

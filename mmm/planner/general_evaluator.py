@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import InputError, InternalError
 from ..kinematics import batch_split_ik
 from ..kinematics.ypp_ik import ypp_structure
+from ..kinematics.ypp_split import ClosedFormSplit
 from .objective import Evaluation, Evaluator, Fitness, Previous
 
 if TYPE_CHECKING:
@@ -45,6 +46,8 @@ class GeneralEvaluator(Evaluator):
         self.arm = arm
         #: both sub-arms have a closed-form IK (:mod:`mmm.kinematics.ypp_ik`)
         self.closed_form = all(ypp_structure(arm, w) is not None for w in ("macro", "micro"))
+        #: the fused closed-form IK + ``Ic`` (:mod:`mmm.kinematics.ypp_split`), or ``None``
+        self.fused = ClosedFormSplit.of(arm) if self.closed_form else None
 
     #: largest region (2^genome_bits genomes) evaluated whole when the IK is in closed form
     TABLE_LIMIT = 1 << 16
@@ -161,14 +164,40 @@ class GeneralEvaluator(Evaluator):
         points = np.atleast_2d(points)
         branches = np.atleast_2d(branches)
         n = len(points)
-        r = self._ik(p, points, branches, prev)
-        ok = r.ok & (r.residual < 1e-9)
-        ic = np.full(n, np.nan)
-        ie = np.zeros(n)
-        ic[ok] = arm.batch.compensability(r.q[ok])
+        if self.fused is not None:
+            seed = _q_of(prev) if prev is not None else arm.neutral()
+            t = self.fused.candidates(
+                np.broadcast_to(np.asarray(p, dtype=float), (n, 3)),
+                np.asarray(points, dtype=float),
+                branches,
+                np.broadcast_to(seed, (n, arm.n_joints)),
+            )
+            q, ok, ic = t.q, t.ok, t.ic
+        else:
+            r = self._ik(p, points, branches, prev)
+            q, ok = r.q, r.ok & (r.residual < 1e-9)
+            ic = np.full(n, np.nan)
+            ic[ok] = arm.batch.compensability(r.q[ok])
+        return self._evaluation(q, ic, ok, prev, a1, a2, lam)
+
+    def _evaluation(
+        self,
+        q: np.ndarray,
+        ic: np.ndarray,
+        ok: np.ndarray,
+        prev: Previous | None,
+        a1: float,
+        a2: float,
+        lam: float,
+    ) -> Evaluation:
+        """``G``, ``Ic``, ``Ie`` of solved candidates ``q`` (n, n_joints) rad with their ``Ic``
+        (n,) and ``ok`` (n,) (``G = +inf``, ``Ic = Ie = nan`` where not ``ok``)."""
+        arm = self.arm
+        ie = np.zeros(len(q))
         if prev is not None:
-            d = arm.joint_difference(r.q, _q_of(prev))
-            ie = lam * (d * d) @ arm.weights
+            d = arm.joint_difference(q, _q_of(prev))
+            # a row-wise sum, not BLAS: the same bits whatever the batch's memory layout
+            ie = lam * np.sum(d * d * arm.weights, axis=-1)
         ie = np.where(ok, ie, np.nan)
         fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
         return Evaluation(fit, ic, ie)
@@ -195,9 +224,18 @@ class GeneralEvaluator(Evaluator):
             # closed-form IK: every legal genome in one batch, then lookups (same values)
             table = np.full(1 << region.genome_bits, np.inf)
             g_all = region.all_genomes()
-            ev = self.evaluate_points(
-                p, region.division_points(g_all), region.branches_of(g_all), prev, a1, a2, lam
-            )
+            if self.fused is not None and region.n_branches == 4:
+                # one macro solve per cell for its four branch codes (cell-major, codes 0-3)
+                seed = _q_of(prev) if prev is not None else self.arm.neutral()
+                t = self.fused.region(p, region.centres[region.legal_cells], seed)
+                nq = self.arm.n_joints
+                ev = self._evaluation(
+                    t.q.reshape(-1, nq), t.ic.ravel(), t.ok.ravel(), prev, a1, a2, lam
+                )
+            else:
+                ev = self.evaluate_points(
+                    p, region.division_points(g_all), region.branches_of(g_all), prev, a1, a2, lam
+                )
             table[g_all] = ev.fitness
 
             def lookup(genomes: np.ndarray) -> np.ndarray:
@@ -269,11 +307,17 @@ class GeneralEvaluator(Evaluator):
         ic = np.full(n, np.nan)
         if n == 0:
             return q, ic, np.zeros(0, dtype=bool)
-        r = batch_split_ik(arm, np.broadcast_to(P, (n, d)), pts, br, q_seed, search=search)
-        ok = r.ok & (r.residual < 1e-9)
-        q[ok] = r.q[ok]
-        if ok.any():
-            ic[ok] = arm.batch.compensability(r.q[ok])
+        if self.fused is not None:
+            t = self.fused.candidates(
+                np.broadcast_to(P, (n, d)), pts, br, np.broadcast_to(q_seed, (n, arm.n_joints))
+            )
+            q, ic, ok = t.q, t.ic, t.ok
+        else:
+            r = batch_split_ik(arm, np.broadcast_to(P, (n, d)), pts, br, q_seed, search=search)
+            ok = r.ok & (r.residual < 1e-9)
+            q[ok] = r.q[ok]
+            if ok.any():
+                ic[ok] = arm.batch.compensability(r.q[ok])
         ok &= np.isfinite(ic)
         q[~ok] = np.nan
         return q, ic, ok
