@@ -26,6 +26,21 @@ RANK_TOLERANCE = 1e-10
 _DOUBLE_TOP = 1e-6
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for stacked 3-vectors (..., 3) (componentwise: cheaper than ``np.cross`` on
+    small stacks).
+
+    Args:
+        a, b: vectors, broadcastable shapes (..., 3) (any units u, v).
+
+    Returns:
+        The cross products, shape (..., 3), unit u v.
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _rank_and_inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rank test and inverse of 3x3 matrices (..., 3, 3) without a LAPACK call per matrix.
 
@@ -35,9 +50,9 @@ def _rank_and_inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     test fails).
     """
     r0, r1, r2 = J[..., 0, :], J[..., 1, :], J[..., 2, :]
-    c0, c1, c2 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
-    det = np.sum(r0 * c0, axis=-1)
-    fro = np.sqrt(np.sum(J * J, axis=(-2, -1)))
+    c0, c1, c2 = cross3(r1, r2), cross3(r2, r0), cross3(r0, r1)
+    det = r0[..., 0] * c0[..., 0] + r0[..., 1] * c0[..., 1] + r0[..., 2] * c0[..., 2]
+    fro = np.sqrt(np.einsum("...ij,...ij->...", J, J))
     ok = np.abs(det) > RANK_TOLERANCE * fro**3
     unsure = ~ok & (fro > 0)
     if unsure.any():
@@ -109,25 +124,29 @@ def compensability_from_jacobians(
     Jm = np.asarray(J_micro, dtype=float)
     Jdef = np.asarray(J_deflection, dtype=float)
     d, m = Jm.shape[-2], Jm.shape[-1]
+    costs = np.asarray(micro_costs, dtype=float)
+    scale = np.asarray(deflection_scale, dtype=float)
     if m == d == 3:
+        # Jt Jt^T does not see the sign of J_delta; T_m scales the rows of the inverse
         ok, inv = _rank_and_inverse_3x3(Jm)
-        Jd = -(inv @ Jdef)
+        Jt = (inv / costs[:, None]) @ (Jdef if np.all(scale == 1.0) else Jdef * scale)
+        return _from_jt(Jt, ok)
+    s = np.linalg.svd(Jm, compute_uv=False)
+    ok = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
+    if s.shape[-1] < d:
+        ok = np.zeros(Jm.shape[:-2], dtype=bool)
+    if m == d:
+        safe = np.where(ok[..., None, None], Jm, np.eye(d))
+        Jd = -np.linalg.solve(safe, Jdef)
     else:
-        s = np.linalg.svd(Jm, compute_uv=False)
-        ok = s[..., -1] > RANK_TOLERANCE * np.maximum(s[..., 0], 1e-300)
-        if s.shape[-1] < d:
-            ok = np.zeros(Jm.shape[:-2], dtype=bool)
-        if m == d:
-            safe = np.where(ok[..., None, None], Jm, np.eye(d))
-            Jd = -np.linalg.solve(safe, Jdef)
-        else:
-            Jd = -np.linalg.pinv(Jm) @ Jdef
-    Jt = (
-        Jd
-        * np.asarray(deflection_scale, dtype=float)
-        / np.asarray(micro_costs, dtype=float)[:, None]
-    )
+        Jd = -np.linalg.pinv(Jm) @ Jdef
+    return _from_jt(Jd * scale / costs[:, None], ok)
+
+
+def _from_jt(Jt: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """``Ic = 1 / lambda_max(Jt Jt^T)`` (``inf`` where it is 0), 0 where not ``ok``."""
     JJ = Jt @ np.swapaxes(Jt, -1, -2)
+    d = JJ.shape[-1]
     lam = largest_eigenvalue_sym3(JJ) if d == 3 else np.linalg.eigvalsh(JJ)[..., -1]
     with np.errstate(divide="ignore"):
         ic = np.where(lam > 0, 1.0 / np.where(lam > 0, lam, 1.0), np.inf)

@@ -195,10 +195,18 @@ def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     return np.stack(out, axis=-1)
 
 
+#: whole turns tried after 0, in order, to bring a limited revolute angle within its limits
+_SHIFTS = (2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi)
+
+
 def canonical_angles(
     arm: Arm, q: np.ndarray, idx: np.ndarray, ref: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sub-arm angles shifted by multiples of 2 pi as close to ``ref`` as the limits allow.
+
+    Revolute angles go to the turn nearest ``ref`` (``ref + wrap(q - ref)``), then, for limited
+    joints, to the first of those shifted by 0, +-2 pi, +-4 pi that is within the limits
+    (1e-12 slack; clipped to them); prismatic values are only checked against their limits.
 
     Args:
         arm: the arm.
@@ -207,7 +215,8 @@ def canonical_angles(
         ref: reference values broadcastable against ``q``, rad or m.
 
     Returns:
-        ``(q, within_limits)``: the shifted values (same shape as ``q``) and (...,) bool.
+        ``(q, within_limits)``: the shifted values (same shape as ``q``) and (...,) bool; a
+        value that fits no shift is returned unchanged.
     """
     q = np.array(q, dtype=float)
     ok = np.ones(q.shape[:-1], dtype=bool)
@@ -221,15 +230,26 @@ def canonical_angles(
         if not (np.isfinite(lo) or np.isfinite(hi)):  # unbounded: the turn nearest ref
             q[..., c] = base
             continue
-        best = np.full(base.shape, np.nan)
-        for shift in (0.0, 2 * np.pi, -2 * np.pi, 4 * np.pi, -4 * np.pi):
-            cand = base + shift
-            inside = (cand >= lo - 1e-12) & (cand <= hi + 1e-12)
-            take = inside & np.isnan(best)
-            best = np.where(take, np.clip(cand, lo, hi), best)
-        ok &= ~np.isnan(best)
-        q[..., c] = np.where(np.isnan(best), q[..., c], best)
+        fits = _first_turn_within(base, lo, hi)
+        ok &= ~np.isnan(fits)
+        q[..., c] = np.where(np.isnan(fits), q[..., c], np.clip(fits, lo, hi))
     return q, ok
+
+
+def _first_turn_within(base: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``base`` shifted by the first of 0, :data:`_SHIFTS` within ``[lo, hi]`` (1e-12 slack;
+    unclipped), ``nan`` where none is; only the values outside are shifted (most are not)."""
+    lo, hi = lo - 1e-12, hi + 1e-12
+    miss = (base < lo) | (base > hi)
+    out = np.where(miss, np.nan, base)
+    for shift in _SHIFTS:
+        if not miss.any():
+            break
+        cand = base + shift
+        take = miss & (cand >= lo) & (cand <= hi)
+        out = np.where(take, cand, out)
+        miss &= ~take
+    return out
 
 
 def _canonical(
@@ -255,7 +275,8 @@ def sub_distance(arm: Arm, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
         Shape (...), rad^2 (m^2 for prismatic joints).
     """
     wrapped = np.array([arm.joints[k].kind == "continuous" for k in idx])
-    d = np.where(wrapped, wrap_angle(d), d)
+    if wrapped.any():
+        d = np.where(wrapped, wrap_angle(d), d)
     return np.sum(arm.weights[idx] * d**2, axis=-1)
 
 
@@ -379,6 +400,40 @@ def solve_sub_arm(
     return sols.q[pick[0]]
 
 
+def closest_per_aspect(
+    arm: Arm, struct: YPPStructure, idx: np.ndarray, target: np.ndarray, ref: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The closed-form solution of each aspect (+1, then -1) of a yaw-pitch-pitch sub-arm
+    closest to ``ref`` (eq. 33 metric) within the joint limits.
+
+    Args:
+        arm: the arm.
+        struct: the sub-arm's :class:`~mmm.kinematics.ypp_ik.YPPStructure`.
+        idx: the sub-arm's joint indices.
+        target: end points in the sub-arm's parent frame, shape (m, 3), m.
+        ref: references (m, 3), rad.
+
+    Returns:
+        ``(q, ok)``: angles (m, 2, 3), rad, near ``ref`` by whole turns, and (m, 2) bool (a
+        solution of that aspect exists within the limits); ties go to the first of the four
+        solutions of :func:`~mmm.kinematics.ypp_ik.ypp_solutions`.
+    """
+    qs, found = ypp_solutions(struct, target)
+    r = ref[:, None, :]
+    qs, inside = canonical_angles(arm, qs, idx, r)
+    dist = np.where(found & inside, sub_distance(arm, qs - r, idx), np.inf)
+    aspect_ = np.array(struct.aspect)
+    out = np.empty((len(qs), 2, 3))
+    ok = np.empty((len(qs), 2), dtype=bool)
+    rows = np.arange(len(qs))
+    for c, sign in enumerate((1, -1)):
+        d = np.where(aspect_ == sign, dist, np.inf)
+        k = np.argmin(d, axis=1)
+        out[:, c] = qs[rows, k]
+        ok[:, c] = np.isfinite(d[rows, k])
+    return out, ok
+
+
 @dataclass(frozen=True)
 class BatchIK:
     """Result of :func:`batch_split_ik`: q (B, nq), ok (B,) bool (both sub-arms converged in the
@@ -439,35 +494,30 @@ def batch_split_ik(
         idx = _indices(arm, which)
         struct = _structure(arm, which) if closed_form else None
         if struct is not None:  # closed form: all four solutions, whatever the search
-            S = 4
             Rb, ob = arm.serial_chain.base(q, which)
             local = np.einsum("bji,bj->bi", Rb, target - ob)
-            qs, found = ypp_solutions(struct, local)
-            sol = np.repeat(q[:, None, :], S, axis=1)
-            sol[:, :, idx] = qs
-            sol = sol.reshape(B * S, arm.n_joints)
-            err = np.where(found.ravel(), 0.0, np.inf)
-        elif search == "fast":
+            best, found = closest_per_aspect(arm, struct, idx, local, ref[:, idx])
+            col = (1 - branch[:, s]) // 2  # aspect +1 -> 0, -1 -> 1
+            q[:, idx] = best[np.arange(B), col]
+            ok &= found[np.arange(B), col]
+            continue
+        if search == "fast":
             extra = None
             S = 2
         else:
             extra = default_seeds(arm, which, 2 if search == "coarse" else None)
             S = 1 + len(extra)
-        if struct is None:
-            rows = np.repeat(q[:, None, :], S, axis=1)
-            if extra is None:
-                rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
-            else:
-                rows[:, 1:, idx] = extra[None]
-            rows = rows.reshape(B * S, arm.n_joints)
-            tgt = np.repeat(target, S, axis=0)
-            sol, err = _solve_batch(arm, rows, idx, which, tgt)
+        rows = np.repeat(q[:, None, :], S, axis=1)
+        if extra is None:
+            rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
+        else:
+            rows[:, 1:, idx] = extra[None]
+        rows = rows.reshape(B * S, arm.n_joints)
+        tgt = np.repeat(target, S, axis=0)
+        sol, err = _solve_batch(arm, rows, idx, which, tgt)
         refS = np.repeat(ref, S, axis=0)
         sol, inside = _canonical(arm, sol, idx, refS)
-        if struct is not None:
-            br = np.tile(np.array(struct.aspect), B)
-        else:
-            br = aspect(arm, sol)[:, s]
+        br = aspect(arm, sol)[:, s]
         good = (err < 1e-10) & inside & (br == np.repeat(branch[:, s], S))
         dist = np.where(good, _distance(arm, sol, refS, idx), np.inf).reshape(B, S)
         best = np.argmin(dist, axis=1)

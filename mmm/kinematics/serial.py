@@ -162,6 +162,19 @@ class SerialChain:
         self.plane = arm.plane
         self.task_dim = arm.task_dim
 
+    def _rotate(self, R: np.ndarray, k: int, qk: np.ndarray) -> np.ndarray:
+        """``R @ X_k.rotation @ exp(axis_k q_k)`` for stacked ``R`` (..., 3, 3) and angles
+        ``q_k`` (...) rad, Rodrigues' formula as three products of the rows of ``R`` with a
+        constant 3x3 (one matrix product each, not one per row)."""
+        shape = np.broadcast_shapes(R.shape, (*qk.shape, 3, 3))
+        rows = np.broadcast_to(R, shape).reshape(-1, 3)
+        out = (rows @ self.R0[k]).reshape(shape)
+        s = np.sin(qk)[..., None, None]
+        c = 1.0 - np.cos(qk)[..., None, None]
+        out += s * (rows @ self.R0K[k]).reshape(shape)
+        out += c * (rows @ self.R0K2[k]).reshape(shape)
+        return out
+
     def _walk(
         self,
         q: np.ndarray,
@@ -183,8 +196,7 @@ class SerialChain:
                 o = o + a * q[..., k, None]
             else:
                 a = _mv(R, self.R0axis[k])
-                qk = q[..., k, None, None]
-                R = R @ (self.R0[k] + np.sin(qk) * self.R0K[k] + (1.0 - np.cos(qk)) * self.R0K2[k])
+                R = self._rotate(R, k, q[..., k])
             origins.append(o)
             axes.append(a)
             if rotations is not None:

@@ -15,15 +15,16 @@ point, one micro solve per macro branch.
 
 from __future__ import annotations
 
+import importlib.util
 import weakref
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .compensability import compensability_from_jacobians
-from .numeric_ik import canonical_angles, sub_distance
-from .ypp_ik import YPPStructure, ypp_solutions, ypp_structure
+from .numeric_ik import closest_per_aspect
+from .ypp_ik import YPPStructure, ypp_structure
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -77,6 +78,10 @@ class ClosedFormSplit:
         self.n_macro = int(self.chain.div_joint + 1)
         self.costs = arm.costs[arm.micro_idx]
         self.scale = arm.deflection_scale()
+        #: ``"compiled"`` (the numba kernel, :mod:`mmm.kinematics.ypp_kernel`) or ``"numpy"``
+        #: (the reference implementation of this module)
+        self.backend = "compiled" if importlib.util.find_spec("numba") is not None else "numpy"
+        self._params: tuple[np.ndarray, ...] | None = None
 
     @staticmethod
     def of(arm: Arm) -> ClosedFormSplit | None:
@@ -98,26 +103,9 @@ class ClosedFormSplit:
     def _best(
         self, which: int, target: np.ndarray, ref: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The closest-to-``ref`` solution of each aspect (+1, then -1) of sub-arm ``which``
-        (0 macro, 1 micro) for targets (m, 3) in its parent frame; ``ref`` (m, 3) rad.
-
-        Returns (q (m, 2, 3) rad, ok (m, 2)), as ``batch_split_ik`` chooses (ties: the first
-        of the four solutions of :func:`~mmm.kinematics.ypp_ik.ypp_solutions`)."""
-        s, idx = self.structures[which], self.idx[which]
-        qs, found = ypp_solutions(s, target)
-        r = ref[:, None, :]
-        qs, inside = canonical_angles(self.arm, qs, idx, r)
-        dist = np.where(found & inside, sub_distance(self.arm, qs - r, idx), np.inf)
-        aspect = np.array(s.aspect)
-        out = np.empty((len(qs), 2, 3))
-        ok = np.empty((len(qs), 2), dtype=bool)
-        rows = np.arange(len(qs))
-        for c, sign in enumerate((1, -1)):
-            d = np.where(aspect == sign, dist, np.inf)
-            k = np.argmin(d, axis=1)
-            out[:, c] = qs[rows, k]
-            ok[:, c] = np.isfinite(d[rows, k])
-        return out, ok
+        """:func:`~mmm.kinematics.numeric_ik.closest_per_aspect` of sub-arm ``which`` (0 macro,
+        1 micro): (q (m, 2, 3) rad, ok (m, 2)), aspects +1 then -1."""
+        return closest_per_aspect(self.arm, self.structures[which], self.idx[which], target, ref)
 
     def _macro_frames(self, q: np.ndarray) -> _Frames:
         """Walk the macro joints of ``q`` (m, n_joints) from the base."""
@@ -140,6 +128,22 @@ class ClosedFormSplit:
         ic[ok] = compensability_from_jacobians(Jm[ok], Jdef, self.costs, self.scale)
         return SplitTerms(np.where(ok[:, None], q, np.nan), ic, ok)
 
+    def _compiled(
+        self, p: np.ndarray, p_M: np.ndarray, seed: np.ndarray, want: np.ndarray
+    ) -> SplitTerms:
+        """The kernel on rows (p, p_M (n, 3) m, seed (n, n_joints) rad) for the wanted branch
+        codes ``want`` (n, 4) bool; the :class:`SplitTerms` of shape (n, 4)."""
+        from . import ypp_kernel  # numba: imported (and compiled or loaded) on first use
+
+        if self._params is None:
+            self._params = ypp_kernel.pack(self)
+        n, nq = len(p), self.arm.n_joints
+        q, ic, ok = np.empty((n, 4, nq)), np.empty((n, 4)), np.empty((n, 4), dtype=bool)
+        f = np.ascontiguousarray
+        kernel: Any = ypp_kernel.solve  # a numba dispatcher
+        kernel(f(p, float), f(p_M, float), f(seed, float), f(want), *self._params, q, ic, ok)
+        return SplitTerms(q, ic, ok)
+
     def candidates(
         self, p: np.ndarray, p_M: np.ndarray, branch: np.ndarray, seed: np.ndarray
     ) -> SplitTerms:
@@ -156,6 +160,12 @@ class ClosedFormSplit:
         """
         rows = np.arange(len(p))
         col = (1 - np.asarray(branch)) // 2  # aspect +1 -> 0, -1 -> 1
+        if self.backend == "compiled":
+            code = 2 * col[:, 0] + col[:, 1]
+            want = np.zeros((len(p), 4), dtype=bool)
+            want[rows, code] = True
+            t = self._compiled(p, p_M, seed, want)
+            return SplitTerms(t.q[rows, code], t.ic[rows, code], t.ok[rows, code])
         q = np.array(seed, dtype=float)
         im, iu = self.idx
         qm, okm = self._best(0, p_M, q[:, im])
@@ -180,6 +190,10 @@ class ClosedFormSplit:
             :meth:`mmm.planner.region.Region.branches_of` for codes 0-3).
         """
         n = len(points)
+        if self.backend == "compiled":
+            P = np.broadcast_to(np.asarray(p, dtype=float), (n, 3))
+            S = np.broadcast_to(np.asarray(seed, dtype=float), (n, self.arm.n_joints))
+            return self._compiled(P, points, S, np.ones((n, 4), dtype=bool))
         im, iu = self.idx
         q = np.repeat(np.asarray(seed, dtype=float)[None], 2 * n, axis=0)
         qm, okm = self._best(0, points, q[:n, im])

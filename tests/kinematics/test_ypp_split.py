@@ -39,8 +39,21 @@ def test_only_for_two_yaw_pitch_pitch_sub_arms(arm):
     assert ClosedFormSplit.of(mmm.load("paper_4dof")) is None
 
 
-def test_candidates_equal_batch_split_ik_and_batched_compensability(arm):
+@pytest.fixture(params=["numpy", "compiled"])
+def split(request, arm):
     cf = ClosedFormSplit.of(arm)
+    before = cf.backend
+    cf.backend = request.param
+    yield cf
+    cf.backend = before
+
+
+def test_the_compiled_kernel_is_the_default():
+    assert ClosedFormSplit.of(mmm.load("ur5_flexible")).backend == "compiled"
+
+
+def test_candidates_equal_batch_split_ik_and_batched_compensability(arm, split):
+    cf = split
     q = _random_q(arm, 300, seed=4)
     ch = arm.serial_chain
     p, p_M = ch.tip(q), ch.division_point(q)
@@ -52,14 +65,19 @@ def test_candidates_equal_batch_split_ik_and_batched_compensability(arm):
     got = cf.candidates(p, p_M, branch, seed)
     assert 0 < ok_ref.sum() < len(q)  # both cases occur
     np.testing.assert_array_equal(got.ok, ok_ref)
-    np.testing.assert_array_equal(got.q[ok_ref], q_ref[ok_ref])
-    np.testing.assert_allclose(got.ic[ok_ref], ic_ref[ok_ref], rtol=1e-12)
+    if cf.backend == "numpy":  # the same operations
+        np.testing.assert_array_equal(got.q[ok_ref], q_ref[ok_ref])
+    # closed forms near a singularity amplify rounding (the compiled kernel rounds differently)
+    np.testing.assert_allclose(got.q[ok_ref], q_ref[ok_ref], rtol=0, atol=1e-9)
+    # Ic near 0 (a near-singular micro) is ill-conditioned: an absolute floor of 1e-12 max Ic
+    ref = ic_ref[ok_ref]
+    np.testing.assert_allclose(got.ic[ok_ref], ref, rtol=1e-10, atol=1e-12 * ref.max())
     assert np.isnan(got.q[~ok_ref]).all() and np.isnan(got.ic[~ok_ref]).all()
     np.testing.assert_array_equal(numeric_ik.aspect(arm, got.q[got.ok]), branch[got.ok])
 
 
-def test_region_equals_candidates_branch_by_branch(arm):
-    cf = ClosedFormSplit.of(arm)
+def test_region_equals_candidates_branch_by_branch(arm, split):
+    cf = split
     q0 = _random_q(arm, 1, seed=6)[0]
     p = arm.tip(q0)
     reg = division_region(arm, p, 3)
@@ -76,6 +94,26 @@ def test_region_equals_candidates_branch_by_branch(arm):
     np.testing.assert_array_equal(t.ok.ravel(), rows.ok)
     np.testing.assert_array_equal(t.q.reshape(n, -1)[rows.ok], rows.q[rows.ok])
     np.testing.assert_array_equal(t.ic.ravel()[rows.ok], rows.ic[rows.ok])
+
+
+def test_compiled_kernel_equals_the_numpy_reference_on_a_region(arm):
+    cf = ClosedFormSplit.of(arm)
+    q0 = _random_q(arm, 1, seed=9)[0]
+    p = arm.tip(q0)
+    pts = division_region(arm, p, 4).centres
+    pts = pts[np.linalg.norm(pts - p, axis=1) < 0.6]  # legal and illegal points
+    seed = q0 - 0.3
+    got = {}
+    for backend in ("numpy", "compiled"):
+        cf.backend = backend
+        got[backend] = cf.region(p, pts, seed)
+    cf.backend = "compiled"
+    a, b = got["compiled"], got["numpy"]
+    assert 0 < b.ok.sum() < b.ok.size
+    np.testing.assert_array_equal(a.ok, b.ok)
+    np.testing.assert_allclose(a.q[b.ok], b.q[b.ok], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.ic[b.ok], b.ic[b.ok], rtol=1e-10, atol=1e-12 * b.ic[b.ok].max())
+    assert np.isnan(a.q[~b.ok]).all() and np.isnan(a.ic[~b.ok]).all()
 
 
 def test_compensability_equals_pinv_and_spectral_norm(arm):
