@@ -92,9 +92,18 @@ class GeneralEvaluator(Evaluator):
             Joint angles (n_joints,), rad.
         """
         br = np.asarray(branch)
-        r = self._ik(p, np.asarray(point)[None], br[None], prev)
-        if r.ok[0] and r.residual[0] < 1e-9:
-            return r.q[0]
+        if self.fused is not None:
+            start = _q_of(prev) if prev is not None else self.arm.neutral()
+            t = self.fused.candidates(
+                np.asarray(p, dtype=float)[None], np.asarray(point, dtype=float)[None],
+                br[None], start[None],
+            )  # fmt: skip
+            if t.ok[0]:
+                return t.q[0]
+        else:
+            r = self._ik(p, np.asarray(point)[None], br[None], prev)
+            if r.ok[0] and r.residual[0] < 1e-9:
+                return r.q[0]
         seed = prev.q if prev is not None else None
         return self.arm.ik(p, point, branch=tuple(int(b) for b in br), q_seed=seed).q
 

@@ -195,8 +195,10 @@ class _Costs:
         d = y - y_prev
         if self.wrapped.all():
             d -= np.rint(d)
-        elif self.wrapped.any():
-            d[..., self.wrapped] -= np.rint(d[..., self.wrapped])
+        elif self.wrapped.any():  # a 0/1 factor, not a boolean index (no gather / scatter)
+            t = np.rint(d)
+            t *= self.wrapped
+            d -= t
         d *= d
         return d @ (self.kw * _TWO_PI**2)
 
