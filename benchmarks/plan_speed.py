@@ -18,7 +18,8 @@ and, with ``--robots`` (alone: ``--robots-only``), the figures of real robot des
 the default settings (``mmm.plan(arm, path)``: the whole-path optimiser), CPU ms per sample:
   * the paper arm with continuous joints and with limited revolute joints (20-sample circle);
   * the spatial 3 + 3 arm (urdf/spatial_6dof.urdf) and the UR5 example (``ur5_flexible``) on a
-    30-sample 3-D circle of radius 0.08 m.
+    30-sample 3-D circle of radius 0.08 m (the compiled kernel of their closed form is loaded
+    first and its one-time cost printed: kept out of the per-sample figures, like the reach).
 ``--robots-samples N`` shortens the paths (the slow "before" code of the README table was
 measured on fewer samples).
 
@@ -37,6 +38,7 @@ import numpy as np
 
 import mmm
 from mmm.kinematics import solve_two_link
+from mmm.kinematics.ypp_split import ClosedFormSplit
 from mmm.planner import PlanarEvaluator, division_region
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -123,6 +125,17 @@ def limited_paper_arm() -> mmm.Arm:
     return mmm.load(xml)
 
 
+def kernel_load(arm: mmm.Arm) -> float:
+    """CPU seconds of the first call of the compiled kernel of the yaw-pitch-pitch closed form
+    in this process (numba's import and the load of its cache; compiled on the first run after
+    an install), like ``arm.reach()`` a one-time cost kept out of the per-sample figures."""
+    split = ClosedFormSplit.of(arm)
+    assert split is not None and split.backend == "compiled"
+    c = time.process_time()
+    split.candidates(np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 2), int), np.zeros((1, 6)))
+    return time.process_time() - c
+
+
 def robot_figures(samples: int | None = None) -> dict[str, float]:
     """CPU ms per sample of ``mmm.plan`` at the default settings on real robot descriptions."""
     spatial = mmm.load(ROOT / "urdf" / "spatial_6dof.urdf")
@@ -145,6 +158,11 @@ def robot_figures(samples: int | None = None) -> dict[str, float]:
         )
         cases.append((name, arm, path))
     out = {}
+    load = kernel_load(spatial)
+    print(
+        f"\ncompiled closed-form kernel (numba, mmm.kinematics.ypp_kernel): {load:.2f} s CPU once "
+        "per process (import and load of the on-disk cache), before the timed plans"
+    )
     print(f"\n{'robot (default settings)':40s} {'samples':>7s} {'CPU ms/sample':>14s}  evaluator")
     for name, arm, path in cases:
         arm.reach()  # cached per arm, not part of planning

@@ -14,24 +14,17 @@ from mmm.planner import GeneralEvaluator
 from mmm.planner.region import division_region
 
 
-@pytest.fixture(scope="module", params=["spatial_6dof", "ur5_flexible"])
-def arm(request):
-    return mmm.load(request.param)
-
-
-def _random_q(arm: mmm.Arm, n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    lo = np.where(np.isfinite(arm.lower), arm.lower, -np.pi)
-    hi = np.where(np.isfinite(arm.upper), arm.upper, np.pi)
-    return rng.uniform(np.maximum(lo, -2.5), np.minimum(hi, 2.5), (n, arm.n_joints))
+@pytest.fixture
+def arm(ypp_arm):
+    return ypp_arm
 
 
 @pytest.mark.parametrize("which", ["macro", "micro"])
-def test_four_solutions_reach_the_target_and_include_the_original(arm, which):
+def test_four_solutions_reach_the_target_and_include_the_original(arm, which, random_q):
     s = ypp_structure(arm, which)
     assert s is not None
     ch = arm.serial_chain
-    q = _random_q(arm, 200, seed=1)
+    q = random_q(arm, 200, seed=1)
     idx = arm.macro_idx if which == "macro" else arm.micro_idx
     R, o = ch.base(q, which)
     pts = ch.points(q)
@@ -61,8 +54,8 @@ def test_structure_is_refused_where_it_does_not_hold():
     assert not GeneralEvaluator(arm).closed_form
 
 
-def test_closed_form_split_ik_finds_every_numeric_solution_and_the_closest(arm):
-    q = _random_q(arm, 40, seed=2)
+def test_closed_form_split_ik_finds_every_numeric_solution_and_the_closest(arm, random_q):
+    q = random_q(arm, 40, seed=2)
     p = arm.serial_chain.tip(q)
     p_M = arm.serial_chain.division_point(q)
     branch = numeric_ik.aspect(arm, q)
@@ -81,8 +74,8 @@ def test_closed_form_split_ik_finds_every_numeric_solution_and_the_closest(arm):
     assert np.all(dist(closed.q)[both] <= dist(full.q)[both] + 1e-9)
 
 
-def test_region_table_equals_direct_evaluation(arm):
-    q_prev = _random_q(arm, 1, seed=3)[0]
+def test_region_table_equals_direct_evaluation(arm, random_q):
+    q_prev = random_q(arm, 1, seed=3)[0]
     p = arm.tip(q_prev)
     reg = division_region(arm, p, 3)
     ev = GeneralEvaluator(arm)

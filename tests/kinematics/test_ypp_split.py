@@ -14,16 +14,9 @@ from mmm.kinematics.ypp_split import ClosedFormSplit
 from mmm.planner.region import division_region
 
 
-@pytest.fixture(scope="module", params=["spatial_6dof", "ur5_flexible"])
-def arm(request):
-    return mmm.load(request.param)
-
-
-def _random_q(arm: mmm.Arm, n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    lo = np.where(np.isfinite(arm.lower), arm.lower, -np.pi)
-    hi = np.where(np.isfinite(arm.upper), arm.upper, np.pi)
-    return rng.uniform(np.maximum(lo, -2.5), np.minimum(hi, 2.5), (n, arm.n_joints))
+@pytest.fixture
+def arm(ypp_arm):
+    return ypp_arm
 
 
 def _reference(arm, p, p_M, branch, seed):
@@ -52,9 +45,9 @@ def test_the_compiled_kernel_is_the_default():
     assert ClosedFormSplit.of(mmm.load("ur5_flexible")).backend == "compiled"
 
 
-def test_candidates_equal_batch_split_ik_and_batched_compensability(arm, split):
+def test_candidates_equal_batch_split_ik_and_batched_compensability(arm, split, random_q):
     cf = split
-    q = _random_q(arm, 300, seed=4)
+    q = random_q(arm, 300, seed=4)
     ch = arm.serial_chain
     p, p_M = ch.tip(q), ch.division_point(q)
     rng = np.random.default_rng(5)
@@ -76,9 +69,9 @@ def test_candidates_equal_batch_split_ik_and_batched_compensability(arm, split):
     np.testing.assert_array_equal(numeric_ik.aspect(arm, got.q[got.ok]), branch[got.ok])
 
 
-def test_region_equals_candidates_branch_by_branch(arm, split):
+def test_region_equals_candidates_branch_by_branch(arm, split, random_q):
     cf = split
-    q0 = _random_q(arm, 1, seed=6)[0]
+    q0 = random_q(arm, 1, seed=6)[0]
     p = arm.tip(q0)
     reg = division_region(arm, p, 3)
     pts = reg.centres[reg.legal_cells]
@@ -96,9 +89,9 @@ def test_region_equals_candidates_branch_by_branch(arm, split):
     np.testing.assert_array_equal(t.ic.ravel()[rows.ok], rows.ic[rows.ok])
 
 
-def test_compiled_kernel_equals_the_numpy_reference_on_a_region(arm):
+def test_compiled_kernel_equals_the_numpy_reference_on_a_region(arm, random_q):
     cf = ClosedFormSplit.of(arm)
-    q0 = _random_q(arm, 1, seed=9)[0]
+    q0 = random_q(arm, 1, seed=9)[0]
     p = arm.tip(q0)
     pts = division_region(arm, p, 4).centres
     pts = pts[np.linalg.norm(pts - p, axis=1) < 0.6]  # legal and illegal points
@@ -116,9 +109,9 @@ def test_compiled_kernel_equals_the_numpy_reference_on_a_region(arm):
     assert np.isnan(a.q[~b.ok]).all() and np.isnan(a.ic[~b.ok]).all()
 
 
-def test_compensability_equals_pinv_and_spectral_norm(arm):
+def test_compensability_equals_pinv_and_spectral_norm(arm, random_q):
     """Ic = 1 / ||T_m J_m^+ J_defl T_delta^-1||_2^2 (eqs. 27-32), by pinv and the 2-norm."""
-    q = _random_q(arm, 200, seed=7)
+    q = random_q(arm, 200, seed=7)
     got = arm.batch.compensability(q)
     costs, scale = arm.costs[arm.micro_idx], arm.deflection_scale()
     for i in range(0, len(q), 7):
