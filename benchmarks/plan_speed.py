@@ -187,6 +187,7 @@ def main() -> None:
     if args.robots_only:
         print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
         robot_figures(args.robots_samples)
+        print(f"load average at end {os.getloadavg()[0]:.2f}")
         return
     arm = mmm.load(ROOT / "urdf" / "paper_4dof.urdf")
     path = mmm.paths.circle(center=(0.6, 0.3), start=(0.6, 0.05), samples=args.samples)
