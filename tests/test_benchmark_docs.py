@@ -10,6 +10,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 README = (ROOT / "README.md").read_text()
@@ -68,3 +70,44 @@ def test_sweep_speed_paragraph():
     s = _find(r"serial:\s+([\d.]+) s wall", small)
     c = _find(r"local cluster, 2 workers:\s+([\d.]+) s wall", small)
     assert f"24 circles, serial {s.group(1)} s" in docs and f"local cluster {c.group(1)} s" in docs
+
+
+def _robot_runs() -> tuple[dict[str, list[float]], dict[str, float], list[float], list[float]]:
+    """plan_speed_robots.txt: per robot the full-path CPU ms of each run, the 5-sample figure,
+    the limited / continuous ratios of the full runs and the load averages of every run."""
+    out = (RESULTS / "plan_speed_robots.txt").read_text()
+    full: dict[str, list[float]] = {}
+    short: dict[str, float] = {}
+    ratios, loads = [], []
+    for run in out.split("$ python benchmarks/plan_speed.py")[1:]:
+        loads += [float(x) for x in re.findall(r"load average (?:at end )?([\d.]+)", run)]
+        rows = re.findall(r"^(\S.*?)\s+(\d+)\s+([\d.]+)\s+\w+Evaluator$", run, re.M)
+        assert len(rows) == 4, run
+        for name, samples, ms in rows:
+            if int(samples) == 5:
+                short[name] = float(ms)
+            else:
+                full.setdefault(name, []).append(float(ms))
+        if all(int(s) != 5 for _, s, _ in rows):
+            ratios.append(float(_find(r"limited / continuous: ([\d.]+)", run).group(1)))
+    return full, short, ratios, loads
+
+
+def test_robot_rows():
+    """README's robot table: the 5-sample figure, then the median and range of the full runs."""
+    full, short, ratios, loads = _robot_runs()
+    block = README.split("## Speed", 1)[1].split("## Design studies", 1)[0]
+    assert len(ratios) == 4 and all(len(v) == 4 for v in full.values())
+    for name, row in (
+        ("paper arm, continuous joints", "| paper arm, continuous joints, 20-sample circle |"),
+        ("paper arm, limited revolute joints", "| paper arm, limited revolute joints (+-2.8 rad)"),
+        ("spatial 3 + 3 arm", "| spatial 3 + 3 arm (`spatial_6dof`), 30-sample 3-D circle |"),
+        ("UR5 example (ur5_flexible)", "| UR5 example (`ur5_flexible`), 30-sample 3-D circle |"),
+    ):
+        line = next(x for x in block.splitlines() if x.startswith(row))
+        v = full[name]
+        cells = f"| {short[name]:.0f} | {np.median(v):.0f} ({min(v):.0f}-{max(v):.0f})"
+        assert cells in line, (line, cells)
+    assert f"limited / continuous {min(ratios):.2f}-{max(ratios):.2f}" in block
+    assert f"load average was {min(loads):.1f}-{max(loads):.1f}" in block
+    assert max(np.median(full["spatial 3 + 3 arm"]), np.median(full["UR5 example (ur5_flexible)"])) <= 50
