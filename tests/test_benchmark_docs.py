@@ -110,4 +110,7 @@ def test_robot_rows():
         assert cells in line, (line, cells)
     assert f"limited / continuous {min(ratios):.2f}-{max(ratios):.2f}" in block
     assert f"load average was {min(loads):.1f}-{max(loads):.1f}" in block
-    assert max(np.median(full["spatial 3 + 3 arm"]), np.median(full["UR5 example (ur5_flexible)"])) <= 50
+    assert (
+        max(np.median(full["spatial 3 + 3 arm"]), np.median(full["UR5 example (ur5_flexible)"]))
+        <= 50
+    )

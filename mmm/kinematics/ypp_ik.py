@@ -28,6 +28,9 @@ if TYPE_CHECKING:
 __all__ = ["YPPStructure", "ypp_solutions", "ypp_structure"]
 
 _TOL = 1e-9
+#: tip residual (m) above which a closed-form split IK candidate counts as not solved (the
+#: planner's IK check; :mod:`mmm.kinematics.ypp_split`)
+RESIDUAL_TOL = 1e-9
 
 
 @dataclass(frozen=True)

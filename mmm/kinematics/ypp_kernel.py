@@ -30,15 +30,15 @@ import numba
 import numpy as np
 
 from ..errors import InternalError
+from .compensability import _DOUBLE_TOP
+from .compensability import RANK_TOLERANCE as _RANK_TOLERANCE
+from .ypp_ik import RESIDUAL_TOL as _RESIDUAL_TOL
 
 __all__ = ["pack", "solve"]
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _SHIFTS = (0.0, _TWO_PI, -_TWO_PI, 2 * _TWO_PI, -2 * _TWO_PI)
-_RANK_TOLERANCE = 1e-10  # compensability.RANK_TOLERANCE
-_DOUBLE_TOP = 1e-6  # compensability._DOUBLE_TOP
-_RESIDUAL_TOL = 1e-9  # ypp_split.RESIDUAL_TOL
 
 
 def pack(split: Any) -> tuple[np.ndarray, ...]:

@@ -11,6 +11,11 @@ and the micro Jacobian, and ``Ic`` follows from
 ``batch_split_ik`` then ``arm.batch.compensability``, tested).  :meth:`ClosedFormSplit.region`
 shares the work between a division point's four branch combinations: one macro solve per
 point, one micro solve per macro branch.
+
+Two backends compute the same: ``"numpy"``, the batched arrays of this module (the reference,
+built on the functions the rest of mmm uses), and ``"compiled"`` (the default when numba is
+installed), one compiled loop over the candidates (:mod:`mmm.kinematics.ypp_kernel`; tested
+against the reference).  :attr:`ClosedFormSplit.backend` selects.
 """
 
 from __future__ import annotations
@@ -24,15 +29,12 @@ import numpy as np
 
 from .compensability import compensability_from_jacobians
 from .numeric_ik import closest_per_aspect
-from .ypp_ik import YPPStructure, ypp_structure
+from .ypp_ik import RESIDUAL_TOL, YPPStructure, ypp_structure
 
 if TYPE_CHECKING:
     from .arm import Arm
 
 __all__ = ["ClosedFormSplit", "SplitTerms"]
-
-#: tip residual (m) above which a candidate counts as not solved (as the planner's IK check)
-RESIDUAL_TOL = 1e-9
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -45,7 +47,7 @@ class SplitTerms:
         q: joint angles (..., n_joints), rad (``nan`` where not ``ok``).
         ic: ``Ic`` of eq. (32) (...), ``nan`` where not ``ok``.
         ok: (...) bool: both sub-arms solved in the requested branches within the joint limits,
-            tip residual below :data:`RESIDUAL_TOL`.
+            tip residual below :data:`~mmm.kinematics.ypp_ik.RESIDUAL_TOL`.
     """
 
     q: np.ndarray
