@@ -22,7 +22,11 @@ the default settings (``mmm.plan(arm, path)``: the whole-path optimiser), CPU ms
 ``--robots-samples N`` shortens the paths (the slow "before" code of the README table was
 measured on fewer samples).
 
-Run:  python benchmarks/plan_speed.py [--samples 200] [--robots | --robots-only]
+``--industrial`` (issue 12): the examples with whole industrial arms, at the settings of their
+scripts, CPU ms per sample:
+  * the whole UR5 (redundant macro) carrying micro_3dof (``examples/ur5_macro.py``).
+
+Run:  python benchmarks/plan_speed.py [--samples 200] [--robots | --robots-only | --industrial]
 """
 
 from __future__ import annotations
@@ -159,13 +163,44 @@ def robot_figures(samples: int | None = None) -> dict[str, float]:
     return out
 
 
+def _example(name: str):
+    """The module of ``examples/<name>.py``."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def industrial_figures(samples: int | None = None) -> dict[str, float]:
+    """CPU ms per sample of the industrial-arm examples' plans, at their scripts' settings."""
+    out = {}
+    ex = _example("ur5_macro")
+    arm = ex.ur5_macro_arm()
+    arm.reach()  # cached per arm, not part of planning
+    path = ex.circle_path(arm, samples or 40)
+    print(f"\n{'industrial example (its settings)':44s} {'samples':>7s} {'CPU ms/sample':>14s}")
+    c = time.process_time()
+    mmm.plan(arm, path, seed=0, optimizer="ga", **ex.GA)
+    ms = 1000 * (time.process_time() - c) / len(path)
+    name = "whole UR5 macro + micro_3dof (GA)"
+    out[name] = ms
+    print(f"{name:44s} {len(path):7d} {ms:14.1f}")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--robots", action="store_true", help="also the real-robot figures")
     ap.add_argument("--robots-only", action="store_true", help="only the real-robot figures")
     ap.add_argument("--robots-samples", type=int, default=None, help="shorter robot paths")
+    ap.add_argument("--industrial", action="store_true", help="only the industrial examples")
     args = ap.parse_args()
+    if args.industrial:
+        print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+        industrial_figures(args.robots_samples)
+        return
     if args.robots_only:
         print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
         robot_figures(args.robots_samples)

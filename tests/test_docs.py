@@ -148,3 +148,22 @@ def test_ur5_table_matches_its_run(readme):
     assert f"({s['samples']} samples, 2 s)" in readme
     t = s["timings_s"]
     assert f"took {t['total']:.0f} s, {t['plan']:.0f} s of it planning" in readme
+
+
+def test_ur5_macro_table_matches_its_run(readme):
+    """README's whole-UR5-macro table (issue 12) against the committed examples/ur5_macro.py
+    run."""
+    s = json.loads((ROOT / "docs" / "img" / "ur5_macro" / "summary.json").read_text())
+    e = s["tip_error"]
+    mm = lambda v: f"{1e3 * v:.3g} mm"  # noqa: E731
+    for label, key in (
+        ("compensation (endpoint law, the default)", "full"),
+        ("no compensation", "none"),
+    ):
+        row = f"| {label} | {mm(e[key]['rms_m'])} | {mm(e[key]['max_m'])} |"
+        assert row in readme, f"README's whole-UR5 row disagrees with the run: expected {row}"
+    assert f"{s['plan_ms_per_sample_cpu']:.0f} ms CPU\nper sample" in readme
+    g = s["first_sample_self_motion"]
+    assert f"{100 * g['gain_median']:.1f} % (median)" in readme
+    assert f"{100 * g['gain_max']:.1f} % (max)" in readme
+    assert s["within_joint_limits"] and s["max_plan_tip_error_m"] < 1e-9

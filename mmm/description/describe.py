@@ -160,21 +160,21 @@ def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str], first_
             )
 
 
-def _check_square(names: list[str], n_macro: int, task_dim: int, spec: ArmSpec) -> None:
-    """Each sub-arm must have exactly ``task_dim`` joints (paper, section 2: the sub-arms are
-    not redundant, the whole arm is)."""
+def _check_not_deficient(names: list[str], n_macro: int, task_dim: int, spec: ArmSpec) -> None:
+    """Each sub-arm needs at least ``task_dim`` joints.  The paper's sub-arms (section 2) have
+    exactly as many (non-redundant); one with more is *redundant* and accepted: its self-motion
+    is resolved by the rule of docs/redundancy.md (:mod:`mmm.kinematics.redundant_ik`).  One
+    with fewer cannot place its end on a task point and is refused."""
     kind = "planar" if task_dim == 2 else "spatial"
     for which, joints in (("macro", names[:n_macro]), ("micro", names[n_macro:])):
-        if len(joints) == task_dim:
+        if len(joints) >= task_dim:
             continue
-        problem = "redundant" if len(joints) > task_dim else "deficient"
         raise AnnotationError(
             f"<mmm:arm>: the {which} has {len(joints)} joints {joints} but the task space of this "
-            f"{kind} arm has {task_dim} dimensions; mmm supports sub-arms with exactly "
-            f"{task_dim} joints (non-redundant macro and micro, paper section 2); this {which} is "
-            f"{problem}: move division_frame={spec.division_frame!r} or tip_frame="
-            f"{spec.tip_frame!r}, or lock joints (make them fixed) so that each sub-arm has "
-            f"{task_dim}",
+            f"{kind} arm has {task_dim} dimensions; a sub-arm needs at least {task_dim} joints "
+            f"(as many for the paper's non-redundant sub-arms, more for a redundant one); this "
+            f"{which} is deficient: move division_frame={spec.division_frame!r} or tip_frame="
+            f"{spec.tip_frame!r} so that each sub-arm has at least {task_dim}",
             element="mmm:arm",
             attribute=which,
         )
@@ -208,8 +208,8 @@ def build_description(
 
     Raises:
         AnnotationError: missing or unknown frames, a partition that does not match the
-            chain, sub-arms that are not square (as many joints as task dimensions, paper
-            section 2), or malformed flexible links.
+            chain, a deficient sub-arm (fewer joints than task dimensions), or malformed
+            flexible links.
         UrdfError: an unsupported joint type or a mimic joint on the chain.
     """
     spec = ann.arm
@@ -346,7 +346,7 @@ def build_description(
     if planar_axis is not None:
         plane = perp_basis(planar_axis)
         normal = np.cross(plane[:, 0], plane[:, 1])
-    _check_square(names, n_macro, 2 if planar_axis is not None else 3, spec)
+    _check_not_deficient(names, n_macro, 2 if planar_axis is not None else 3, spec)
     flexible: list[FlexibleLink] = []
     links_in_urdf = dict(inertials)
     local_axis = None

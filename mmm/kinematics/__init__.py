@@ -8,6 +8,7 @@ from .loading import compose, load
 from .numeric_ik import BatchIK, SubArmSolutions, batch_split_ik, solve_sub_arm, sub_arm_solutions
 from .planar import PlanarChain, PlanarPoints
 from .reach import Reach, ReachGeometry, Workspace
+from .redundant_ik import RedundantIK, is_redundant, self_motion_seeds, solve_redundant
 from .serial import BatchKinematics, ChainPoints, SerialChain
 from .split_ik import IKSolution, split_ik
 from .two_link import TwoLink, solve_two_link
@@ -25,6 +26,7 @@ __all__ = [
     "PlanarPoints",
     "Reach",
     "ReachGeometry",
+    "RedundantIK",
     "SerialChain",
     "SubArmSolutions",
     "TwoLink",
@@ -32,7 +34,10 @@ __all__ = [
     "batch_split_ik",
     "compensability_from_jacobians",
     "compose",
+    "is_redundant",
     "load",
+    "self_motion_seeds",
+    "solve_redundant",
     "solve_sub_arm",
     "solve_two_link",
     "split_ik",

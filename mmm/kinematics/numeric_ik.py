@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InputError, UnreachableError
 from ..linalg import wrap_angle
+from .redundant_ik import is_redundant, solve_redundant
 from .ypp_ik import YPPStructure, ypp_solutions, ypp_structure
 
 if TYPE_CHECKING:
@@ -52,6 +53,7 @@ __all__ = [
 _CONVERGED = 1e-12  # m: a converged sub-arm solution
 _DISTINCT = 1e-6  # rad: two solutions closer than this are the same
 _MAX_STEP = 0.5  # rad (or m): largest joint change of one Levenberg-Marquardt step
+_REDUNDANT_COARSE = 16  # seeds of a redundant sub-arm's "coarse" search (besides q_seed)
 
 
 def _indices(arm: Arm, which: str) -> np.ndarray:
@@ -173,10 +175,32 @@ def _solve_batch(
     return q, np.sqrt(e2)
 
 
+def _solve_rows(
+    arm: Arm,
+    rows: np.ndarray,
+    idx: np.ndarray,
+    which: str,
+    target: ArrayLike,
+    ref: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve sub-arm ``which`` from each row of ``rows`` (B, nq); returns (q, error norm).
+
+    A non-redundant sub-arm: projected Levenberg-Marquardt (:func:`_solve_batch`).  A
+    redundant one: the same from the row, then the self-motion rule of
+    :mod:`mmm.kinematics.redundant_ik` (closest to ``ref`` (B, nq) within the limits).
+    """
+    sol, err = _solve_batch(arm, rows, idx, which, target)
+    if not is_redundant(arm, which):
+        return sol, err
+    r = solve_redundant(arm, which, target, sol, ref)
+    return r.q, r.residual
+
+
 def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     """Branch labels ``(..., 2)``: sign of det of the macro and micro task Jacobians (+1 at 0).
 
-    Only meaningful for square sub-arms (as many joints as task dimensions).
+    A redundant sub-arm (more joints than task dimensions, :mod:`mmm.kinematics.redundant_ik`)
+    has one continuous self-motion family and no aspect: its label is always +1.
 
     Args:
         arm: the arm.
@@ -190,6 +214,9 @@ def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     pts = ch.points(q)
     out = []
     for which in ("macro", "micro"):
+        if is_redundant(arm, which):
+            out.append(np.ones(q.shape[:-1], dtype=int))
+            continue
         d = np.linalg.det(ch.sub_jacobian(pts, which))
         out.append(np.where(d < 0, -1, 1))
     return np.stack(out, axis=-1)
@@ -286,7 +313,7 @@ def sub_arm_solutions(
     rows = np.repeat(q[None], len(seeds) + 1, axis=0)
     rows[0, idx] = ref[idx]
     rows[1:, idx] = seeds
-    sol, err = _solve_batch(arm, rows, idx, which, target)
+    sol, err = _solve_rows(arm, rows, idx, which, target, np.broadcast_to(ref, rows.shape))
     sol, inside = _canonical(arm, sol, idx, np.broadcast_to(ref, sol.shape))
     keep = (err < 1e-10) & inside
     sol, err = sol[keep], err[keep]
@@ -415,19 +442,22 @@ def batch_split_ik(
             err = np.where(found.ravel(), 0.0, np.inf)
         elif search == "fast":
             extra = None
-            S = 2
+            S = 1 if is_redundant(arm, which) else 2
         else:
             extra = default_seeds(arm, which, 2 if search == "coarse" else None)
+            if search == "coarse" and is_redundant(arm, which):
+                extra = extra[:_REDUNDANT_COARSE]
             S = 1 + len(extra)
         if struct is None:
             rows = np.repeat(q[:, None, :], S, axis=1)
             if extra is None:
-                rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
+                if S > 1:
+                    rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
             else:
                 rows[:, 1:, idx] = extra[None]
             rows = rows.reshape(B * S, arm.n_joints)
             tgt = np.repeat(target, S, axis=0)
-            sol, err = _solve_batch(arm, rows, idx, which, tgt)
+            sol, err = _solve_rows(arm, rows, idx, which, tgt, np.repeat(ref, S, axis=0))
         refS = np.repeat(ref, S, axis=0)
         sol, inside = _canonical(arm, sol, idx, refS)
         if struct is not None:

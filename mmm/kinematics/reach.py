@@ -71,7 +71,8 @@ def distance_range(arm: Arm, which: str, samples: int = 4096) -> tuple[float, fl
     motion) nor on a revolute first joint (its origin lies on its axis), so only the others
     are searched: a grid of about ``samples`` points over their ranges (limits; ``[-pi, pi]``
     for continuous joints), then a zoom around the three best grid points of each extreme (11 points a
-    side, 5 times finer each round, 12 rounds).  Prismatic joints and joint limits are taken into account.
+    side, 5 times finer each round, 12 rounds; for more than 3 free joints 5 points a side, 2.5
+    times finer, 24 rounds).  Prismatic joints and joint limits are taken into account.
 
     Args:
         arm: the arm.
@@ -108,17 +109,20 @@ def distance_range(arm: Arm, which: str, samples: int = 4096) -> tuple[float, fl
     r = dist(grid)
     found = [float(r.min()), float(r.max())]
     cell = (hi - lo) / (n - 1)
+    # up to 3 free joints: 11 points a side, 5x finer each round, 12 rounds; more (a redundant
+    # sub-arm): 5 points a side, 2.5x finer, 24 rounds (11^5 points a round would be slow)
+    side, finer, rounds = (11, 5.0, 12) if len(free) <= 3 else (5, 2.5, 24)
     offsets = np.stack(
-        np.meshgrid(*[np.linspace(-1.0, 1.0, 11)] * len(free), indexing="ij"), axis=-1
+        np.meshgrid(*[np.linspace(-1.0, 1.0, side)] * len(free), indexing="ij"), axis=-1
     ).reshape(-1, len(free))
     for sign, best in ((1.0, np.argsort(r)[:3]), (-1.0, np.argsort(-r)[:3])):
-        for g in best:  # zoom in on the extremum: 11 points a side, 5x finer each round
+        for g in best:  # zoom in on the extremum
             c, h = grid[g], cell.copy()
-            for _ in range(12):
+            for _ in range(rounds):
                 pts = np.clip(c + offsets * h, lo, hi)
                 d = sign * dist(pts)
                 c = pts[int(np.argmin(d))]
-                h = h / 5.0
+                h = h / finer
             value = float(dist(c))
             found = [min(found[0], value), max(found[1], value)]
     return found[0], found[1]

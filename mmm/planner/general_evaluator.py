@@ -7,14 +7,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InputError, InternalError
-from ..kinematics import batch_split_ik
+from ..kinematics import BatchIK, batch_split_ik, self_motion_seeds
 from ..kinematics.ypp_ik import ypp_structure
 from .objective import Evaluation, Evaluator, Fitness, Previous
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
-    from ..kinematics import Arm, BatchIK
+    from ..kinematics import Arm
     from .region import Region
 
 __all__ = ["GeneralEvaluator"]
@@ -34,6 +34,12 @@ class GeneralEvaluator(Evaluator):
     configuration; for the first sample, which has none, with the ``"coarse"`` seed grid), then
     one batched compensability call (:attr:`mmm.Arm.batch`) and the eq. (33) energy with
     wrapped differences.
+
+    An arm with a redundant sub-arm (docs/redundancy.md): every sample's self-motion is the
+    one closest to the previous configuration, except on the cold first sample, where it is
+    free: there each candidate is solved from every row of
+    :func:`~mmm.kinematics.self_motion_seeds` and the solution of largest ``Ic`` is kept
+    (:attr:`self_motion_seeds`).
     """
 
     def __init__(self, arm: Arm) -> None:
@@ -45,6 +51,8 @@ class GeneralEvaluator(Evaluator):
         self.arm = arm
         #: both sub-arms have a closed-form IK (:mod:`mmm.kinematics.ypp_ik`)
         self.closed_form = all(ypp_structure(arm, w) is not None for w in ("macro", "micro"))
+        #: seeds of the first sample's self-motion search ((1, n_joints) without redundancy)
+        self.self_motion_seeds = self_motion_seeds(arm)
 
     #: largest region (2^genome_bits genomes) evaluated whole when the IK is in closed form
     TABLE_LIMIT = 1 << 16
@@ -66,11 +74,35 @@ class GeneralEvaluator(Evaluator):
     def _ik(
         self, p: ArrayLike, points: np.ndarray, branches: np.ndarray, prev: Previous | None
     ) -> BatchIK:
+        if prev is None and len(self.self_motion_seeds) > 1:
+            return self._self_motion_search(p, points, branches)
         seed = _q_of(prev) if prev is not None else self.arm.neutral()
         P = np.repeat(np.asarray(p)[None], len(points), 0)
         # warm (previous sample) seed: the fast 2-seed search; cold first sample: coarse grid
         search = "fast" if prev is not None else "coarse"
         return batch_split_ik(self.arm, P, points, branches, seed, search=search)
+
+    def _self_motion_search(
+        self, p: ArrayLike, points: np.ndarray, branches: np.ndarray
+    ) -> BatchIK:
+        """Cold split IK of an arm with a redundant sub-arm: each row solved from every
+        self-motion seed (each its own reference), the converged solution of largest ``Ic``
+        kept (not ok where none converges)."""
+        arm = self.arm
+        P = np.repeat(np.asarray(p)[None], len(points), 0)
+        q = np.full((len(points), arm.n_joints), np.nan)
+        best = np.full(len(points), -np.inf)
+        res = np.full(len(points), np.inf)
+        for seed in self.self_motion_seeds:
+            r = batch_split_ik(arm, P, points, branches, seed, search="fast")
+            ok = r.ok & (r.residual < 1e-9)
+            ic = np.full(len(points), -np.inf)
+            if ok.any():
+                ic[ok] = arm.batch.compensability(r.q[ok])
+            take = ok & (ic > best)
+            q[take], best[take], res[take] = r.q[take], ic[take], r.residual[take]
+        found = np.isfinite(best)
+        return BatchIK(q=np.where(found[:, None], q, 0.0), ok=found, residual=res)
 
     def solve(
         self, p: ArrayLike, point: ArrayLike, branch: ArrayLike, prev: Previous | None

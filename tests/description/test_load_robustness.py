@@ -215,19 +215,18 @@ def test_mimic_joint_on_the_chain():
         mmm.load(xml)
 
 
-def test_redundant_macro_is_refused():
+def test_redundant_macro_is_accepted():
+    """A sub-arm with more joints than task dimensions is redundant, not an error
+    (docs/redundancy.md)."""
     xml = planar_2_2().replace(
         joint("j2", "l1", "l2", xyz="0.5 0 0"),
         joint("j2", "l1", "l2a", xyz="0.3 0 0")
         + link("l2a")
         + joint("j2b", "l2a", "l2", xyz="0.2 0 0"),
     )
-    with pytest.raises(
-        mmm.AnnotationError,
-        match=r"the macro has 3 joints \['j1', 'j2', 'j2b'\] but the task space of this planar "
-        r"arm has 2 dimensions.*redundant",
-    ):
-        mmm.load(xml)
+    arm = mmm.load(xml)
+    assert arm.joint_names[: arm.n_macro] == ("j1", "j2", "j2b")
+    assert arm.task_dim == 2
 
 
 def test_deficient_spatial_micro_is_refused():
