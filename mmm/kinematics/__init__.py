@@ -5,10 +5,17 @@ planar and serial chains, closed-form and numeric split inverse kinematics, reac
 from .arm import Arm, Compensation, Jacobians, NewtonMicro
 from .compensability import compensability_from_jacobians
 from .loading import compose, load
-from .numeric_ik import BatchIK, SubArmSolutions, batch_split_ik, solve_sub_arm, sub_arm_solutions
+from .numeric_ik import (
+    BatchIK,
+    SubArmSolutions,
+    batch_split_ik,
+    self_motion_seeds,
+    solve_sub_arm,
+    sub_arm_solutions,
+)
 from .planar import PlanarChain, PlanarPoints
 from .reach import Reach, ReachGeometry, Workspace
-from .redundant_ik import RedundantIK, is_redundant, self_motion_seeds, solve_redundant
+from .redundant_ik import RedundantIK, is_redundant, solve_redundant
 from .serial import BatchKinematics, ChainPoints, SerialChain
 from .split_ik import IKSolution, split_ik
 from .two_link import TwoLink, solve_two_link

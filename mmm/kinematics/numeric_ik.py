@@ -46,6 +46,7 @@ __all__ = [
     "aspect",
     "batch_split_ik",
     "default_seeds",
+    "self_motion_seeds",
     "solve_sub_arm",
     "sub_arm_solutions",
 ]
@@ -115,6 +116,36 @@ def default_seeds(arm: Arm, which: str, per_joint: int | None = None) -> np.ndar
                 r += f * (n % b)
                 n //= b
             out[i, c] = lo + r * (hi - lo)
+    return out
+
+
+def self_motion_seeds(arm: Arm, count: int = 16) -> np.ndarray:
+    """Starting configurations that sample the self-motion of an arm's redundant sub-arms.
+
+    The planner's cold first sample has no previous configuration to stay close to, so the
+    self-motion is free there: :class:`~mmm.planner.general_evaluator.GeneralEvaluator` solves
+    each candidate from each of these seeds (each its own reference) and keeps the one of
+    largest compensability (docs/redundancy.md, "What the planner searches").  Row 0 is the
+    neutral configuration; the others put the first ``count`` points of the redundant
+    sub-arms' deterministic seed set (:func:`default_seeds`) on
+    their joints (zeros elsewhere).
+
+    Args:
+        arm: the arm.
+        count: seeds besides the neutral one.
+
+    Returns:
+        Joint vectors (1 + count, n_joints), rad (m for prismatic joints); one row (the
+        neutral configuration) for an arm without a redundant sub-arm.
+    """
+    out = np.zeros((1 + count, arm.n_joints))
+    redundant = [w for w in ("macro", "micro") if is_redundant(arm, w)]
+    if not redundant:
+        return out[:1]
+    for which in redundant:
+        idx = arm.macro_idx if which == "macro" else arm.micro_idx
+        seeds = default_seeds(arm, which)
+        out[1:, idx] = seeds[np.arange(count) % len(seeds)]
     return out
 
 

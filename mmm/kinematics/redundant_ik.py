@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 if TYPE_CHECKING:
     from .arm import Arm
 
-__all__ = ["LIMIT_MARGIN", "RedundantIK", "is_redundant", "self_motion_seeds", "solve_redundant"]
+__all__ = ["LIMIT_MARGIN", "RedundantIK", "is_redundant", "solve_redundant"]
 
 #: share of a bounded joint's range kept free on each side by the reference (limit avoidance)
 LIMIT_MARGIN = 0.02
@@ -170,35 +170,3 @@ def solve_redundant(
     x, _ = ch.end_and_jacobian(q, which, (Rb, ob))
     err = np.linalg.norm(target - x, axis=-1)
     return RedundantIK(q=q, residual=err, optimality=opt, iterations=done)
-
-
-def self_motion_seeds(arm: Arm, count: int = 16) -> np.ndarray:
-    """Starting configurations that sample the self-motion of an arm's redundant sub-arms.
-
-    The planner's cold first sample has no previous configuration to stay close to, so the
-    self-motion is free there: :class:`~mmm.planner.general_evaluator.GeneralEvaluator` solves
-    each candidate from each of these seeds (each its own reference) and keeps the one of
-    largest compensability (docs/redundancy.md, "What the planner searches").  Row 0 is the
-    neutral configuration; the others put the first ``count`` points of the redundant
-    sub-arms' deterministic seed set (:func:`mmm.kinematics.numeric_ik.default_seeds`) on
-    their joints (zeros elsewhere).
-
-    Args:
-        arm: the arm.
-        count: seeds besides the neutral one.
-
-    Returns:
-        Joint vectors (1 + count, n_joints), rad (m for prismatic joints); one row (the
-        neutral configuration) for an arm without a redundant sub-arm.
-    """
-    from .numeric_ik import default_seeds
-
-    out = np.zeros((1 + count, arm.n_joints))
-    redundant = [w for w in ("macro", "micro") if is_redundant(arm, w)]
-    if not redundant:
-        return out[:1]
-    for which in redundant:
-        idx = arm.macro_idx if which == "macro" else arm.micro_idx
-        seeds = default_seeds(arm, which)
-        out[1:, idx] = seeds[np.arange(count) % len(seeds)]
-    return out
