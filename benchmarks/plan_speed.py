@@ -24,7 +24,9 @@ measured on fewer samples).
 
 ``--industrial`` (issue 12): the examples with whole industrial arms, at the settings of their
 scripts, CPU ms per sample:
-  * the whole UR5 (redundant macro) carrying micro_3dof (``examples/ur5_macro.py``).
+  * the whole UR5 (redundant macro) carrying micro_3dof (``examples/ur5_macro.py``, the GA);
+  * the whole UR5 (pose task) hanging from the flexible boom (``examples/ur5_micro_boom.py``,
+    :func:`mmm.planner.plan_pose`).
 
 Run:  python benchmarks/plan_speed.py [--samples 200] [--robots | --robots-only | --industrial]
 """
@@ -184,6 +186,16 @@ def industrial_figures(samples: int | None = None) -> dict[str, float]:
     mmm.plan(arm, path, seed=0, optimizer="ga", **ex.GA)
     ms = 1000 * (time.process_time() - c) / len(path)
     name = "whole UR5 macro + micro_3dof (GA)"
+    out[name] = ms
+    print(f"{name:44s} {len(path):7d} {ms:14.1f}")
+    ex = _example("ur5_micro_boom")
+    arm = ex.boom_ur5_arm()
+    arm.reach()
+    path = ex.pose_path(arm, samples or 20)
+    c = time.process_time()
+    mmm.planner.plan_pose(arm, path, bits=ex.BITS, q_start=ex.Q_CENTRE)
+    ms = 1000 * (time.process_time() - c) / len(path)
+    name = "boom + whole UR5, pose task (plan_pose)"
     out[name] = ms
     print(f"{name:44s} {len(path):7d} {ms:14.1f}")
     return out

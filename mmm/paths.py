@@ -26,11 +26,18 @@ and polylines), follows the time law (:func:`path_fraction`):
 Both laws other than ``"constant"`` start and end at rest (:data:`AT_REST`).
 
 :meth:`Path.retimed` re-samples the same geometry over another duration or time law.
+
+**Orientations** (pose tasks, docs/pose.md).  A 3-D path may carry one tip orientation per
+sample, ``orientations`` (N, 3, 3): rotation matrices, world from tip frame.
+:meth:`Path.with_orientations` sets them from one matrix (3, 3) for every sample, matrices
+(N, 3, 3), or unit quaternions (4,) / (N, 4) in scipy's scalar-last order ``(x, y, z, w)``
+(``scipy.spatial.transform.Rotation.as_quat()``); :meth:`Path.orientation_quaternions`
+gives them back in that order.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -98,16 +105,19 @@ class Path:
         kind: how it was made: ``"circle"``, ``"line"`` or ``"waypoints"``.
         params: the arguments it was made from (JSON-ready), e.g. ``center``, ``radius`` and
             ``time_law`` (absent from paths made before time laws: those are ``"constant"``).
+        orientations: optional tip orientations of a 3-D path (pose task), rotation matrices
+            (N, 3, 3), world from tip frame; ``None`` for a position path.
 
     Raises:
         PathError: ``points`` or ``t`` have the wrong shape, are not finite, or ``t`` is not
-            strictly increasing.
+            strictly increasing; ``orientations`` are not N rotation matrices of a 3-D path.
     """
 
     points: np.ndarray
     t: np.ndarray
     kind: str = "waypoints"
     params: dict[str, Any] = field(default_factory=dict)
+    orientations: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=float)
@@ -122,6 +132,52 @@ class Path:
             raise PathError("t must be strictly increasing")
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "t", t)
+        if self.orientations is not None:
+            object.__setattr__(self, "orientations", _rotations(self.orientations, pts))
+
+    def with_orientations(self, orientations: ArrayLike) -> Path:
+        """This path with a tip orientation per sample (a pose path).
+
+        Args:
+            orientations: one rotation matrix (3, 3) for every sample, matrices (N, 3, 3), or
+                unit quaternions (4,) or (N, 4) in scipy's scalar-last order ``(x, y, z, w)``.
+
+        Returns:
+            A new :class:`Path` with ``orientations`` (N, 3, 3).
+
+        Raises:
+            PathError: another shape, not rotations, or a 2-D path.
+        """
+        from scipy.spatial.transform import Rotation
+
+        o = np.asarray(orientations, dtype=float)
+        n = len(self)
+        if o.shape in ((4,), (n, 4)):
+            norm = np.linalg.norm(o, axis=-1)
+            if not np.all(np.isfinite(o)) or np.any(np.abs(norm - 1.0) > 1e-6):
+                raise PathError(
+                    f"orientation quaternions have norms {np.atleast_1d(norm).tolist()}; "
+                    "expected unit quaternions (x, y, z, w), scalar last"
+                )
+            o = Rotation.from_quat(np.broadcast_to(o, (n, 4))).as_matrix()
+        elif o.shape == (3, 3):
+            o = np.broadcast_to(o, (n, 3, 3)).copy()
+        return replace(self, orientations=o)
+
+    def orientation_quaternions(self) -> np.ndarray:
+        """The orientations as unit quaternions (N, 4), scalar last ``(x, y, z, w)`` (scipy).
+
+        Returns:
+            Shape (N, 4).
+
+        Raises:
+            PathError: the path has no orientations.
+        """
+        from scipy.spatial.transform import Rotation
+
+        if self.orientations is None:
+            raise PathError("this path has no orientations; set them with with_orientations()")
+        return np.asarray(Rotation.from_matrix(self.orientations).as_quat())
 
     def __len__(self) -> int:
         """Number of samples N."""
@@ -173,6 +229,14 @@ class Path:
         law = _check_law(time_law if time_law is not None else (self.time_law or "constant"))
         if len(self) < 2:
             raise PathError("a single-sample path has no duration to change")
+        if self.orientations is not None:
+            if law != (self.time_law or "constant"):
+                raise PathError(
+                    f"a path with orientations is retimed only with its own time law "
+                    f"{self.time_law or 'constant'!r} (its orientations are per sample), not {law!r}"
+                )
+            plain = replace(self, orientations=None).retimed(duration, law)
+            return replace(plain, orientations=self.orientations)
         _times(len(self), duration)  # validates duration
         p = self.params
         try:
@@ -203,12 +267,15 @@ class Path:
         Returns:
             ``{"points": (N, d) list (m), "t": (N,) list (s), "kind": str, "params": dict}``.
         """
-        return {
+        out = {
             "points": self.points.tolist(),
             "t": self.t.tolist(),
             "kind": self.kind,
             "params": self.params,
         }
+        if self.orientations is not None:
+            out["orientations"] = self.orientations.tolist()
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Path:
@@ -225,7 +292,37 @@ class Path:
             KeyError: ``points``, ``t`` or ``params`` is missing.
             PathError: the points or times are malformed.
         """
-        return cls(np.array(d["points"]), np.array(d["t"]), d.get("kind", "waypoints"), d["params"])
+        o = d.get("orientations")
+        return cls(
+            np.array(d["points"]),
+            np.array(d["t"]),
+            d.get("kind", "waypoints"),
+            d["params"],
+            None if o is None else np.array(o, dtype=float),
+        )
+
+
+def _rotations(orientations: ArrayLike, points: np.ndarray) -> np.ndarray:
+    """Validated orientations (N, 3, 3) of a 3-D path's N points."""
+    o = np.asarray(orientations, dtype=float)
+    n = len(points)
+    if points.shape[1] != 3:
+        raise PathError(f"orientations need a 3-D path; this one is {points.shape[1]}-D")
+    if o.shape != (n, 3, 3):
+        raise PathError(
+            f"orientations has shape {o.shape}; expected ({n}, 3, 3), one rotation matrix per "
+            "sample (Path.with_orientations also takes quaternions (x, y, z, w))"
+        )
+    if not np.all(np.isfinite(o)):
+        raise PathError("orientations must be finite (no NaN or inf)")
+    off = np.max(np.abs(np.swapaxes(o, -1, -2) @ o - np.eye(3)), axis=(-2, -1))
+    bad = np.flatnonzero((off > 1e-9) | (np.linalg.det(o) < 0))
+    if bad.size:
+        raise PathError(
+            f"orientations[{int(bad[0])}] = {o[bad[0]].tolist()} is not a rotation matrix "
+            "(orthonormal, det +1)"
+        )
+    return o
 
 
 def _check_law(time_law: object) -> str:

@@ -68,3 +68,15 @@ def test_sweep_speed_paragraph():
     s = _find(r"serial:\s+([\d.]+) s wall", small)
     c = _find(r"local cluster, 2 workers:\s+([\d.]+) s wall", small)
     assert f"24 circles, serial {s.group(1)} s" in docs and f"local cluster {c.group(1)} s" in docs
+
+
+def test_industrial_plan_speed_sentence():
+    """README's planning speed of the issue-12 examples against their benchmark output."""
+    out = (RESULTS / "plan_speed_industrial.txt").read_text()
+    ga = _find(r"whole UR5 macro \+ micro_3dof \(GA\)\s+\d+\s+([\d.]+)", out)
+    pose = _find(r"boom \+ whole UR5, pose task \(plan_pose\)\s+\d+\s+([\d.]+)", out)
+    load = _find(r"load average ([\d.]+) at start", out)
+    text = " ".join(README.split())
+    assert f"(GA) {ga.group(1)} ms" in text
+    assert f"(`plan_pose`) {pose.group(1)} ms" in text
+    assert f"load average {load.group(1)} at start" in text

@@ -167,3 +167,24 @@ def test_ur5_macro_table_matches_its_run(readme):
     assert f"{100 * g['gain_median']:.1f} % (median)" in readme
     assert f"{100 * g['gain_max']:.1f} % (max)" in readme
     assert s["within_joint_limits"] and s["max_plan_tip_error_m"] < 1e-9
+
+
+def test_ur5_boom_table_matches_its_run(readme):
+    """README's boom + whole-UR5 (pose task) table against the committed
+    examples/ur5_micro_boom.py run."""
+    s = json.loads((ROOT / "docs" / "img" / "ur5_boom" / "summary.json").read_text())
+    e = s["tip_error"]
+    f = lambda v: f"{1e3 * v:.3g}"  # noqa: E731
+    for label, key in (
+        ("no compensation", "none"),
+        ("one-step compensation (eq. 11 in 6-D)", "one-step"),
+        ("iterated compensation", "iterated"),
+    ):
+        p, o = e[key]["position_m"], e[key]["orientation_rad"]
+        row = (
+            f"| {label} | {f(p['rms'])} mm | {f(p['max'])} mm | {f(o['rms'])} mrad | "
+            f"{f(o['max'])} mrad |"
+        )
+        assert row in readme, f"README's boom row disagrees with the run: expected {row}"
+    assert f"{s['plan_ms_per_sample_cpu']:.0f} ms CPU per sample" in readme
+    assert s["max_plan_position_error_m"] < 1e-6 and s["max_plan_orientation_error_rad"] < 1e-6

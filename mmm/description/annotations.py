@@ -93,12 +93,17 @@ class JointSpec:
 
 @dataclass(frozen=True)
 class ArmSpec:
-    """``<mmm:arm>``: the macro/micro partition. Joint lists may be ``None`` (derived from frames)."""
+    """``<mmm:arm>``: the macro/micro partition. Joint lists may be ``None`` (derived from frames).
+
+    ``task``: ``"position"`` (the tip position, the paper's task; ``None`` means it) or
+    ``"pose"`` (the tip position and orientation, 6-D; docs/pose.md).
+    """
 
     division_frame: str | None = None
     tip_frame: str | None = None
     macro: tuple[str, ...] | None = None
     micro: tuple[str, ...] | None = None
+    task: str | None = None
 
 
 @dataclass(frozen=True)
@@ -148,7 +153,9 @@ _FLEX_FLOATS = {
     "alpha_max": "positive",
 }
 _JOINT_FLOATS = {"cost": "positive", "weight": "nonneg"}
-_ARM_KEYS = ("macro", "micro", "division_frame", "tip_frame")
+_ARM_KEYS = ("macro", "micro", "division_frame", "tip_frame", "task")
+#: the tip tasks of ``<mmm:arm task=...>``
+TASKS = ("position", "pose")
 
 
 def _number(element: str, attribute: str, raw: Any, kind: str) -> float:
@@ -277,6 +284,15 @@ def _arm(attrs: Mapping[str, Any], element: str) -> ArmSpec:
                     attribute=key,
                 )
             kw[key] = attrs[key]
+    if "task" in attrs:
+        if attrs["task"] not in TASKS:
+            raise AnnotationError(
+                f"{element}: attribute task={attrs['task']!r} is not a task; valid: {list(TASKS)}",
+                element=element,
+                attribute="task",
+                valid=list(TASKS),
+            )
+        kw["task"] = attrs["task"]
     return ArmSpec(**kw)
 
 

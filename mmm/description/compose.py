@@ -181,7 +181,7 @@ def _annotation_elements(ann: Annotations) -> list[etree._Element]:
     for key in ("macro", "micro"):
         if getattr(a, key) is not None:
             attrs[key] = " ".join(getattr(a, key))
-    for key in ("division_frame", "tip_frame"):
+    for key in ("division_frame", "tip_frame", "task"):
         if getattr(a, key) is not None:
             attrs[key] = getattr(a, key)
     out.append(etree.Element(_NS + "arm", attrs))

@@ -161,14 +161,33 @@ def _check_tree(tree: UrdfTree, ann: Annotations, chain_names: list[str], first_
 
 
 def _check_not_deficient(names: list[str], n_macro: int, task_dim: int, spec: ArmSpec) -> None:
-    """Each sub-arm needs at least ``task_dim`` joints.  The paper's sub-arms (section 2) have
-    exactly as many (non-redundant); one with more is *redundant* and accepted: its self-motion
-    is resolved by the rule of docs/redundancy.md (:mod:`mmm.kinematics.redundant_ik`).  One
-    with fewer cannot place its end on a task point and is refused."""
+    """Each sub-arm needs at least as many joints as its task has dimensions: ``task_dim`` for
+    the macro (the division point's position) and for the micro of a position task, 6 for the
+    micro of a pose task (docs/pose.md).  The paper's sub-arms (section 2) have exactly as many
+    (non-redundant); one with more is *redundant* and accepted: its self-motion is resolved by
+    the rule of docs/redundancy.md (:mod:`mmm.kinematics.redundant_ik`).  One with fewer cannot
+    place its end on a task point and is refused."""
     kind = "planar" if task_dim == 2 else "spatial"
+    if spec.task == "pose" and task_dim == 2:
+        raise AnnotationError(
+            '<mmm:arm>: task="pose" needs a spatial arm (a 6-D tip pose); this arm is planar: '
+            'use task="position" (the default)',
+            element="mmm:arm",
+            attribute="task",
+            valid=["position"],
+        )
     for which, joints in (("macro", names[:n_macro]), ("micro", names[n_macro:])):
-        if len(joints) >= task_dim:
+        need = 6 if (which == "micro" and spec.task == "pose") else task_dim
+        if len(joints) >= need:
             continue
+        if need == 6:
+            raise AnnotationError(
+                f'<mmm:arm>: task="pose": the micro has {len(joints)} joints {joints} but the '
+                "tip pose has 6 dimensions (position and orientation); a pose micro needs at "
+                'least 6 joints: use task="position" or a longer micro',
+                element="mmm:arm",
+                attribute="task",
+            )
         raise AnnotationError(
             f"<mmm:arm>: the {which} has {len(joints)} joints {joints} but the task space of this "
             f"{kind} arm has {task_dim} dimensions; a sub-arm needs at least {task_dim} joints "
@@ -377,4 +396,5 @@ def build_description(
         urdf_path=path,
         package_dirs=tuple(str(p) for p in (package_dirs or ())),
         annotation_text=annotation_text,
+        task=spec.task or "position",
     )

@@ -149,7 +149,8 @@ class ArmDescription:
     link, in macro order; plane: 3x2 basis of the plane of motion (``None`` for spatial arms);
     normal: its unit normal; urdf_xml: the URDF text (annotations inlined for composed arms);
     urdf_path: the file it came from (``None`` for strings); package_dirs: mesh folders;
-    annotation_text: the sidecar's text (empty without a sidecar).
+    annotation_text: the sidecar's text (empty without a sidecar); task: ``"position"`` or
+    ``"pose"`` (``<mmm:arm task>``, docs/pose.md).
     """
 
     model: pin.Model
@@ -164,6 +165,7 @@ class ArmDescription:
     urdf_path: str | None = None
     package_dirs: tuple[str, ...] = ()
     annotation_text: str = ""
+    task: str = "position"
 
 
 def resolve_flexible(

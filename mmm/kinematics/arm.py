@@ -143,6 +143,9 @@ class Arm:
         self.plane = d.plane
         self.normal = d.normal
         self.task_dim = 2 if d.plane is not None else 3
+        #: ``"position"`` or ``"pose"`` (``<mmm:arm task>``; the 6-D pose task: docs/pose.md,
+        #: :mod:`mmm.kinematics.pose`)
+        self.task = d.task
         self.planes_per_link = 1 if d.plane is not None else 2
         self.urdf_xml = d.urdf_xml
         self.urdf_path = d.urdf_path

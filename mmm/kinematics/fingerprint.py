@@ -133,6 +133,8 @@ def canonical_model(d: ArmDescription) -> dict[str, Any]:
         "tip_frame": d.tip_frame,
         "flexible": flexible,
         "normal": None if d.normal is None else _arr(d.normal),
+        # only a pose task adds a key: position-task arms keep the fingerprints they had
+        **({"task": d.task} if d.task != "position" else {}),
     }
 
 

@@ -13,6 +13,7 @@ from .objective import Evaluation, Evaluator, Previous
 from .optimizers import OPTIMIZERS, StepResult
 from .planar_evaluator import PlanarEvaluator
 from .planning import plan, plan_baseline
+from .pose_planning import PosePlan, plan_pose
 from .region import Region, division_region
 from .result import Plan
 
@@ -26,6 +27,7 @@ __all__ = [
     "GeneralEvaluator",
     "Plan",
     "PlanarEvaluator",
+    "PosePlan",
     "Previous",
     "Region",
     "StepResult",
@@ -33,5 +35,6 @@ __all__ = [
     "make_evaluator",
     "plan",
     "plan_baseline",
+    "plan_pose",
     "run_ga",
 ]

@@ -1,0 +1,159 @@
+"""The 6-D pose task (docs/pose.md): annotation, deflection Jacobian, compensation, split IK,
+orientations on paths."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import mmm
+from mmm.kinematics import pose
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _example():
+    """examples/ur5_micro_boom.py: the boom with the whole UR5 hanging from it (pose task)."""
+    spec = importlib.util.spec_from_file_location(
+        "ur5_micro_boom", ROOT / "examples" / "ur5_micro_boom.py"
+    )
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+EXAMPLE = _example()
+Q = EXAMPLE.Q_CENTRE
+DOWN = EXAMPLE.DOWN  # tool z axis pointing down
+
+
+@pytest.fixture(scope="module")
+def arm() -> mmm.Arm:
+    return EXAMPLE.boom_ur5_arm()
+
+
+def test_pose_task_annotation(arm):
+    assert arm.task == "pose" and (arm.n_macro, arm.n_micro) == (3, 6)
+    assert mmm.load(arm.urdf_xml).task == "pose"  # the combined URDF keeps it
+    assert mmm.load(ROOT / "urdf" / "spatial_6dof.urdf").task == "position"
+
+
+def test_pose_task_needs_a_six_joint_micro():
+    xml = (
+        (ROOT / "urdf" / "spatial_6dof.urdf")
+        .read_text()
+        .replace('tip_frame="tip"/>', 'tip_frame="tip" task="pose"/>')
+    )
+    with pytest.raises(mmm.AnnotationError, match=r'task="pose": the micro has 3 joints'):
+        mmm.load(xml)
+    bad = xml.replace('task="pose"', 'task="orientation"')
+    with pytest.raises(mmm.AnnotationError, match=r"task='orientation' is not a task"):
+        mmm.load(bad)
+
+
+def test_pose_deflection_jacobian_against_finite_differences(arm):
+    J = pose.pose_deflection_jacobian(arm, Q)
+    M0 = pose.tip_pose(arm, Q)
+    h = 1e-6
+
+    def err(delta):
+        return pose.pose_error(pose.tip_pose(arm, Q, *arm.split_deflection(delta)), M0)
+
+    for k in range(arm.n_deflection):
+        d = np.zeros(arm.n_deflection)
+        d[k] = h
+        fd = (err(d) - err(-d)) / (2 * h)
+        np.testing.assert_allclose(fd, J[:, k], atol=1e-8)
+
+
+def test_pose_jacobian_against_finite_differences(arm):
+    J = pose.pose_jacobian(arm, Q)
+    M0 = pose.tip_pose(arm, Q)
+    h = 1e-6
+    for k in range(arm.n_joints):
+        dq = np.zeros(arm.n_joints)
+        dq[k] = h
+        fd = (
+            pose.pose_error(pose.tip_pose(arm, Q + dq), M0)
+            - pose.pose_error(pose.tip_pose(arm, Q - dq), M0)
+        ) / (2 * h)
+        np.testing.assert_allclose(fd, J[:, k], atol=1e-8)
+
+
+def test_pose_compensation_second_order_and_exact(arm):
+    rng = np.random.default_rng(2)
+    d = rng.normal(size=arm.n_deflection)
+    eps, alpha = arm.split_deflection(1e-3 * d)
+    full = pose.compensate_pose(arm, Q, eps, alpha, iterations=20)
+    assert full.position_before > 1e-4 and full.orientation_before > 1e-4
+    assert full.position_residual < 1e-12 and full.orientation_residual < 1e-12
+    one = pose.compensate_pose(arm, Q, eps, alpha)
+    half = pose.compensate_pose(arm, Q, eps / 2, alpha / 2)
+    assert one.position_residual / half.position_residual == pytest.approx(4.0, rel=0.05)
+    assert one.orientation_residual / half.orientation_residual == pytest.approx(4.0, rel=0.05)
+    assert one.position_residual < 0.05 * one.position_before
+
+
+def test_square_micro_compensability_does_not_depend_on_the_scale(arm):
+    a = pose.pose_compensability(arm, Q)
+    assert 0 < a < np.inf
+    assert pose.pose_compensability(arm, Q, L=0.1) == pytest.approx(a, rel=1e-9)
+    with pytest.raises(mmm.InputError, match="orientation scale"):
+        pose.pose_compensability(arm, Q, L=-1.0)
+
+
+def test_split_ik_pose_within_1e6(arm):
+    p_M = arm.division_point(Q)
+    for dx in (0.0, 0.03, -0.05):
+        p = arm.tip(Q) + np.array([dx, 0.02, 0.0])
+        s = pose.split_ik_pose(arm, p, DOWN, p_M, q_seed=Q)
+        assert s.position_residual < 1e-6 and s.orientation_residual < 1e-6
+        assert np.linalg.norm(s.division_point - p_M) < 1e-6
+        assert np.all(s.q >= arm.lower) and np.all(s.q <= arm.upper)
+
+
+def test_split_ik_pose_refuses_a_non_rotation(arm):
+    with pytest.raises(mmm.InputError, match="not a rotation matrix"):
+        pose.split_ik_pose(arm, arm.tip(Q), 2 * DOWN, arm.division_point(Q), q_seed=Q)
+
+
+def test_path_orientations_and_quaternion_order():
+    path = mmm.paths.line([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], samples=4)
+    rot = Rotation.from_rotvec(np.outer(np.linspace(0, 1, 4), [0.0, 0.0, 1.0]))
+    with_q = path.with_orientations(rot.as_quat())  # scipy: scalar last (x, y, z, w)
+    np.testing.assert_allclose(with_q.orientations, rot.as_matrix(), atol=1e-15)
+    np.testing.assert_allclose(np.abs(with_q.orientation_quaternions()), np.abs(rot.as_quat()))
+    again = mmm.Path.from_dict(with_q.to_dict())
+    np.testing.assert_allclose(again.orientations, with_q.orientations)
+    assert path.with_orientations(DOWN).orientations.shape == (4, 3, 3)
+    with pytest.raises(mmm.PathError, match="not a rotation matrix"):
+        path.with_orientations(2 * DOWN)
+    with pytest.raises(mmm.PathError, match="unit quaternions"):
+        path.with_orientations([0.0, 0.0, 0.0, 2.0])
+    with pytest.raises(mmm.PathError, match="3-D path"):
+        mmm.paths.line([0.0, 0.0], [1.0, 0.0], samples=4).with_orientations(DOWN)
+
+
+def test_pose_plan_on_the_path_within_1e6(arm):
+    """The pose planner's tip is on the path's positions and orientations (1e-6 m, 1e-6 rad),
+    within the joint limits, and moves continuously."""
+    path = EXAMPLE.pose_path(arm, 4)
+    plan = mmm.planner.plan_pose(arm, path, bits=2, q_start=Q)
+    for q, p, R in zip(plan.q, path.points, path.orientations, strict=True):
+        M = pose.tip_pose(arm, q)
+        assert np.linalg.norm(M.translation - p) < 1e-6
+        assert np.linalg.norm(pose.pose_error(M, type(M)(R, p))[3:]) < 1e-6
+        assert np.all(q >= arm.lower) and np.all(q <= arm.upper)
+    assert np.all(plan.compensability > 0)
+    assert np.abs(arm.joint_difference(plan.q[1:], plan.q[:-1])).max() < 0.5
+
+
+def test_pose_plan_refuses_position_paths(arm):
+    path = mmm.paths.line(arm.tip(Q), arm.tip(Q) + np.array([0.05, 0.0, 0.0]), samples=3)
+    with pytest.raises(mmm.InputError, match="no orientations"):
+        mmm.planner.plan_pose(arm, path)
