@@ -75,7 +75,9 @@ class GeneralEvaluator(Evaluator):
         self, p: ArrayLike, points: np.ndarray, branches: np.ndarray, prev: Previous | None
     ) -> BatchIK:
         if prev is None and len(self.self_motion_seeds) > 1:
-            return self._self_motion_search(p, points, branches)
+            return self._self_motion_search(
+                np.repeat(np.asarray(p)[None], len(points), 0), points, branches
+            )
         seed = _q_of(prev) if prev is not None else self.arm.neutral()
         P = np.repeat(np.asarray(p)[None], len(points), 0)
         # warm (previous sample) seed: the fast 2-seed search; cold first sample: coarse grid
@@ -83,13 +85,13 @@ class GeneralEvaluator(Evaluator):
         return batch_split_ik(self.arm, P, points, branches, seed, search=search)
 
     def _self_motion_search(
-        self, p: ArrayLike, points: np.ndarray, branches: np.ndarray
+        self, P: np.ndarray, points: np.ndarray, branches: np.ndarray
     ) -> BatchIK:
-        """Cold split IK of an arm with a redundant sub-arm: each row solved from every
-        self-motion seed (each its own reference), the converged solution of largest ``Ic``
-        kept (not ok where none converges)."""
+        """Cold split IK of an arm with a redundant sub-arm: each row (task point ``P``,
+        division point, branches) solved from every self-motion seed (each its own
+        reference), the converged solution of largest ``Ic`` kept (not ok where none
+        converges)."""
         arm = self.arm
-        P = np.repeat(np.asarray(p)[None], len(points), 0)
         q = np.full((len(points), arm.n_joints), np.nan)
         best = np.full(len(points), -np.inf)
         res = np.full(len(points), np.inf)
@@ -301,7 +303,10 @@ class GeneralEvaluator(Evaluator):
         ic = np.full(n, np.nan)
         if n == 0:
             return q, ic, np.zeros(0, dtype=bool)
-        r = batch_split_ik(arm, np.broadcast_to(P, (n, d)), pts, br, q_seed, search=search)
+        if seed is None and len(self.self_motion_seeds) > 1:  # the same IK as evaluate_points
+            r = self._self_motion_search(np.broadcast_to(P, (n, d)), pts, br)
+        else:
+            r = batch_split_ik(arm, np.broadcast_to(P, (n, d)), pts, br, q_seed, search=search)
         ok = r.ok & (r.residual < 1e-9)
         q[ok] = r.q[ok]
         if ok.any():

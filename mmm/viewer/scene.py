@@ -75,6 +75,25 @@ class SceneInfo:
     grid_step: float = 0.0
 
 
+#: length of the tool triad drawn at the tip of a pose-task arm, m
+TOOL_TRIAD_LENGTH = 0.15
+
+
+def _triad(length: float) -> Any:
+    """Three segments of ``length`` m along x (red), y (green), z (blue) of a frame (a
+    ``meshcat.geometry.LineSegments``)."""
+    import meshcat.geometry as mg
+
+    pts = np.zeros((3, 6))
+    cols = np.zeros((3, 6))
+    for a in range(3):
+        pts[a, 2 * a + 1] = length
+        cols[a, 2 * a : 2 * a + 2] = 1.0
+    return mg.LineSegments(
+        mg.PointsGeometry(pts, color=cols), mg.LineBasicMaterial(vertexColors=True, linewidth=3)
+    )
+
+
 def visual_model(arm: Arm) -> pin.GeometryModel:
     """The URDF's visual ``GeometryModel`` (meshes resolved with ``arm.package_dirs`` and the
     URDF's folder).
@@ -324,6 +343,10 @@ def build_scene(
         vis["overlays/true_tip"].set_object(
             mg.Sphere(0.009), mg.MeshLambertMaterial(color=TIP_COLOR)
         )
+    if (
+        arm.task == "pose"
+    ):  # the tool's orientation: a triad at the tip frame (x red, y green, z blue)
+        vis["overlays/tool_triad"].set_object(_triad(TOOL_TRIAD_LENGTH))
 
     # animation
     anim = Animation(default_framerate=fps)
@@ -371,6 +394,11 @@ def build_scene(
             T = np.eye(4)
             T[:3, 3] = _to_world(arm, frames.true_tip[k])
             fr["overlays/true_tip"].set_transform(T)
+        if arm.task == "pose":
+            tip = arm.model.frames[arm.tip_frame_id]
+            fr["overlays/tool_triad"].set_transform(
+                (oMi[tip.parentJoint] * tip.placement).homogeneous
+            )
         if progress is not None:
             progress(k + 1, nf)
     if nf > 1:

@@ -258,6 +258,8 @@ def _legend(
     if frames.true_tip is not None:
         rows.append(swatch("background: #d0202a; border-radius: 50%; width: 10px;",
                            "true tip (not exaggerated)"))  # fmt: skip
+    if arm.task == "pose":
+        rows.append(swatch("background: #1f4fd6;", "tool orientation (x red, y green, z blue)"))
     if arm.flexible:
         rows.append(swatch("background: #8c9198;", "flexible links, drawn deflected"))
         rows.append(swatch("background: rgba(140, 145, 152, 0.3);",
