@@ -6,12 +6,16 @@ example-robot-data hangs upside down from its tip (:func:`mmm.compose`, no joint
 ``urdf/boom_ur5.toml`` gives the arm a 6-D pose task (docs/pose.md): the macro places the
 division point (the UR5's shoulder), the 6-joint micro places the tool's position *and*
 orientation, so it is square.  The script plans a circle with the tool pointing down
-(:func:`mmm.planner.plan_pose`, exhaustive over a coarse division grid per sample), then, at
-every planned sample, computes the boom's static sag under gravity with the joints locked
-(:func:`mmm.dynamics.equilibrium.static_equilibrium`, the UR5's 18 kg at the tip) and the tip
-pose error without compensation, with the paper's one-step correction in 6-D and with the
-iterated one (:func:`mmm.kinematics.pose.compensate_pose`).  This is a quasi-static test, not
-a closed-loop simulation: the simulator's compensation is not yet 6-D (docs/pose.md).
+(:func:`mmm.planner.plan_pose`, exhaustive over a coarse division grid per sample), then
+
+* simulates it closed loop on the flexible model (:func:`mmm.simulate`, 0.05 ms steps, macro
+  loop 1 Hz, micro 8 Hz) with the 6-D compensation (the endpoint law on the normalised 6-D
+  Jacobians) and without, and reports the tip's position and orientation error against the
+  plan's rigid pose (:func:`mmm.simulation.pose_tracking`);
+* at every planned sample, computes the boom's static sag under gravity with the joints locked
+  (:func:`mmm.dynamics.equilibrium.static_equilibrium`, the UR5's 18 kg at the tip) and the tip
+  pose error without compensation, with the paper's one-step correction in 6-D and with the
+  iterated one (:func:`mmm.kinematics.pose.compensate_pose`).
 
     python examples/ur5_micro_boom.py --out ur5_boom_out [--quick] [--screenshot]
 """
@@ -36,6 +40,7 @@ from mmm.dynamics.equilibrium import static_equilibrium
 from mmm.dynamics.measure import measured_deflection
 from mmm.kinematics import pose
 from mmm.planner import plan_pose
+from mmm.simulation import default_gains, pose_tracking
 
 HERE = Path(__file__).resolve().parent
 URDF_DIR = HERE.parent / "urdf"
@@ -91,6 +96,14 @@ def main(argv=None) -> dict:
         f"within {plan.position_error.max():.1e} m / {plan.orientation_error.max():.1e} rad"
     )
 
+    # closed loop; 0.05 ms steps: with 0.2 ms or 1 ms the explicit integration of the UR5 on
+    # the boom diverges within a few steps
+    gains = default_gains(arm, macro_hz=1.0, micro_hz=8.0)
+    closed = {}
+    for s in ("full", "none"):
+        sim = mmm.simulate(arm, plan.to_plan(arm, path), strategy=s, dt=5e-5, gains=gains)
+        closed[s] = pose_tracking(arm, sim, every=20)
+
     fm = FlexibleModel(arm, gravity=[0.0, 0.0, -9.81], q_basis=Q_CENTRE)
     err = {k: {"position": [], "orientation": []} for k in ("none", "one-step", "iterated")}
     sags = []
@@ -114,7 +127,15 @@ def main(argv=None) -> dict:
         if find_chromium() is not None:
             screenshot(out / "ur5_boom.html", out / "ur5_boom_page.png", budget_ms=1500)
 
-    fig, axs = plt.subplots(1, 2, figsize=(9, 3.2))
+    fig, axs = plt.subplots(2, 2, figsize=(9, 6))
+    for s, tr in closed.items():
+        axs[0, 0].plot(tr.t, 1e3 * tr.position, lw=1, label=f"closed loop, {s}")
+        axs[0, 1].plot(tr.t, 1e3 * tr.orientation, lw=1, label=f"closed loop, {s}")
+    axs[0, 0].set_ylabel("tip position error (mm)")
+    axs[0, 1].set_ylabel("tip orientation error (mrad)")
+    for ax in axs[0]:
+        ax.legend(fontsize=7)
+    axs = axs[1]
     for key, e in err.items():
         axs[0].semilogy(plan.t, 1e3 * np.maximum(e["position"], 1e-16), "o-", ms=3, label=key)
         axs[1].semilogy(plan.t, 1e3 * np.maximum(e["orientation"], 1e-16), "o-", ms=3, label=key)
@@ -123,7 +144,8 @@ def main(argv=None) -> dict:
     for ax in axs:
         ax.set_xlabel("t (s)")
         ax.legend(fontsize=7)
-    fig.suptitle("boom + whole UR5 (pose task): static sag under gravity, compensated in 6-D")
+    axs[0].set_title("static sag under gravity", fontsize=9)
+    fig.suptitle("boom + whole UR5 (pose task), compensated in 6-D")
     fig.tight_layout()
     fig.savefig(out / "ur5_boom_error.png", dpi=120)
     plt.close(fig)
@@ -146,12 +168,21 @@ def main(argv=None) -> dict:
             k: {"position_m": stats(e["position"]), "orientation_rad": stats(e["orientation"])}
             for k, e in err.items()
         },
+        "closed_loop": {
+            s: {
+                "position_m": stats(list(tr.position)),
+                "orientation_rad": stats(list(tr.orientation)),
+            }
+            for s, tr in closed.items()
+        },
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    for k, v in summary["tip_error"].items():
+    rows = {**{f"closed loop {k}": v for k, v in summary["closed_loop"].items()}}
+    rows.update({f"static {k}": v for k, v in summary["tip_error"].items()})
+    for k, v in rows.items():
         p, o = v["position_m"], v["orientation_rad"]
         print(
-            f"{k:>9}: position RMS {1e3 * p['rms']:.3g} mm, max {1e3 * p['max']:.3g} mm; "
+            f"{k:>18}: position RMS {1e3 * p['rms']:.3g} mm, max {1e3 * p['max']:.3g} mm; "
             f"orientation RMS {1e3 * o['rms']:.3g} mrad, max {1e3 * o['max']:.3g} mrad"
         )
     return summary

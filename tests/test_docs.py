@@ -175,12 +175,15 @@ def test_ur5_boom_table_matches_its_run(readme):
     s = json.loads((ROOT / "docs" / "img" / "ur5_boom" / "summary.json").read_text())
     e = s["tip_error"]
     f = lambda v: f"{1e3 * v:.3g}"  # noqa: E731
-    for label, key in (
-        ("no compensation", "none"),
-        ("one-step compensation (eq. 11 in 6-D)", "one-step"),
-        ("iterated compensation", "iterated"),
+    c = s["closed_loop"]
+    for label, v in (
+        ("closed loop, 6-D compensation", c["full"]),
+        ("closed loop, no compensation", c["none"]),
+        ("static sag, no compensation", e["none"]),
+        ("static sag, one-step compensation (eq. 11 in 6-D)", e["one-step"]),
+        ("static sag, iterated compensation", e["iterated"]),
     ):
-        p, o = e[key]["position_m"], e[key]["orientation_rad"]
+        p, o = v["position_m"], v["orientation_rad"]
         row = (
             f"| {label} | {f(p['rms'])} mm | {f(p['max'])} mm | {f(o['rms'])} mrad | "
             f"{f(o['max'])} mrad |"

@@ -50,6 +50,7 @@ __all__ = [
     "pose_deflection_jacobian",
     "pose_error",
     "pose_jacobian",
+    "pose_task_jacobians",
     "split_ik_pose",
     "tip_pose",
 ]
@@ -169,6 +170,27 @@ def pose_deflection_jacobian(arm: Arm, q: ArrayLike) -> np.ndarray:
         for plane in range(k):
             bottom[:, nf * k + i * k + plane] = R[:, 2] if plane == 0 else -R[:, 1]
     return np.vstack([top, bottom])
+
+
+def pose_task_jacobians(
+    arm: Arm, Q: ArrayLike, L: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised 6-D tip and deflection Jacobians ``S J`` and ``S J_defl`` along rows of ``Q``.
+
+    Args:
+        arm: a spatial arm.
+        Q: joint vectors (T, n_joints), rad.
+        L: orientation scale of ``S``, m/rad (default :func:`orientation_scale`).
+
+    Returns:
+        ``(S J, S J_defl)``: shapes (T, 6, n_joints) and (T, 6, n_deflection); rows: m (the
+        orientation rows times ``L``).
+    """
+    S = _scale(arm, L)[:, None]
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    J = np.array([S * pose_jacobian(arm, q) for q in Q])
+    Jd = np.array([S * pose_deflection_jacobian(arm, q) for q in Q])
+    return J, Jd
 
 
 def pose_compensability(arm: Arm, q: ArrayLike, L: float | None = None) -> float:

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import InputError, UnreachableError
 from ..kinematics.pose import pose_compensability, split_ik_pose
 from .region import division_region
+from .result import Plan
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -52,6 +53,33 @@ class PosePlan:
     position_error: np.ndarray
     orientation_error: np.ndarray
     candidates: np.ndarray
+
+    def to_plan(self, arm: Arm, path: Path) -> Plan:
+        """This pose plan as a :class:`~mmm.planner.result.Plan` (branches +1, no optimiser
+        history), e.g. for :func:`mmm.simulate`, whose compensation is 6-D for a pose-task
+        arm (:func:`mmm.simulation.compensation_maps`).
+
+        Args:
+            arm: the arm it was planned for.
+            path: the path it was planned on.
+
+        Returns:
+            The :class:`~mmm.planner.result.Plan` (strategy ``"full"``).
+        """
+        n = len(self.q)
+        return Plan(
+            arm_hash=arm.hash,
+            path=path,
+            q=self.q.copy(),
+            division_points=self.division_points.copy(),
+            branches=np.ones((n, 2), dtype=int),
+            compensability=self.compensability.copy(),
+            energy=self.energy.copy(),
+            fitness_history=np.zeros((n, 0)),
+            mean_fitness_history=np.zeros((n, 0)),
+            settings={"n_macro": arm.n_macro, "optimizer": "plan_pose"},
+            joint_names=arm.joint_names,
+        )
 
 
 def plan_pose(

@@ -17,6 +17,7 @@ from .control import (
     rigid_configuration,
 )
 from .disturbance import Disturbance, sinusoid
+from .pose_tracking import PoseTracking, pose_tracking
 from .reference import Reference
 from .result import Simulation
 from .simulator import EXTEND, INTEGRATORS, STRATEGIES, SimulationOptions, Simulator, simulate
@@ -36,6 +37,7 @@ __all__ = [
     "ModeSelection",
     "OneStepCompensation",
     "PlanTracking",
+    "PoseTracking",
     "Reference",
     "SaturatedCompensation",
     "Simulation",
@@ -48,6 +50,7 @@ __all__ = [
     "loop_growth",
     "modal_filters",
     "modal_projector",
+    "pose_tracking",
     "rigid_configuration",
     "select_modes",
     "simulate",

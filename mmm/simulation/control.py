@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike
 
 from ..dynamics import rotor_inertias
 from ..kinematics.configuration import configuration_map
+from ..kinematics.pose import pose_task_jacobians
 
 if TYPE_CHECKING:
     from ..dynamics import PlanarMeasure
@@ -130,6 +131,10 @@ class CompensationMaps:
 def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> CompensationMaps:
     """``-J_m^+ J_defl`` and ``-J_m^+ J_M`` at every control step.
 
+    For a pose-task arm (``arm.task == "pose"``) the Jacobians are the 6-D ones normalised by
+    ``S = diag(1, 1, 1, L, L, L)`` (:func:`mmm.kinematics.pose.pose_task_jacobians`): the
+    micro then cancels the first-order position *and* orientation error.
+
     Damped like :func:`mmm.linalg.damped_pinv` where the micro Jacobian's smallest singular
     value is below ``threshold`` (m/rad); batched with :attr:`mmm.Arm.batch`.
 
@@ -141,11 +146,14 @@ def compensation_maps(arm: Arm, q_plan: np.ndarray, threshold: float) -> Compens
     Returns:
         The :class:`CompensationMaps`.
     """
-    J = arm.batch.tip_jacobian(q_plan)
+    if arm.task == "pose":  # the 6-D task, normalised (docs/pose.md)
+        J, Jd = pose_task_jacobians(arm, q_plan)
+    else:
+        J = arm.batch.tip_jacobian(q_plan)
+        Jd = arm.batch.deflection_jacobian(q_plan)
     Jm = J[..., arm.n_macro :]
-    Jd = arm.batch.deflection_jacobian(q_plan)
     U, sv, Vt = np.linalg.svd(Jm, full_matrices=False)
-    full = sv.shape[-1] == min(arm.task_dim, arm.n_micro)
+    full = sv.shape[-1] == min(Jm.shape[-2], arm.n_micro)
     damp = (sv[..., -1] < threshold) | (not full)
     gains = np.where(damp[..., None], sv / (sv**2 + threshold**2), 1.0 / np.where(sv > 0, sv, 1))
     inv = (np.swapaxes(Vt, -1, -2) * gains[..., None, :]) @ np.swapaxes(U, -1, -2)

@@ -157,3 +157,18 @@ def test_pose_plan_refuses_position_paths(arm):
     path = mmm.paths.line(arm.tip(Q), arm.tip(Q) + np.array([0.05, 0.0, 0.0]), samples=3)
     with pytest.raises(mmm.InputError, match="no orientations"):
         mmm.planner.plan_pose(arm, path)
+
+
+def test_closed_loop_maps_cancel_the_6d_error(arm):
+    """The simulator's compensation map of a pose-task arm cancels the first-order tip error
+    in position and orientation (not only in position)."""
+    from mmm.simulation import compensation_maps
+
+    maps = compensation_maps(arm, Q[None], threshold=1e-3)
+    rng = np.random.default_rng(4)
+    delta = 1e-3 * rng.normal(size=arm.n_deflection)
+    dq = maps.deflection[0] @ delta
+    J = pose.pose_jacobian(arm, Q)[:, arm.micro_idx]
+    residual = J @ dq + pose.pose_deflection_jacobian(arm, Q) @ delta
+    assert np.max(np.abs(residual)) < 1e-12
+    assert np.max(np.abs(pose.pose_deflection_jacobian(arm, Q) @ delta)) > 1e-4
