@@ -80,3 +80,11 @@ def test_industrial_plan_speed_sentence():
     assert f"(GA) {ga.group(1)} ms" in text
     assert f"(`plan_pose`) {pose.group(1)} ms" in text
     assert f"load average {load.group(1)} at start" in text
+
+
+def test_self_motion_gain_sentence():
+    """docs/redundancy.md's redundant-micro self-motion gain against its benchmark output."""
+    out = (RESULTS / "self_motion_gain.txt").read_text()
+    m = _find(r"gain: median ([-\d.]+) %, max ([-\d.]+) %", out)
+    doc = " ".join((ROOT / "docs" / "redundancy.md").read_text().split())
+    assert f"gain median {m.group(1)} %, max {m.group(2)} %" in doc

@@ -14,39 +14,13 @@ from mmm.kinematics import batch_split_ik, solve_redundant
 from mmm.kinematics.redundant_ik import LIMIT_MARGIN
 
 ROOT = Path(__file__).resolve().parents[2]
-SPATIAL = ROOT / "urdf" / "spatial_6dof.urdf"
+#: spatial_6dof.urdf with a fourth micro joint (a wrist pitch): a redundant micro
+SPATIAL_3_4 = ROOT / "urdf" / "spatial_3_4.urdf"
 UR5_MACRO = ROOT / "urdf" / "ur5_macro.toml"
 #: a comfortable pose of the whole UR5 (6 macro joints) with micro_3dof at its flange, rad
 Q_UR5 = np.array([0.3, -1.2, 1.6, -1.0, -1.5, 0.0, 0.2, 0.5, -1.0])
 #: a pose of the spatial arm with a 4-joint (redundant) micro, rad
 Q_RED = np.array([0.3, 0.4, -0.8, 0.2, 0.5, -1.0, 0.6])
-
-
-def redundant_micro_xml() -> str:
-    """spatial_6dof.urdf with a fourth micro joint (a wrist pitch, 0.06 m before the tip)."""
-    xml = SPATIAL.read_text().replace(
-        'micro="micro_yaw micro_pitch micro_elbow"',
-        'micro="micro_yaw micro_pitch micro_elbow micro_wrist"',
-    )
-    old = """  <joint name="tip_mount" type="fixed">
-    <parent link="micro_link2"/><child link="tip"/><origin xyz="0.12 0 0"/>
-  </joint>"""
-    assert old in xml
-    return xml.replace(
-        old,
-        """  <joint name="micro_wrist" type="revolute">
-    <parent link="micro_link2"/><child link="micro_link3"/>
-    <origin xyz="0.12 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2.5" upper="2.5" effort="2" velocity="6"/>
-  </joint>
-  <link name="micro_link3">
-    <inertial><origin xyz="0.03 0 0"/><mass value="0.02"/>
-      <inertia ixx="4e-7" ixy="0" ixz="0" iyy="6e-6" iyz="0" izz="6e-6"/></inertial>
-  </link>
-  <joint name="tip_mount" type="fixed">
-    <parent link="micro_link3"/><child link="tip"/><origin xyz="0.06 0 0"/>
-  </joint>""",
-    )
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +30,7 @@ def ur5_macro() -> mmm.Arm:
 
 @pytest.fixture(scope="module")
 def red_micro() -> mmm.Arm:
-    return mmm.load(redundant_micro_xml())
+    return mmm.load(SPATIAL_3_4)
 
 
 def test_redundant_sub_arms_are_accepted(ur5_macro, red_micro):
