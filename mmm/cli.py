@@ -29,13 +29,15 @@ from ._version import __version__
 from .description.robots import robots, sidecar_file
 from .dynamics import natural_frequencies
 from .errors import InputError, InternalError, MissingFileError, MmmError, OutputError
-from .files import check_output
+from .files import atomic_write_text, check_output
 from .kinematics import compose, load
 from .planner import OPTIMIZERS, Plan, plan_baseline
 from .planner import plan as make_plan
+from .planner.floor import DEFAULT_MIN_COMPENSABILITY
 from .planner.plan_file import FORMATS as PLAN_FORMATS
 from .planner.plan_file import sidecar_of
 from .planner.timing import DEFAULT_MAX_ACCELERATION
+from .progress import Progress
 from .simulation import Simulation, simulate
 from .simulation.validity import MODES as VALIDITY_MODES
 from .viewer import view
@@ -48,91 +50,6 @@ __all__ = ["Progress", "build_parser", "main", "table"]
 
 EXIT_USER_ERROR = 2
 EXIT_BUG = 1
-
-
-class Progress:
-    """Progress of a long command on stderr: a tqdm bar with ETA on a terminal, a plain line
-    every ``interval`` s (with the ETA) when the stream is piped; silent when ``quiet``.
-
-    Call it as ``progress(done, total)`` (or ``progress(done, total, note)``): it can be passed
-    to functions that report progress (:func:`mmm.plan`, :func:`mmm.reproduce.run`).
-
-    Args:
-        label: the text before the bar.
-        quiet: print nothing.
-        stream: where to print (default: ``sys.stderr``).
-        interval: seconds between two plain lines when the stream is not a terminal.
-    """
-
-    def __init__(
-        self,
-        label: str,
-        quiet: bool = False,
-        stream: TextIO | None = None,
-        interval: float = 5.0,
-    ) -> None:
-        self.label = label
-        self.quiet = quiet
-        self.stream = stream if stream is not None else sys.stderr
-        self.interval = float(interval)
-        self.start = time.perf_counter()
-        self._last_line = -np.inf
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._bar: Any = None
-
-    def __call__(self, done: Any, total: int | None = None, note: str | None = None) -> None:
-        """Show the progress.
-
-        Args:
-            done: items done (a number, with ``total``), or anything shown after the label.
-            total: items in all, or ``None``.
-            note: what was just done (shown beside the bar).
-        """
-        if self.quiet:
-            return
-        if not total:
-            print(f"{self.label} ... {done}", file=self.stream, flush=True)
-            return
-        done = int(done)
-        if self._tty:
-            if self._bar is None:
-                from tqdm import tqdm
-
-                self._bar = tqdm(total=int(total), desc=self.label, file=self.stream,
-                                 leave=False, dynamic_ncols=True)  # fmt: skip
-                self._bar.start_t = self._bar._time() - (time.perf_counter() - self.start)
-            self._bar.update(done - self._bar.n)
-            if note:
-                self._bar.set_postfix_str(note, refresh=True)
-            return
-        now = time.perf_counter()
-        if now - self._last_line < self.interval and done < total:
-            return
-        self._last_line = now
-        elapsed = now - self.start
-        eta = elapsed * (total - done) / done if done else float("nan")
-        eta_text = f", ETA {eta:.0f} s" if done and done < total else ""
-        tail = f": {note}" if note else ""
-        print(
-            f"{self.label}: {done}/{total} ({100 * done / total:.0f} %), "
-            f"{elapsed:.0f} s elapsed{eta_text}{tail}",
-            file=self.stream,
-            flush=True,
-        )
-
-    def done(self, message: str = "") -> None:
-        """Close the bar; print the label, the time since construction (s) and ``message``.
-
-        Args:
-            message: appended after the time.
-        """
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-        if self.quiet:
-            return
-        dt = time.perf_counter() - self.start
-        print(f"{self.label}: done in {dt:.1f} s{message}", file=self.stream, flush=True)
 
 
 class _StderrHandler(logging.StreamHandler):
@@ -323,20 +240,61 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------- plan
+_WAYPOINT_COLUMNS = (("x", "y", "z"), ("p_x", "p_y", "p_z"))
+
+
 def _read_waypoints(path: str) -> np.ndarray:
+    """The points of a waypoints file: JSON ``[[x, y], ...]``, or text with one ``x y [z]``
+    per line (commas or spaces; ``#`` comments), optionally under a header line of column
+    names, of which ``x y [z]`` or ``p_x p_y [p_z]`` (a plan's CSV) are used."""
     p = _existing(path, "waypoints file")
+    what = (
+        f"waypoints file {path!r} is not a list of points (one 'x y [z]' per line, optionally "
+        "under a header line naming the columns x, y[, z] or p_x, p_y[, p_z]; or JSON "
+        "[[x, y], ...])"
+    )
     try:
         if p.suffix.lower() == ".json":
-            pts = np.asarray(json.loads(p.read_text()), dtype=float)
-        else:
-            text = p.read_text().replace(",", " ")
-            pts = np.loadtxt(text.splitlines(), ndmin=2)
-    except (ValueError, TypeError) as exc:
+            return np.asarray(json.loads(p.read_text()), dtype=float)
+        lines = [ln.split("#", 1)[0].replace(",", " ").split() for ln in p.read_text().splitlines()]
+        rows = [ln for ln in lines if ln]
+        columns = None
+        if rows and not all(_is_number(v) for v in rows[0]):
+            header, rows = [v.lower() for v in rows[0]], rows[1:]
+            for names in _WAYPOINT_COLUMNS:
+                if names[0] in header and names[1] in header:
+                    columns = [header.index(n) for n in names if n in header]
+                    break
+            else:
+                raise InputError(f"{what}: its header {header} names none of them")
+        widths = sorted({len(r) for r in rows})
+        if len(widths) > 1:
+            bad = next(i for i, r in enumerate(rows) if len(r) != len(rows[0]))
+            raise InputError(
+                f"{what}: point {bad} has {len(rows[bad])} values, the first has {len(rows[0])}"
+            )
+        pts = np.array([[float(v) for v in r] for r in rows], dtype=float)
+        if columns is not None and pts.size:
+            pts = pts[:, columns]
+    except InputError:
+        raise
+    except (ValueError, TypeError, IndexError) as exc:
+        raise InputError(f"{what}: {exc}") from None
+    if pts.ndim == 2 and not np.isfinite(pts).all():
+        bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
         raise InputError(
-            f"waypoints file {path!r} is not a list of points (one 'x y [z]' per line, or JSON "
-            f"[[x, y], ...]): {exc}"
-        ) from None
+            f"waypoints file {path!r}: point {bad} is {pts[bad].tolist()}; expected finite "
+            "coordinates (m)"
+        )
     return pts
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _make_path(args: argparse.Namespace) -> TaskPath:
@@ -501,6 +459,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             max_acceleration=args.max_acceleration,
             check_limits=not args.no_limit_check,
             **_budget(args),
+            **_floor(args),
         )
     else:
         plan = plan_baseline(arm, path, strategy=args.strategy, seed=args.seed, lam=args.lam)
@@ -514,6 +473,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
         f"wrote {out}{side} ({len(path)} samples, strategy {plan.strategy}, arm {arm.hash[:12]})",
     )
     return 0
+
+
+def _floor(args: argparse.Namespace) -> dict[str, float]:
+    """``min_compensability`` when ``--min-compensability`` is given (path optimiser only)."""
+    value = getattr(args, "min_compensability", None)
+    if value is None:
+        return {}
+    if args.optimizer != "path":
+        raise InputError(
+            f"--min-compensability applies to --optimizer path, not {args.optimizer!r} (the "
+            "per-sample optimisers follow the paper's objective as printed)"
+        )
+    return {"min_compensability": float(value)}
 
 
 def _budget(args: argparse.Namespace) -> dict[str, int]:
@@ -563,6 +535,7 @@ def cmd_compose(args: argparse.Namespace) -> int:
     """
     import pinocchio as pin
 
+    out = check_output(args.out, (".urdf", ".xml"), "URDF")
     rpy = np.asarray(args.rpy, dtype=float)
     xyz = np.asarray(args.xyz, dtype=float)
     if not (np.all(np.isfinite(rpy)) and np.all(np.isfinite(xyz))):
@@ -577,8 +550,7 @@ def cmd_compose(args: argparse.Namespace) -> int:
         prefix=args.prefix,
         package_dirs=args.package_dir or None,
     )
-    out = Path(args.out)
-    out.write_text(arm.urdf_xml)
+    atomic_write_text(out, arm.urdf_xml)
     _say(args, f"wrote {out}: {arm!r}")
     return 0
 
@@ -1096,6 +1068,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=integer(1, "a bit count"),
         metavar="N",
         help="The grid bits per division coordinate (default: the optimiser's).",
+    )
+    o.add_argument(
+        "--min-compensability",
+        type=number(0, what="a fraction"),
+        metavar="F",
+        help="With --optimizer path: every sample keeps at least this fraction of the best "
+        f"compensability of its division region (default: {DEFAULT_MIN_COMPENSABILITY}; 0: "
+        "no floor).",
     )
     o.add_argument(
         "--strategy",

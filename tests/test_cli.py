@@ -184,6 +184,35 @@ def test_plan_line_and_waypoints(tmp_path):
     np.testing.assert_allclose(Plan.load(out2).path.points, [[0.7, 0], [0.8, 0.1], [0.9, 0.1]])
 
 
+def test_waypoints_with_a_header_line_and_a_plans_csv(tmp_path, capsys):
+    """A CSV as spreadsheets write it (a header of column names) and a plan's own CSV
+    (columns p_x, p_y among others) are waypoints files; damaged ones are one-line errors."""
+    from mmm.planner import Plan
+
+    pts = tmp_path / "pts.csv"
+    pts.write_text("x,y  # metres\n0.7,0.0\n0.8,0.1\n0.9,0.1\n")
+    out = tmp_path / "wp.json"
+    assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(out), "-q"]) == 0
+    first = Plan.load(out)
+    np.testing.assert_allclose(first.path.points, [[0.7, 0], [0.8, 0.1], [0.9, 0.1]])
+    as_csv = tmp_path / "plan.csv"
+    assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(as_csv), "-q"]) == 0
+    again = tmp_path / "again.json"
+    assert main(["plan", PAPER, "--waypoints", str(as_csv), "--out", str(again), "-q"]) == 0
+    np.testing.assert_allclose(Plan.load(again).path.points, first.path.points, atol=1e-15)
+    capsys.readouterr()
+    bad = {
+        "a b\n0.7 0.0\n0.8 0.1\n": "its header ['a', 'b'] names none of them",
+        "0.7 0.0\n0.8\n": "point 1 has 1 values, the first has 2",
+        "x y\n0.7 0.0\nnan 0.1\n": "point 1 is [nan, 0.1]; expected finite",
+    }
+    for text, message in bad.items():
+        pts.write_text(text)
+        assert main(["plan", PAPER, "--waypoints", str(pts), "--out", str(out), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+
+
 def test_plan_baseline_strategy(tmp_path):
     from mmm.planner import Plan
 
@@ -491,7 +520,7 @@ def test_table_alignment_rule():
 def test_piped_progress_prints_periodic_lines_with_eta():
     import io
 
-    from mmm.cli import Progress
+    from mmm import Progress
 
     stream = io.StringIO()
     p = Progress("work", stream=stream, interval=0.0)
@@ -499,7 +528,10 @@ def test_piped_progress_prints_periodic_lines_with_eta():
         p(k, 4, f"step {k}")
     p.done()
     lines = stream.getvalue().splitlines()
-    assert lines[0].startswith("work: 1/4 (25 %)") and "ETA" in lines[0] and "step 1" in lines[0]
+    # the ETA is the rate since the first report: none on the first line, then one
+    assert lines[0].startswith("work: 1/4 (25 %)") and "ETA" not in lines[0]
+    assert "step 1" in lines[0]
+    assert lines[1].startswith("work: 2/4 (50 %)") and "ETA" in lines[1]
     assert lines[3].startswith("work: 4/4 (100 %)") and "ETA" not in lines[3]
     assert lines[4].startswith("work: done in")
     quiet = io.StringIO()
@@ -517,7 +549,7 @@ def test_piped_progress_prints_periodic_lines_with_eta():
 def test_terminal_progress_is_a_tqdm_bar():
     import io
 
-    from mmm.cli import Progress
+    from mmm import Progress
 
     class Tty(io.StringIO):
         def isatty(self):

@@ -7,8 +7,8 @@ of radius = micro reach around the task point, eq. 20) and, for a simulation, th
 trace (red).  The motion plays as a meshcat animation with a time slider ("Animations" panel).
 A planar arm is seen from above its plane with an orthographic camera, a spatial one framed to
 its bounding box; a floor grid and the world axes give scale and orientation (``grid=False``
-hides them).  Exported pages carry a legend, the animation's time and the exaggeration factor;
-``page.html#t=1.5`` shows the moment 1.5 s, paused.
+hides them).  Exported pages and the live viewer's page carry a legend, the animation's time and
+the exaggeration factor; ``page.html#t=1.5`` shows the moment 1.5 s of an exported page, paused.
 
 Deflections drawn (``deflection="auto"``): a simulation's own ``eps``/``alpha``; for a plan
 alone the *quasi-static* deflection of the planned rigid motion
@@ -230,6 +230,7 @@ def _legend(
     how: str,
     duration: float,
     grid_step: float,
+    skeleton: bool = False,
 ) -> str:
     """The HTML legend and readouts shown over an exported page."""
     import html
@@ -266,6 +267,10 @@ def _legend(
                            "the same links undeformed (translucent)"))  # fmt: skip
     rows.append(swatch("background: linear-gradient(90deg, #262629, #d95a1a);",
                        "rigid links and motors: URDF colours"))  # fmt: skip
+    if skeleton:
+        rows.append(swatch("background: linear-gradient(90deg, #3a3f4a, #d9591a);",
+                           "rigid links without visuals: joint-to-joint segments "
+                           "(grey macro, orange micro)"))  # fmt: skip
     if grid_step > 0:
         rows.append(f"<div>grid: {grid_step:g} m squares; axes x red, y green, z blue</div>")
     rows.append(
@@ -493,6 +498,7 @@ def view(
         how=how,
         duration=float(frames.t[-1]),
         grid_step=scene.grid_step if grid else 0.0,
+        skeleton=bool(scene.skeleton),
     )
     if html is not None:
         out = Path(html)
@@ -501,7 +507,7 @@ def view(
         if open_browser:
             open_in_browser(url)
         return View(url, html=out, exaggeration=exaggeration, deflection=source.source)
-    server = ServerWindow(host=host, port=port)
+    server = ServerWindow(host=host, port=port, page=scene.window.live_page())
     try:
         server.replay(scene.window.commands)
     except BaseException:
