@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import mmm
+from mmm.files import atomic_write_text, save_figure
 from mmm.planner.general_evaluator import GeneralEvaluator
 from mmm.planner.region import division_region
 from mmm.simulation import default_gains
@@ -122,7 +123,7 @@ def main(argv=None) -> dict:
     ax.set_title("whole UR5 (flexible upper arm, forearm) + micro_3dof at the flange")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "ur5_macro_tip_error.png", dpi=120)
+    save_figure(fig, out / "ur5_macro_tip_error.png", dpi=120)
     plt.close(fig)
 
     summary = {
@@ -143,7 +144,7 @@ def main(argv=None) -> dict:
             for s, sim in sims.items()
         },
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     for s, v in summary["tip_error"].items():
         print(f"{s:>5}: tip error RMS {1e3 * v['rms_m']:.3f} mm, max {1e3 * v['max_m']:.3f} mm")
     print(

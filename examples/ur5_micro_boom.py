@@ -38,6 +38,7 @@ import mmm
 from mmm.dynamics import FlexibleModel
 from mmm.dynamics.equilibrium import static_equilibrium
 from mmm.dynamics.measure import measured_deflection
+from mmm.files import atomic_write_text, save_figure
 from mmm.kinematics import pose
 from mmm.planner import plan_pose
 from mmm.simulation import default_gains, pose_tracking
@@ -147,7 +148,7 @@ def main(argv=None) -> dict:
     axs[0].set_title("static sag under gravity", fontsize=9)
     fig.suptitle("boom + whole UR5 (pose task), compensated in 6-D")
     fig.tight_layout()
-    fig.savefig(out / "ur5_boom_error.png", dpi=120)
+    save_figure(fig, out / "ur5_boom_error.png", dpi=120)
     plt.close(fig)
 
     def stats(v: list[float]) -> dict:
@@ -176,7 +177,7 @@ def main(argv=None) -> dict:
             for s, tr in closed.items()
         },
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     rows = {**{f"closed loop {k}": v for k, v in summary["closed_loop"].items()}}
     rows.update({f"static {k}": v for k, v in summary["tip_error"].items()})
     for k, v in rows.items():

@@ -353,8 +353,7 @@ def build_scene(
     micro_names = set(arm.joint_names[arm.n_macro :])
     thick = 0.01 * max(float(arm.reach().macro_max + arm.reach().micro_max), 0.1)
     for name, _, _ in skeleton:
-        color = SKELETON_COLORS[name in micro_names]
-        mat = mg.MeshLambertMaterial(color=color)
+        mat = mg.MeshLambertMaterial(color=SKELETON_COLORS[name in micro_names])
         vis[f"skeleton/{name}/link"].set_object(mg.Cylinder(1.0, 0.35 * thick), mat)
         vis[f"skeleton/{name}/hub"].set_object(mg.Sphere(0.7 * thick), mat)
 
