@@ -114,3 +114,23 @@ def test_robot_rows():
         max(np.median(full["spatial 3 + 3 arm"]), np.median(full["UR5 example (ur5_flexible)"]))
         <= 50
     )
+
+
+def test_industrial_plan_speed_sentence():
+    """README's planning speed of the issue-12 examples against their benchmark output."""
+    out = (RESULTS / "plan_speed_industrial.txt").read_text()
+    ga = _find(r"whole UR5 macro \+ micro_3dof \(GA\)\s+\d+\s+([\d.]+)", out)
+    pose = _find(r"boom \+ whole UR5, pose task \(plan_pose\)\s+\d+\s+([\d.]+)", out)
+    load = _find(r"load average ([\d.]+) at start", out)
+    text = " ".join(README.split())
+    assert f"(GA) {ga.group(1)} ms" in text
+    assert f"(`plan_pose`) {pose.group(1)} ms" in text
+    assert f"load average {load.group(1)} at start" in text
+
+
+def test_self_motion_gain_sentence():
+    """docs/redundancy.md's redundant-micro self-motion gain against its benchmark output."""
+    out = (RESULTS / "self_motion_gain.txt").read_text()
+    m = _find(r"gain: median ([-\d.]+) %, max ([-\d.]+) %", out)
+    doc = " ".join((ROOT / "docs" / "redundancy.md").read_text().split())
+    assert f"gain median {m.group(1)} %, max {m.group(2)} %" in doc

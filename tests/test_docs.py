@@ -148,3 +148,46 @@ def test_ur5_table_matches_its_run(readme):
     assert f"({s['samples']} samples, 2 s)" in readme
     t = s["timings_s"]
     assert f"took {t['total']:.0f} s, {t['plan']:.0f} s of it planning" in readme
+
+
+def test_ur5_macro_table_matches_its_run(readme):
+    """README's whole-UR5-macro table (issue 12) against the committed examples/ur5_macro.py
+    run."""
+    s = json.loads((ROOT / "docs" / "img" / "ur5_macro" / "summary.json").read_text())
+    e = s["tip_error"]
+    mm = lambda v: f"{1e3 * v:.3g} mm"  # noqa: E731
+    for label, key in (
+        ("compensation (endpoint law, the default)", "full"),
+        ("no compensation", "none"),
+    ):
+        row = f"| {label} | {mm(e[key]['rms_m'])} | {mm(e[key]['max_m'])} |"
+        assert row in readme, f"README's whole-UR5 row disagrees with the run: expected {row}"
+    assert f"{s['plan_ms_per_sample_cpu']:.0f} ms CPU\nper sample" in readme
+    g = s["first_sample_self_motion"]
+    assert f"{100 * g['gain_median']:.1f} % (median)" in readme
+    assert f"{100 * g['gain_max']:.1f} % (max)" in readme
+    assert s["within_joint_limits"] and s["max_plan_tip_error_m"] < 1e-9
+
+
+def test_ur5_boom_table_matches_its_run(readme):
+    """README's boom + whole-UR5 (pose task) table against the committed
+    examples/ur5_micro_boom.py run."""
+    s = json.loads((ROOT / "docs" / "img" / "ur5_boom" / "summary.json").read_text())
+    e = s["tip_error"]
+    f = lambda v: f"{1e3 * v:.3g}"  # noqa: E731
+    c = s["closed_loop"]
+    for label, v in (
+        ("closed loop, 6-D compensation", c["full"]),
+        ("closed loop, no compensation", c["none"]),
+        ("static sag, no compensation", e["none"]),
+        ("static sag, one-step compensation (eq. 11 in 6-D)", e["one-step"]),
+        ("static sag, iterated compensation", e["iterated"]),
+    ):
+        p, o = v["position_m"], v["orientation_rad"]
+        row = (
+            f"| {label} | {f(p['rms'])} mm | {f(p['max'])} mm | {f(o['rms'])} mrad | "
+            f"{f(o['max'])} mrad |"
+        )
+        assert row in readme, f"README's boom row disagrees with the run: expected {row}"
+    assert f"{s['plan_ms_per_sample_cpu']:.0f} ms CPU per sample" in readme
+    assert s["max_plan_position_error_m"] < 1e-6 and s["max_plan_orientation_error_rad"] < 1e-6

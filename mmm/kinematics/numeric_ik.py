@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import InputError, UnreachableError
 from ..linalg import wrap_angle
+from .redundant_ik import is_redundant, solve_redundant
 from .ypp_ik import YPPStructure, ypp_solutions, ypp_structure
 
 if TYPE_CHECKING:
@@ -45,6 +46,7 @@ __all__ = [
     "aspect",
     "batch_split_ik",
     "default_seeds",
+    "self_motion_seeds",
     "solve_sub_arm",
     "sub_arm_solutions",
 ]
@@ -52,6 +54,7 @@ __all__ = [
 _CONVERGED = 1e-12  # m: a converged sub-arm solution
 _DISTINCT = 1e-6  # rad: two solutions closer than this are the same
 _MAX_STEP = 0.5  # rad (or m): largest joint change of one Levenberg-Marquardt step
+_REDUNDANT_COARSE = 16  # seeds of a redundant sub-arm's "coarse" search (besides q_seed)
 
 
 def _indices(arm: Arm, which: str) -> np.ndarray:
@@ -116,6 +119,36 @@ def default_seeds(arm: Arm, which: str, per_joint: int | None = None) -> np.ndar
     return out
 
 
+def self_motion_seeds(arm: Arm, count: int = 16) -> np.ndarray:
+    """Starting configurations that sample the self-motion of an arm's redundant sub-arms.
+
+    The planner's cold first sample has no previous configuration to stay close to, so the
+    self-motion is free there: :class:`~mmm.planner.general_evaluator.GeneralEvaluator` solves
+    each candidate from each of these seeds (each its own reference) and keeps the one of
+    largest compensability (docs/redundancy.md, "What the planner searches").  Row 0 is the
+    neutral configuration; the others put the first ``count`` points of the redundant
+    sub-arms' deterministic seed set (:func:`default_seeds`) on
+    their joints (zeros elsewhere).
+
+    Args:
+        arm: the arm.
+        count: seeds besides the neutral one.
+
+    Returns:
+        Joint vectors (1 + count, n_joints), rad (m for prismatic joints); one row (the
+        neutral configuration) for an arm without a redundant sub-arm.
+    """
+    out = np.zeros((1 + count, arm.n_joints))
+    redundant = [w for w in ("macro", "micro") if is_redundant(arm, w)]
+    if not redundant:
+        return out[:1]
+    for which in redundant:
+        idx = arm.macro_idx if which == "macro" else arm.micro_idx
+        seeds = default_seeds(arm, which)
+        out[1:, idx] = seeds[np.arange(count) % len(seeds)]
+    return out
+
+
 def _project(arm: Arm, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
     lo, hi = arm.lower[idx], arm.upper[idx]
     sub = np.clip(q[..., idx], lo, hi)
@@ -173,10 +206,32 @@ def _solve_batch(
     return q, np.sqrt(e2)
 
 
+def _solve_rows(
+    arm: Arm,
+    rows: np.ndarray,
+    idx: np.ndarray,
+    which: str,
+    target: ArrayLike,
+    ref: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve sub-arm ``which`` from each row of ``rows`` (B, nq); returns (q, error norm).
+
+    A non-redundant sub-arm: projected Levenberg-Marquardt (:func:`_solve_batch`).  A
+    redundant one: the same from the row, then the self-motion rule of
+    :mod:`mmm.kinematics.redundant_ik` (closest to ``ref`` (B, nq) within the limits).
+    """
+    sol, err = _solve_batch(arm, rows, idx, which, target)
+    if not is_redundant(arm, which):
+        return sol, err
+    r = solve_redundant(arm, which, target, sol, ref)
+    return r.q, r.residual
+
+
 def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     """Branch labels ``(..., 2)``: sign of det of the macro and micro task Jacobians (+1 at 0).
 
-    Only meaningful for square sub-arms (as many joints as task dimensions).
+    A redundant sub-arm (more joints than task dimensions, :mod:`mmm.kinematics.redundant_ik`)
+    has one continuous self-motion family and no aspect: its label is always +1.
 
     Args:
         arm: the arm.
@@ -190,6 +245,9 @@ def aspect(arm: Arm, q: ArrayLike) -> np.ndarray:
     pts = ch.points(q)
     out = []
     for which in ("macro", "micro"):
+        if is_redundant(arm, which):
+            out.append(np.ones(q.shape[:-1], dtype=int))
+            continue
         d = np.linalg.det(ch.sub_jacobian(pts, which))
         out.append(np.where(d < 0, -1, 1))
     return np.stack(out, axis=-1)
@@ -341,7 +399,7 @@ def sub_arm_solutions(
     rows = np.repeat(q[None], len(seeds) + 1, axis=0)
     rows[0, idx] = ref[idx]
     rows[1:, idx] = seeds
-    sol, err = _solve_batch(arm, rows, idx, which, target)
+    sol, err = _solve_rows(arm, rows, idx, which, target, np.broadcast_to(ref, rows.shape))
     sol, inside = _canonical(arm, sol, idx, np.broadcast_to(ref, sol.shape))
     keep = (err < 1e-10) & inside
     sol, err = sol[keep], err[keep]
@@ -503,18 +561,21 @@ def batch_split_ik(
             continue
         if search == "fast":
             extra = None
-            S = 2
+            S = 1 if is_redundant(arm, which) else 2
         else:
             extra = default_seeds(arm, which, 2 if search == "coarse" else None)
+            if search == "coarse" and is_redundant(arm, which):
+                extra = extra[:_REDUNDANT_COARSE]
             S = 1 + len(extra)
         rows = np.repeat(q[:, None, :], S, axis=1)
         if extra is None:
-            rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
+            if S > 1:
+                rows[:, 1, idx] = -ref[:, idx]  # the mirrored seed
         else:
             rows[:, 1:, idx] = extra[None]
         rows = rows.reshape(B * S, arm.n_joints)
         tgt = np.repeat(target, S, axis=0)
-        sol, err = _solve_batch(arm, rows, idx, which, tgt)
+        sol, err = _solve_rows(arm, rows, idx, which, tgt, np.repeat(ref, S, axis=0))
         refS = np.repeat(ref, S, axis=0)
         sol, inside = _canonical(arm, sol, idx, refS)
         br = aspect(arm, sol)[:, s]
