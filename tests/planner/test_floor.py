@@ -10,6 +10,7 @@ was added for; and checked not to move the paper arm's plans.
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,8 @@ import mmm
 from mmm.planner.evaluators import make_evaluator
 from mmm.planner.floor import CompensabilityFloor, check_min_compensability
 from mmm.planner.region import division_region
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _best_ic_ratio(arm, plan) -> np.ndarray:
@@ -105,6 +108,23 @@ def test_spatial_plans_keep_away_from_micro_singularities():
     ic_off = np.array([arm.compensability(q) for q in off.q])
     assert ic_off.min() < 1e-6
     assert ic_on.min() > 1e-4
+    np.testing.assert_allclose(arm.batch.tip(on.q), path.points, atol=1e-6)
+
+
+def test_the_floor_keeps_a_redundant_macro_away_from_micro_singularities():
+    """The whole UR5 as the macro (docs/redundancy.md): the paper's weights let the energy win
+    on this arm; without the floor the whole-path plan's micro is nearly singular somewhere
+    (Ic below 1e-6), with the default floor every sample keeps Ic above 1e-4."""
+    arm = mmm.compose("ur5", "micro_3dof", "tool0", ROOT / "urdf" / "ur5_macro.toml")
+    q0 = np.array([0.3, -1.2, 1.6, -1.0, -1.5, 0.0, 0.2, 0.5, -1.0])  # examples/ur5_macro.py
+    c = arm.tip(q0)
+    path = mmm.paths.circle(c, c + np.array([0.1, 0.0, 0.0]), samples=6, duration=2.0)
+    budget = {"population": 12, "generations": 8, "bits": 3, "check_limits": False}
+    on = mmm.plan(arm, path, seed=0, **budget)
+    off = mmm.plan(arm, path, seed=0, min_compensability=0.0, **budget)
+    ic_on = np.array([arm.compensability(q) for q in on.q])
+    ic_off = np.array([arm.compensability(q) for q in off.q])
+    assert ic_off.min() < 1e-6 < 1e-4 < ic_on.min(), (ic_off.min(), ic_on.min())
     np.testing.assert_allclose(arm.batch.tip(on.q), path.points, atol=1e-6)
 
 
