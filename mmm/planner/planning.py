@@ -61,6 +61,17 @@ _VALID = {
 }
 
 
+def _position_task(arm: Arm, what: str) -> None:
+    """Refuse a pose-task arm: these planners place the tip's position only, and would
+    ignore the path's orientations (a silently wrong plan)."""
+    if getattr(arm, "task", "position") == "pose":
+        raise InputError(
+            f"arm {arm.name!r} has a pose task (task='pose'): {what} plans the tip's position "
+            "only and would ignore the orientations; plan it with "
+            "mmm.planner.plan_pose(arm, path.with_orientations(...)) (docs/pose.md)"
+        )
+
+
 def _check_weight(name: str, v: float, positive: bool = False) -> float:
     v = checked_real(v, name, InputError, f"a finite number {'>' if positive else '>='} 0")
     if not math.isfinite(v) or v < 0 or (positive and v == 0):
@@ -139,6 +150,7 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
             limit (the message names the joint, when, by how much, and the duration that
             would respect every limit).
     """
+    _position_task(arm, "mmm.plan")
     if not (duration is None or duration == "auto"):
         if isinstance(duration, bool) or not isinstance(duration, int | float):
             raise InputError(f"duration = {duration!r}; expected None, 'auto' or seconds > 0")
@@ -424,6 +436,7 @@ def plan_baseline(
     """
     if strategy not in ("fixed", "tip"):
         raise InputError(f"strategy = {strategy!r}; valid: 'fixed', 'tip'")
+    _position_task(arm, "mmm.plan_baseline")
     check_reachable(arm, path)
     if strategy == "fixed":
         first = plan(arm, Path(path.points[:1], path.t[:1], path.kind, path.params), seed=seed)

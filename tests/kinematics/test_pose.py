@@ -159,6 +159,15 @@ def test_pose_plan_refuses_position_paths(arm):
         mmm.planner.plan_pose(arm, path)
 
 
+def test_position_planners_refuse_a_pose_task(arm):
+    """mmm.plan and mmm.plan_baseline place the tip's position only: on a pose-task arm they
+    would silently drop the orientations, so they refuse it and name plan_pose."""
+    path = EXAMPLE.pose_path(arm, 3)
+    for planner in (mmm.plan, lambda a, p: mmm.plan_baseline(a, p, strategy="tip")):
+        with pytest.raises(mmm.InputError, match=r"pose task.*plan_pose"):
+            planner(arm, path)
+
+
 def test_closed_loop_maps_cancel_the_6d_error(arm):
     """The simulator's compensation map of a pose-task arm cancels the first-order tip error
     in position and orientation (not only in position)."""
