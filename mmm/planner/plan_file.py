@@ -68,7 +68,11 @@ UNITS = {
     "fitness_history": "1 (objective G per generation)",
     "mean_fitness_history": "1 (objective G per generation)",
 }
+#: the optional array of a pose path (meta ``"has_orientations": true``)
+ORIENTATIONS = "orientations"
+UNITS_ORIENTATIONS = "1 (rotation matrices world from tip frame, (N, 3, 3); CSV: R_ij row-major)"
 _AXES = "xyz"
+_R_COLUMNS = [f"R_{i}{j}" for i in range(3) for j in range(3)]
 
 
 def sidecar_of(filename: str | PathLike[str]) -> FsPath:
@@ -84,30 +88,49 @@ def sidecar_of(filename: str | PathLike[str]) -> FsPath:
     return fn.with_name(fn.stem + ".meta.json")
 
 
-def csv_columns(joint_names: list[str], task_dim: int, generations: int) -> list[str]:
+def csv_columns(
+    joint_names: list[str], task_dim: int, generations: int, orientations: bool = False
+) -> list[str]:
     """The CSV header of a plan, in order.
 
     Args:
         joint_names: the arm's joint names, macro first.
         task_dim: 2 or 3.
         generations: optimiser generations G (0 for the whole-path planner and baselines).
+        orientations: the path has tip orientations (a pose path): ``R_00 .. R_22`` follow
+            ``p_x, p_y, p_z`` (the rotation matrix, row-major).
 
     Returns:
-        ``t, <joint>..., <joint>_vel..., p_x, p_y[, p_z], division_x, ..., branch_macro,
-        branch_micro, Ic, Ie, best_0..best_<G-1>, mean_0..mean_<G-1>``.
+        ``t, <joint>..., <joint>_vel..., p_x, p_y[, p_z], [R_00..R_22,] division_x, ...,
+        branch_macro, branch_micro, Ic, Ie, best_0..best_<G-1>, mean_0..mean_<G-1>``.
     """
     ax = _AXES[:task_dim]
     cols = ["t", *joint_names, *(f"{j}_vel" for j in joint_names)]
-    cols += [f"p_{a}" for a in ax] + [f"division_{a}" for a in ax]
+    cols += [f"p_{a}" for a in ax] + (_R_COLUMNS if orientations else [])
+    cols += [f"division_{a}" for a in ax]
     cols += ["branch_macro", "branch_micro", "Ic", "Ie"]
     cols += [f"best_{g}" for g in range(generations)] + [f"mean_{g}" for g in range(generations)]
     return cols
 
 
 # ---------------------------------------------------------------------------------- write
+def _order(arrays: dict[str, Any]) -> tuple[str, ...]:
+    """The checksummed arrays: :data:`ARRAYS`, then the orientations of a pose path."""
+    return (*ARRAYS, ORIENTATIONS) if ORIENTATIONS in arrays else ARRAYS
+
+
 def _arrays(plan: Plan) -> dict[str, np.ndarray]:
     n = len(plan.q)
     qd = plan.velocities if n >= 2 else np.zeros_like(plan.q)
+    out = _plain_arrays(plan, qd)
+    R = getattr(plan.path, "orientations", None)
+    if R is not None:
+        out[ORIENTATIONS] = np.asarray(R, dtype=float)
+    return out
+
+
+def _plain_arrays(plan: Plan, qd: np.ndarray) -> dict[str, np.ndarray]:
+    n = len(plan.q)
     return {
         "t": np.asarray(plan.path.t, dtype=float),
         "points": np.asarray(plan.path.points, dtype=float),
@@ -137,8 +160,11 @@ def _meta(plan: Plan, arrays: dict[str, np.ndarray], timings: bool) -> dict[str,
         "settings": plan.settings,
         "path": {"kind": plan.path.kind, "params": plan.path.params},
         "units": UNITS,
-        "checksum": array_checksum(arrays, ARRAYS),
+        "checksum": array_checksum(arrays, _order(arrays)),
     }
+    if ORIENTATIONS in arrays:
+        meta["has_orientations"] = True
+        meta["units"] = {**UNITS, ORIENTATIONS: UNITS_ORIENTATIONS}
     if timings:
         meta["timings"] = plan.timings
     return meta
@@ -189,10 +215,14 @@ def write_plan(plan: Plan, filename: str | PathLike[str], timings: bool = False)
 def _csv(meta: dict[str, Any], a: dict[str, np.ndarray]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(csv_columns(meta["joint_names"], meta["task_dim"], meta["n_generations"]))
+    pose = bool(meta.get("has_orientations"))
+    w.writerow(csv_columns(meta["joint_names"], meta["task_dim"], meta["n_generations"], pose))
     for i in range(meta["n_samples"]):
         row = [_float(a["t"][i]), *map(_float, a["q"][i]), *map(_float, a["qd"][i])]
-        row += [*map(_float, a["points"][i]), *map(_float, a["division_points"][i])]
+        row += [*map(_float, a["points"][i])]
+        if pose:
+            row += [*map(_float, a[ORIENTATIONS][i].ravel())]
+        row += [*map(_float, a["division_points"][i])]
         row += [str(int(b)) for b in a["branches"][i]]
         row += [_float(a["compensability"][i]), _float(a["energy"][i])]
         row += [*map(_float, a["fitness_history"][i]), *map(_float, a["mean_fitness_history"][i])]
@@ -276,7 +306,7 @@ def _shapes(meta: dict[str, Any]) -> dict[str, tuple[int, ...]]:
         meta["task_dim"],
         meta["n_generations"],
     )
-    return {
+    shapes = {
         "t": (n,),
         "points": (n, d),
         "q": (n, nq),
@@ -288,6 +318,9 @@ def _shapes(meta: dict[str, Any]) -> dict[str, tuple[int, ...]]:
         "fitness_history": (n, g),
         "mean_fitness_history": (n, g),
     }
+    if meta.get("has_orientations"):
+        shapes[ORIENTATIONS] = (n, 3, 3)
+    return shapes
 
 
 def _check_arrays(fn: FsPath, meta: dict[str, Any], raw: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -315,7 +348,14 @@ def _check_arrays(fn: FsPath, meta: dict[str, Any], raw: dict[str, Any]) -> dict
         out[key] = a
     if not np.all(np.isin(out["branches"], (-1.0, 1.0))):
         raise _fail(fn, "array 'branches' must hold only +1 and -1")
-    checksum = array_checksum(out, ARRAYS)
+    if ORIENTATIONS in out:
+        R = out[ORIENTATIONS]
+        err = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(1, 2))
+        det = np.linalg.det(R)
+        if np.any(err > 1e-9) or np.any(np.abs(det - 1.0) > 1e-9):
+            k = int(np.argmax(np.maximum(err, np.abs(det - 1.0))))
+            raise _fail(fn, f"array 'orientations' row {k} is not a rotation matrix")
+    checksum = array_checksum(out, _order(out))
     if checksum != meta["checksum"]:
         raise _fail(
             fn,
@@ -353,7 +393,8 @@ def _read_csv(fn: FsPath) -> tuple[Any, dict[str, Any]]:
     rows = list(csv.reader(text.splitlines()))
     if not rows:
         raise _fail(fn, "the file is empty")
-    expected = csv_columns(meta["joint_names"], meta["task_dim"], meta["n_generations"])
+    pose = bool(meta.get("has_orientations"))
+    expected = csv_columns(meta["joint_names"], meta["task_dim"], meta["n_generations"], pose)
     if rows[0] != expected:
         raise _fail(fn, f"the header is {rows[0][:6]}..., expected {expected[:6]}...")
     body = rows[1:]
@@ -391,6 +432,8 @@ def _read_csv(fn: FsPath) -> tuple[Any, dict[str, Any]]:
         "fitness_history": take([f"best_{k}" for k in range(g)]),
         "mean_fitness_history": take([f"mean_{k}" for k in range(g)]),
     }
+    if pose:
+        raw[ORIENTATIONS] = take(_R_COLUMNS).reshape(-1, 3, 3)
     return meta, raw
 
 

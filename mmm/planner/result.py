@@ -194,6 +194,8 @@ class Plan:
         meta, a = d["meta"], d["arrays"]
         try:
             path = Path(a["points"], a["t"], meta["path"]["kind"], meta["path"]["params"])
+            if "orientations" in a:  # a pose path
+                path = path.with_orientations(a["orientations"])
         except MmmError as exc:
             raise PlanFileError(f"plan file {str(filename)!r}: bad path: {exc}") from None
         plan = cls(

@@ -166,3 +166,58 @@ def test_a_plan_made_without_joint_names_round_trips(tmp_path, plan, arm):
     renamed = dataclasses.replace(plan, joint_names=("a", "b", "c", "d"))
     with pytest.raises(mmm.ArmMismatchError, match="joints"):
         mmm.Plan.load(renamed.save(tmp_path / "renamed.json"), arm=arm)
+
+
+@pytest.fixture(scope="module")
+def pose_plan():
+    """A spatial plan whose path carries a tip orientation per sample (a pose path)."""
+    import dataclasses
+
+    from scipy.spatial.transform import Rotation
+
+    arm = mmm.load("spatial_6dof")
+    path = mmm.paths.circle([0.5, 0.2, 0.4], [0.6, 0.2, 0.4], samples=5, duration=6.0)
+    plan = mmm.plan(arm, path, seed=0, check_limits=False)
+    R = Rotation.from_rotvec(np.random.default_rng(1).normal(0, 1, (5, 3))).as_matrix()
+    return dataclasses.replace(plan, path=plan.path.with_orientations(R))
+
+
+@pytest.mark.parametrize("ext", [".json", ".npz", ".csv"])
+def test_pose_paths_keep_their_orientations(tmp_path, pose_plan, ext):
+    """Orientations round-trip exactly in every format; position plans do not get the key."""
+    fn = tmp_path / f"pose{ext}"
+    pose_plan.save(fn)
+    back = mmm.Plan.load(fn)
+    np.testing.assert_array_equal(back.path.orientations, pose_plan.path.orientations)
+    np.testing.assert_array_equal(back.q, pose_plan.q)
+    meta = (
+        json.loads((sidecar_of(fn) if ext == ".csv" else fn).read_text()) if ext != ".npz" else None
+    )
+    if meta is not None:
+        assert meta["has_orientations"] is True and "orientations" in meta["units"]
+
+
+def test_pose_csv_columns_read_with_plain_csv(tmp_path, pose_plan):
+    fn = tmp_path / "pose.csv"
+    pose_plan.save(fn)
+    rows = list(csv.DictReader(fn.read_text().splitlines()))
+    R = np.array([[float(r[f"R_{i}{j}"]) for i in range(3) for j in range(3)] for r in rows])
+    np.testing.assert_array_equal(R.reshape(-1, 3, 3), pose_plan.path.orientations)
+    names = list(rows[0])
+    assert names.index("R_00") == names.index("p_z") + 1
+
+
+def test_damaged_orientations_are_refused(tmp_path, pose_plan):
+    """An edited orientation breaks the checksum; a non-rotation is named."""
+    fn = tmp_path / "pose.json"
+    pose_plan.save(fn)
+    d = json.loads(fn.read_text())
+    d["orientations"][2][0][0] += 1e-3
+    fn.write_text(json.dumps(d))
+    with pytest.raises(mmm.PlanFileError, match="row 2 is not a rotation"):
+        mmm.Plan.load(fn)
+    d["orientations"][2][0][0] -= 1e-3
+    d["orientations"][3] = np.diag([1.0, -1.0, -1.0]).tolist()  # a rotation, but edited
+    fn.write_text(json.dumps(d))
+    with pytest.raises(mmm.PlanFileError, match="checksum"):
+        mmm.Plan.load(fn)
