@@ -297,6 +297,26 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _with_orientation(arm: Arm, path: TaskPath, quat: Sequence[float] | None) -> TaskPath:
+    """``path`` with ``--orientation`` (one unit quaternion, scipy's (x, y, z, w) order) on
+    every sample; a pose-task arm needs it, a position-task arm refuses it."""
+    pose = getattr(arm, "task", "position") == "pose"
+    if quat is None:
+        if pose:
+            raise InputError(
+                f"arm {arm.name!r} has a pose task: give the tool's orientation, --orientation "
+                "QX QY QZ QW (a unit quaternion, scalar last; e.g. 1 0 0 0 turns the tool's z "
+                "axis down)"
+            )
+        return path
+    if not pose:
+        raise InputError(
+            f"--orientation: arm {arm.name!r} has a position task (task='position'); only a "
+            'pose-task arm (<mmm:arm task="pose">) follows orientations'
+        )
+    return path.with_orientations(np.asarray(quat, dtype=float))
+
+
 def _make_path(args: argparse.Namespace) -> TaskPath:
     given = [a for a in ("circle", "line", "waypoints") if getattr(args, a) is not None]
     if len(given) != 1:
@@ -439,7 +459,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if out.suffix.lower() == ".csv":
         check_output(sidecar_of(out), (".json",), "plan metadata")
     arm = _load_arm(args)
-    path = _make_path(args)
+    path = _with_orientation(arm, _make_path(args), args.orientation)
     paths.check_reachable(arm, path)
     progress = Progress(f"planning {len(path)} samples ({args.strategy})", args.quiet)
     progress("started")
@@ -985,6 +1005,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=number(what="metres"),
         metavar="S",
         help="The circle's first point SX SY [SZ] (m).",
+    )
+    g.add_argument(
+        "--orientation",
+        type=number(what="a quaternion component"),
+        nargs=4,
+        metavar=("QX", "QY", "QZ", "QW"),
+        help="The tool's orientation on every sample, a unit quaternion in scipy's order (x, y, "
+        "z, w), world from tip frame; pose-task arms only (docs/pose.md).",
     )
     g.add_argument(
         "--turns",

@@ -61,6 +61,84 @@ _VALID = {
 }
 
 
+_POSE_KEYS = ("bits", "q_start")
+
+
+def _plan_pose_task(
+    arm: Arm,
+    path: Path,
+    a1: float,
+    a2: float,
+    lam: float,
+    optimizer: str,
+    progress: Callable[[int, int], object] | None,
+    options: dict[str, Any],
+    timing: tuple[Any, Any, Any, bool],
+) -> Plan:
+    """:func:`plan` for a pose-task arm: the exhaustive per-sample pose search
+    (:func:`~mmm.planner.pose_planning.plan_pose`, docs/pose.md), as a :class:`Plan`."""
+    from .pose_planning import plan_pose
+
+    if optimizer not in ("path", "grid"):
+        raise InputError(
+            f"optimizer = {optimizer!r} for arm {arm.name!r}, which has a pose task: its planner "
+            "is the exhaustive per-sample pose search (optimizer 'path' or 'grid'; docs/pose.md)"
+        )
+    unknown = sorted(set(options) - set(_POSE_KEYS))
+    if unknown:
+        raise InputError(
+            f"unknown option(s) {unknown} for a pose-task arm; valid: {sorted(_POSE_KEYS)}"
+        )
+    a1, a2 = _check_weight("a1", a1), _check_weight("a2", a2)
+    lam = _check_weight("lam", lam, positive=True)
+    if a1 == 0 and a2 == 0:
+        raise InputError("a1 = a2 = 0: the objective is identically zero; give a1 or a2 > 0")
+    if path.orientations is None:
+        raise InputError(
+            f"arm {arm.name!r} has a pose task: the path needs a tip orientation per sample "
+            "(path.with_orientations(R) with rotation matrices or (x, y, z, w) quaternions; "
+            "mmm plan --orientation QX QY QZ QW)"
+        )
+    bits = options.get("bits", 2)
+    t_start = time.perf_counter()
+    pose_plan = plan_pose(arm, path, a1, a2, lam, bits=bits, q_start=options.get("q_start"))
+    if progress is not None:
+        progress(len(path), len(path))
+    q = pose_plan.q
+    settings: dict[str, Any] = {
+        "a1": a1,
+        "a2": a2,
+        "lam": lam,
+        "optimizer": "plan_pose",
+        "bits": bits,
+        "n_macro": arm.n_macro,
+        "max_position_error_m": float(pose_plan.position_error.max()),
+        "max_orientation_error_rad": float(pose_plan.orientation_error.max()),
+        "planning_time_s": time.perf_counter() - t_start,
+    }
+    worst = max(settings["max_position_error_m"], settings["max_orientation_error_rad"])
+    if worst > 1e-6:
+        raise InternalError(f"the pose plan leaves the tip {worst:.3g} (m or rad) off the path")
+    path = _timed(arm, path, q, *timing, settings)
+    n = len(q)
+    timings = {k: settings.pop(k) for k in list(settings) if k.endswith("_time_s")}
+    return Plan(
+        arm_hash=arm.hash,
+        path=path,
+        q=q.copy(),
+        division_points=pose_plan.division_points.copy(),
+        branches=np.ones((n, 2), dtype=int),
+        compensability=pose_plan.compensability.copy(),  # the 6-D Ic (docs/pose.md)
+        energy=pose_plan.energy.copy(),
+        fitness_history=np.zeros((n, 0)),
+        mean_fitness_history=np.zeros((n, 0)),
+        strategy="full",
+        settings=settings,
+        joint_names=arm.joint_names,
+        timings=timings,
+    )
+
+
 def _position_task(arm: Arm, what: str) -> None:
     """Refuse a pose-task arm: these planners place the tip's position only, and would
     ignore the path's orientations (a silently wrong plan)."""
@@ -150,13 +228,15 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
             limit (the message names the joint, when, by how much, and the duration that
             would respect every limit).
     """
-    _position_task(arm, "mmm.plan")
     if not (duration is None or duration == "auto"):
         if isinstance(duration, bool) or not isinstance(duration, int | float):
             raise InputError(f"duration = {duration!r}; expected None, 'auto' or seconds > 0")
         path = path.retimed(float(duration))
     if progress is not None and not callable(progress):
         raise InputError(f"progress = {progress!r}; expected None or a callable(done, total)")
+    if getattr(arm, "task", "position") == "pose":
+        timing = (duration, max_velocity, max_acceleration, check_limits)
+        return _plan_pose_task(arm, path, a1, a2, lam, optimizer, progress, options, timing)
     if optimizer not in OPTIMIZERS:
         raise InputError(f"optimizer = {optimizer!r}; valid: {list(OPTIMIZERS)}")
     unknown = sorted(set(options) - set(_VALID[optimizer]))

@@ -159,13 +159,65 @@ def test_pose_plan_refuses_position_paths(arm):
         mmm.planner.plan_pose(arm, path)
 
 
-def test_position_planners_refuse_a_pose_task(arm):
-    """mmm.plan and mmm.plan_baseline place the tip's position only: on a pose-task arm they
-    would silently drop the orientations, so they refuse it and name plan_pose."""
+def test_mmm_plan_plans_a_pose_task_with_the_pose_search(arm, tmp_path):
+    """mmm.plan on a pose-task arm runs the pose search (plan_pose) and returns a Plan: the
+    same configurations, the 6-D Ic, the tip on the path's poses within 1e-6 m / 1e-6 rad,
+    the orientations kept (also through a plan file)."""
     path = EXAMPLE.pose_path(arm, 3)
-    for planner in (mmm.plan, lambda a, p: mmm.plan_baseline(a, p, strategy="tip")):
-        with pytest.raises(mmm.InputError, match=r"pose task.*plan_pose"):
-            planner(arm, path)
+    plan = mmm.plan(arm, path, q_start=Q, check_limits=False)
+    direct = mmm.planner.plan_pose(arm, path, bits=2, q_start=Q)
+    np.testing.assert_array_equal(plan.q, direct.q)
+    np.testing.assert_array_equal(plan.compensability, direct.compensability)
+    assert plan.settings["optimizer"] == "plan_pose"
+    for q, p, R in zip(plan.q, path.points, path.orientations, strict=True):
+        M = pose.tip_pose(arm, q)
+        assert np.linalg.norm(M.translation - p) < 1e-6
+        assert np.linalg.norm(pose.pose_error(M, type(M)(R, p))[3:]) < 1e-6
+    plan.save(tmp_path / "pose.json")
+    back = mmm.Plan.load(tmp_path / "pose.json", arm=arm)
+    np.testing.assert_array_equal(back.path.orientations, path.orientations)
+
+
+def test_pose_task_planning_refuses_what_it_cannot_do(arm):
+    """No orientations, a position optimiser that has no pose version, or a baseline: each a
+    one-line InputError naming what would do."""
+    pts = EXAMPLE.pose_path(arm, 3)
+    bare = mmm.paths.circle(pts.points[0], pts.points[1], samples=3, duration=2.0)
+    with pytest.raises(mmm.InputError, match="needs a tip orientation per sample"):
+        mmm.plan(arm, bare)
+    with pytest.raises(mmm.InputError, match=r"optimizer = 'ga'.*pose search"):
+        mmm.plan(arm, pts, optimizer="ga")
+    with pytest.raises(mmm.InputError, match="unknown option"):
+        mmm.plan(arm, pts, population=10)
+    with pytest.raises(mmm.InputError, match=r"pose task.*plan_pose"):
+        mmm.plan_baseline(arm, pts, strategy="tip")
+
+
+def test_cli_plans_a_pose_task_with_orientation(tmp_path, capsys):
+    """``mmm compose`` writes the boom + UR5, ``mmm plan --orientation`` plans it; the
+    orientation is refused on a position-task arm and required on a pose-task one."""
+    from mmm.cli import main
+
+    urdf = tmp_path / "boom_ur5.urdf"
+    compose = ["compose", str(ROOT / "urdf" / "boom_3dof.urdf"), "ur5", "boom_tip"]
+    compose += ["--annotations", str(ROOT / "urdf" / "boom_ur5.toml"), "--prefix", "ur5_"]
+    compose += ["--rpy", repr(np.pi), "0", "0", "--xyz", "0", "0", "0.089159"]
+    assert main([*compose, "--out", str(urdf), "-q"]) == 0
+    c = EXAMPLE.boom_ur5_arm().tip(Q)
+    start = c + np.array([0.1, 0.0, 0.0])
+    circle = ["--circle", *(repr(float(v)) for v in c), "--start", *(repr(float(v)) for v in start)]
+    out = tmp_path / "pose.json"
+    argv = ["plan", str(urdf), *circle, "--samples", "3", "--duration", "2"]
+    argv += ["--no-limit-check", "--out", str(out), "-q"]
+    assert main([*argv, "--orientation", "1", "0", "0", "0"]) == 0
+    plan = mmm.Plan.load(out)
+    np.testing.assert_allclose(plan.path.orientations, np.broadcast_to(DOWN, (3, 3, 3)))
+    capsys.readouterr()
+    assert main(argv) == 2
+    assert "give the tool's orientation, --orientation" in capsys.readouterr().err
+    paper = ["plan", "paper_4dof", "--circle", "0.6", "0.3", "--start", "0.6", "0.05"]
+    assert main([*paper, "--orientation", "1", "0", "0", "0", "--out", str(out), "-q"]) == 2
+    assert "has a position task" in capsys.readouterr().err
 
 
 def test_closed_loop_maps_cancel_the_6d_error(arm):
