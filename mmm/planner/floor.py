@@ -20,11 +20,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..errors import InputError
 
-__all__ = ["DEFAULT_MIN_COMPENSABILITY", "CompensabilityFloor", "check_min_compensability"]
+__all__ = ["DEFAULT_MIN_COMPENSABILITY", "check_min_compensability", "sample_floor"]
 
 #: default fraction of a sample's best ``Ic`` that its planned configuration must keep
 DEFAULT_MIN_COMPENSABILITY = 0.2
@@ -51,75 +49,15 @@ def check_min_compensability(value: object) -> float:
     return x
 
 
-def _keys(points: np.ndarray) -> np.ndarray:
-    """One byte-string key per row of ``points`` (n, d): equal exactly when the rows are."""
-    rows = np.ascontiguousarray(points, dtype=float)
-    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
-
-
-class CompensabilityFloor:
-    """The floor ``Ic_min`` of each path sample, looked up by its task point.
+def sample_floor(fraction: float, best: float) -> float:
+    """A sample's floor: ``fraction`` times the best ``Ic`` among its candidates (0 when that
+    best is not a finite positive number: no floor).
 
     Args:
         fraction: ``min_compensability``, in (0, 1).
-        points: the path's task points (N, d), m.
+        best: the best ``Ic`` the discrete stage evaluated at the sample.
+
+    Returns:
+        The floor ``Ic_min``.
     """
-
-    def __init__(self, fraction: float, points: np.ndarray) -> None:
-        self.fraction = float(fraction)
-        self.values = np.zeros(len(points))
-        # an exact key per task point (its bytes): rows passed later are copies of these points
-        keys = _keys(points)
-        self._order = np.argsort(keys, kind="stable")
-        self._keys = keys[self._order]
-        # runs of equal keys (a closed path visits its start twice): their first positions,
-        # and the run of each sorted position
-        first = np.ones(len(keys), dtype=bool)
-        first[1:] = self._keys[1:] != self._keys[:-1]
-        self._starts = np.flatnonzero(first)
-        self._run = np.cumsum(first) - 1
-
-    def set(self, k: int, best: float) -> float:
-        """Record sample ``k``'s floor from the best ``Ic`` among its candidates.
-
-        Args:
-            k: the sample index.
-            best: that best ``Ic`` (non-finite or negative: no floor).
-
-        Returns:
-            The floor, ``fraction * best`` (0 without a finite best).
-        """
-        value = self.fraction * best if math.isfinite(best) and best > 0 else 0.0
-        self.values[k] = value
-        return value
-
-    def of(self, P: np.ndarray) -> np.ndarray:
-        """The floors of task points (n, d) or (d,) that are path samples (0 for others; a
-        point visited twice gets the lower of its two floors).
-
-        Args:
-            P: task points, m.
-
-        Returns:
-            The floors, shape (n,) (or (1,)).
-        """
-        keys = _keys(np.atleast_2d(P))
-        i = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
-        hit = self._keys[i] == keys
-        out = np.zeros(len(keys))
-        if hit.any():
-            low = np.minimum.reduceat(self.values[self._order], self._starts)
-            out[hit] = low[self._run[i[hit]]]
-        return out
-
-    def admits(self, P: np.ndarray, ic: np.ndarray) -> np.ndarray:
-        """Whether candidates at task points ``P`` with compensability ``ic`` meet the floor.
-
-        Args:
-            P: task points (n, d) or (d,), m.
-            ic: ``Ic`` of the candidates (n,) (``nan`` counts as failing).
-
-        Returns:
-            (n,) bool.
-        """
-        return np.asarray(ic) >= self.of(P)
+    return fraction * best if math.isfinite(best) and best > 0 else 0.0

@@ -84,11 +84,7 @@ import numpy as np
 from scipy.linalg import solveh_banded
 
 from ..errors import InputError, InternalError, UnreachableError
-from .floor import (
-    DEFAULT_MIN_COMPENSABILITY,
-    CompensabilityFloor,
-    check_min_compensability,
-)
+from .floor import DEFAULT_MIN_COMPENSABILITY, check_min_compensability, sample_floor
 from .ga import GAOptions, run_ga
 from .optimizers import warm_genome
 from .planar_evaluator import PlanarEvaluator
@@ -159,7 +155,8 @@ class _Costs:
     kw: np.ndarray  # (n,) a2 * lam * k_i
     wrapped: np.ndarray  # (n,) bool: continuous joints
     smoothness: float
-    floor: CompensabilityFloor | None = None  # per-sample Ic floor (set by the discrete stage)
+    rho: float = 0.0  # min_compensability (0: no floor)
+    floor: np.ndarray | None = None  # (N,) per-sample Ic floor, set by the discrete stage
 
     @classmethod
     def of(
@@ -176,8 +173,22 @@ class _Costs:
         w1[0] = 1.0
         wrapped = np.array([j.kind == "continuous" for j in arm.joints], dtype=bool)
         kw = a2 * lam * np.asarray(arm.weights, dtype=float)
-        floor = CompensabilityFloor(min_compensability, P) if min_compensability > 0 else None
-        return cls(w1, float(a2), float(lam), kw, wrapped, float(smoothness), floor)
+        rho = float(min_compensability)
+        floor = np.zeros(len(P)) if rho > 0 else None
+        return cls(w1, float(a2), float(lam), kw, wrapped, float(smoothness), rho, floor)
+
+    def set_floor(self, k: int, best: float) -> float:
+        """Record sample ``k``'s floor from the best ``Ic`` among its candidates; returns it."""
+        assert self.floor is not None  # called only with a floor
+        self.floor[k] = sample_floor(self.rho, best)
+        return float(self.floor[k])
+
+    def floors(self, samples: np.ndarray | None = None) -> np.ndarray | None:
+        """The floor of each row's sample (``samples``: sample indices; ``None``: one row per
+        sample, in order), or ``None`` without a floor."""
+        if self.floor is None:
+            return None
+        return self.floor if samples is None else self.floor[samples]
 
     def energy(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
         """``a2 Ie`` between configurations (rad; broadcast over leading axes)."""
@@ -379,7 +390,7 @@ def _lattice_dp(
         bad = np.isnan(ic)  # nan: joint limits
         if costs.floor is not None:  # the whole lattice of the region: its best Ic
             finite = ic[np.isfinite(ic)]
-            bad |= ic < costs.floor.set(k, float(finite.max()) if finite.size else 0.0)
+            bad |= ic < costs.set_floor(k, float(finite.max()) if finite.size else 0.0)
         c_flat[:, :, li] = np.where(bad, np.inf, -costs.w1[k] * ic)
         c = c_flat.reshape(2, 2, W, W)
         if not use_e:
@@ -568,7 +579,7 @@ def _candidate_dp(
             raise InternalError(f"sample {k}: the GA's best candidate is infeasible")
         greedy_total += res.fitness
         if costs.floor is not None:  # the best Ic the GA's population found
-            fl = costs.floor.set(k, float(np.max(ic[ok])))
+            fl = costs.set_floor(k, float(np.max(ic[ok])))
             ok = ok & (ic >= fl)
         keep = np.flatnonzero(ok)
         sets.append((pts[keep], brs[keep], q[keep], ic[keep]))
@@ -613,14 +624,14 @@ def _candidates(
     pts: np.ndarray,
     brs: np.ndarray,
     seeds: np.ndarray | None,
-    floor: CompensabilityFloor | None = None,
+    floor: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``ev.candidates``; with a ``floor``, candidates below their sample's floor count as
-    infeasible (``ok`` False)."""
+    """``ev.candidates``; with ``floor`` (the floor of each row's sample, (n,)), candidates
+    below it count as infeasible (``ok`` False; a ``nan`` Ic fails too)."""
     seed = None if isinstance(ev, PlanarEvaluator) else seeds
     q, ic, ok = ev.candidates(P, pts, brs, seed)
     if floor is not None:
-        ok = ok & floor.admits(P, ic)
+        ok = ok & (ic >= floor)
     return q, ic, ok
 
 
@@ -648,7 +659,7 @@ def _independent_refine(
         rows = np.repeat(idx, S)
         sd = None if seed_rows is None else seed_rows[rows]
         _, ic, ok = _candidates(
-            ev, P[sample[rows]], cand.reshape(a * S, d), B0[rows], sd, costs.floor
+            ev, P[sample[rows]], cand.reshape(a * S, d), B0[rows], sd, costs.floors(sample[rows])
         )
         f = np.where(ok, -costs.w1[sample[rows]] * np.nan_to_num(ic), np.inf)
         return f.reshape(a, S)
@@ -694,6 +705,8 @@ def _idp(
         M = K[:, None, None, :] - 2 * K[None, :, None, :] + K[None, None, :, :]
         MM = np.einsum("abci,abci->abc", M, M)
     w1 = np.repeat(costs.w1, S)
+    floor = costs.floors()  # set by the discrete stage: fixed during the refinement
+    floor_rows = None if floor is None else np.repeat(floor, S)
     totals = np.full(A, np.inf)
     passes = evaluations = 0
     h = h0
@@ -710,7 +723,8 @@ def _idp(
             if Q is not None:
                 nq = Q.shape[-1]
                 seeds = np.broadcast_to(Q[active][:, :, None, :], (a_n, N, S, nq)).reshape(rows, nq)
-            q, ic, ok = _candidates(ev, Pr, cand.reshape(rows, d), Br, seeds, costs.floor)
+            fl = None if floor_rows is None else np.tile(floor_rows, a_n)
+            q, ic, ok = _candidates(ev, Pr, cand.reshape(rows, d), Br, seeds, fl)
             evaluations += rows
             passes += 1
             level_passes += 1
@@ -1136,7 +1150,7 @@ def optimize_path(
             diag.update(rinfo)
     t2 = time.process_time()
     diag["cpu_refine_s"] = t2 - t1
-    q, ic, ok = _candidates(evaluator, P, X, B, Q, costs.floor)
+    q, ic, ok = _candidates(evaluator, P, X, B, Q, costs.floors())
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         raise InternalError(
@@ -1175,7 +1189,7 @@ def _total_and_q(
     ev: Evaluator, P: np.ndarray, X: np.ndarray, B: np.ndarray, Q: np.ndarray | None, c: _Costs
 ) -> tuple[float, np.ndarray | None]:
     """J of a chain and its configurations (``(inf, None)`` when a sample is infeasible)."""
-    q, ic, ok = _candidates(ev, P, X, B, Q, c.floor)
+    q, ic, ok = _candidates(ev, P, X, B, Q, c.floors())
     if not ok.all():
         return float("inf"), None
     tot = float(-(c.w1 * ic).sum())

@@ -17,7 +17,7 @@ import pytest
 
 import mmm
 from mmm.planner.evaluators import make_evaluator
-from mmm.planner.floor import CompensabilityFloor, check_min_compensability
+from mmm.planner.floor import check_min_compensability, sample_floor
 from mmm.planner.region import division_region
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -128,18 +128,11 @@ def test_the_floor_keeps_a_redundant_macro_away_from_micro_singularities():
     np.testing.assert_allclose(arm.batch.tip(on.q), path.points, atol=1e-6)
 
 
-def test_floor_lookup_by_task_point():
-    P = np.array([[0.1, 0.2], [0.3, 0.4], [0.5, 0.6], [0.1, 0.2]])  # a closed path
-    f = CompensabilityFloor(0.5, P)
-    for k, best in enumerate([4.0, 2.0, 6.0, 1.0]):
-        f.set(k, best)
-    # the point visited twice gets the lower floor; a point off the path none
-    np.testing.assert_array_equal(f.of(P), [0.5, 1.0, 3.0, 0.5])
-    np.testing.assert_array_equal(f.of(np.array([0.3, 0.4])), [1.0])
-    np.testing.assert_array_equal(f.of(np.array([[0.3, 0.41]])), [0.0])
-    assert f.admits(P[1:3], np.array([1.0, 2.9])).tolist() == [True, False]
-    assert not f.admits(P[1], np.array([np.nan]))[0]
-    assert f.set(0, float("inf")) == 0.0 and f.set(0, float("nan")) == 0.0
+def test_a_samples_floor():
+    """fraction x the best Ic; no floor (0) without a finite positive best."""
+    assert sample_floor(0.5, 4.0) == 2.0
+    assert sample_floor(0.5, float("inf")) == 0.0 and sample_floor(0.5, float("nan")) == 0.0
+    assert sample_floor(0.5, 0.0) == 0.0
 
 
 @pytest.mark.parametrize("bad", [1.0, -0.1, float("nan"), "x", True, None])
