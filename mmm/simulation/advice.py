@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..dynamics import quasi_static_deflection
+from .validity import check_validity
 
 if TYPE_CHECKING:
     from ..dynamics import DeflectionTrack
@@ -64,15 +65,18 @@ class MotionLoad:
         return self.duration * math.sqrt(self.inertial / (fraction - self.static))
 
 
-def _fraction(arm: Arm, track: DeflectionTrack, limits: ValidityLimits) -> float:
-    nf = len(arm.flexible)
-    T = len(track.eps)
-    lengths = np.array([f.length for f in arm.flexible])
-    eps = np.abs(track.eps).reshape(T, nf, -1).max(axis=(0, 2)) / (
-        limits.deflection_ratio * lengths
+def _fraction(arm: Arm, t: np.ndarray, track: DeflectionTrack, limits: ValidityLimits) -> float:
+    """The track's largest deflection as a fraction of the range: the validity monitor's own
+    peaks (:func:`~mmm.simulation.validity.check_validity`) over their limits."""
+    n = len(track.eps)
+    stacked = np.hstack([track.eps.reshape(n, -1), track.alpha.reshape(n, -1)])
+    v = check_validity(arm, t, stacked, limits)
+    return float(
+        max(
+            np.max(v.peak_deflection_ratio) / limits.deflection_ratio,
+            np.max(v.peak_slope) / limits.slope,
+        )
     )
-    alpha = np.abs(track.alpha).reshape(T, nf, -1).max(axis=(0, 2)) / limits.slope
-    return float(max(eps.max(), alpha.max()))
 
 
 def motion_load(arm: Arm, t: np.ndarray, q: np.ndarray, limits: ValidityLimits) -> MotionLoad:
@@ -89,8 +93,9 @@ def motion_load(arm: Arm, t: np.ndarray, q: np.ndarray, limits: ValidityLimits) 
         The :class:`MotionLoad`.
     """
     t = np.asarray(t, dtype=float)
-    r1 = _fraction(arm, quasi_static_deflection(arm, t, q), limits)
-    r2 = _fraction(arm, quasi_static_deflection(arm, t[0] + 2.0 * (t - t[0]), q), limits)
+    t2 = t[0] + 2.0 * (t - t[0])
+    r1 = _fraction(arm, t, quasi_static_deflection(arm, t, q), limits)
+    r2 = _fraction(arm, t2, quasi_static_deflection(arm, t2, q), limits)
     inertial = max(4.0 / 3.0 * (r1 - r2), 0.0)
     static = max(r1 - inertial, 0.0)
     return MotionLoad(r1, static, inertial, float(t[-1] - t[0]))

@@ -404,6 +404,7 @@ class Simulator:
         self.gains = Gains(kp, kd)
         self.gravity = g_world
         self.duration = duration
+        self._advice_text: str | None = None
         steps = round(duration / opts.dt) + 1
         if steps < 3:
             raise SimulationError(
@@ -636,8 +637,10 @@ class Simulator:
     def _advice(self) -> str:
         """What to change when the run leaves the model's range (too fast a motion, the arm's
         weight, or the closed loop: :func:`~mmm.simulation.advice.motion_advice`)."""
-        lim = self.options.validity_limits or ValidityLimits()
-        return motion_advice(self.arm, self.plan.t, self.plan.q, lim)
+        if self._advice_text is None:  # two quasi-static passes: once per run at most
+            lim = self.options.validity_limits or ValidityLimits()
+            self._advice_text = motion_advice(self.arm, self.plan.t, self.plan.q, lim)
+        return self._advice_text
 
     def _loop_hint(self) -> str:
         """What to say about the compensation when a run fails: cancelling modes the stability
