@@ -75,8 +75,9 @@ def _plan_pose_task(
     options: dict[str, Any],
     timing: tuple[Any, Any, Any, bool],
 ) -> Plan:
-    """:func:`plan` for a pose-task arm: the exhaustive per-sample pose search
-    (:func:`~mmm.planner.pose_planning.plan_pose`, docs/pose.md), as a :class:`Plan`."""
+    """:func:`plan` for a pose-task arm (weights already checked): the exhaustive per-sample
+    pose search (:func:`~mmm.planner.pose_planning.plan_pose`, docs/pose.md), as a
+    :class:`Plan`."""
     from .pose_planning import plan_pose
 
     if optimizer not in ("path", "grid"):
@@ -89,10 +90,6 @@ def _plan_pose_task(
         raise InputError(
             f"unknown option(s) {unknown} for a pose-task arm; valid: {sorted(_POSE_KEYS)}"
         )
-    a1, a2 = _check_weight("a1", a1), _check_weight("a2", a2)
-    lam = _check_weight("lam", lam, positive=True)
-    if a1 == 0 and a2 == 0:
-        raise InputError("a1 = a2 = 0: the objective is identically zero; give a1 or a2 > 0")
     if path.orientations is None:
         raise InputError(
             f"arm {arm.name!r} has a pose task: the path needs a tip orientation per sample "
@@ -234,6 +231,10 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
         path = path.retimed(float(duration))
     if progress is not None and not callable(progress):
         raise InputError(f"progress = {progress!r}; expected None or a callable(done, total)")
+    a1, a2 = _check_weight("a1", a1), _check_weight("a2", a2)
+    lam = _check_weight("lam", lam, positive=True)
+    if a1 == 0 and a2 == 0:
+        raise InputError("a1 = a2 = 0: the objective is identically zero; give a1 or a2 > 0")
     if getattr(arm, "task", "position") == "pose":
         timing = (duration, max_velocity, max_acceleration, check_limits)
         return _plan_pose_task(arm, path, a1, a2, lam, optimizer, progress, options, timing)
@@ -245,10 +246,6 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
             f"unknown option(s) {unknown} for optimizer {optimizer!r}; valid: "
             f"{sorted(_VALID[optimizer])}"
         )
-    a1, a2 = _check_weight("a1", a1), _check_weight("a2", a2)
-    lam = _check_weight("lam", lam, positive=True)
-    if a1 == 0 and a2 == 0:
-        raise InputError("a1 = a2 = 0: the objective is identically zero; give a1 or a2 > 0")
     check_reachable(arm, path)
     t_start = time.perf_counter()
     ev = make_evaluator(arm, options.get("evaluator", "auto"))
