@@ -351,7 +351,8 @@ def build_scene(
     # rigid links without visual geometry: segments (and hubs) along the kinematic chain
     skeleton = skeleton_links(arm, geom)
     micro_names = set(arm.joint_names[arm.n_macro :])
-    thick = 0.01 * max(float(arm.reach().macro_max + arm.reach().micro_max), 0.1)
+    reach = arm.reach()
+    thick = 0.01 * max(float(reach.macro_max + reach.micro_max), 0.1)
     for name, _, _ in skeleton:
         mat = mg.MeshLambertMaterial(color=SKELETON_COLORS[name in micro_names])
         vis[f"skeleton/{name}/link"].set_object(mg.Cylinder(1.0, 0.35 * thick), mat)
@@ -366,7 +367,6 @@ def build_scene(
         _polyline(vis["overlays/division_path"], _to_world(arm, frames.division), DIVISION_COLOR)
     if frames.tip is not None:
         _polyline(vis["overlays/tip"], _to_world(arm, frames.tip), TIP_COLOR)
-    reach = arm.reach()
     r_out = float(reach.micro_max)
     if frames.target is not None:
         # the division region of the current task point: disc (planar) or ball, eq. (20)
