@@ -350,6 +350,8 @@ def build_scene(
 
     # rigid links without visual geometry: segments (and hubs) along the kinematic chain
     skeleton = skeleton_links(arm, geom)
+    # the joint each segment ends at (None: the tip frame), looked up once
+    skeleton_next = [None if n is None else arm.model.getJointId(n) for _, _, n in skeleton]
     micro_names = set(arm.joint_names[arm.n_macro :])
     reach = arm.reach()
     thick = 0.01 * max(float(reach.macro_max + reach.micro_max), 0.1)
@@ -434,12 +436,12 @@ def build_scene(
             for j, T in enumerate(_segment_frames(Pw, n1w)):
                 fr[f"beams/{f.link}/{j:02d}"].set_transform(T)
             points.extend(Pw)
-        for name, jid, nxt in skeleton:
+        for (name, jid, _), nxt_id in zip(skeleton, skeleton_next, strict=True):
             a = oMi[jid].translation
-            if nxt is None:
+            if nxt_id is None:
                 b = _frame_world(arm, oMi, arm.tip_frame, frames.eps[k], frames.alpha[k])
             else:
-                b = oMi[arm.model.getJointId(nxt)].translation
+                b = oMi[nxt_id].translation
             fr[f"skeleton/{name}/link"].set_transform(_cylinder_between(a, b))
             T = np.eye(4)
             T[:3, 3] = a
