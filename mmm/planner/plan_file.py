@@ -122,16 +122,7 @@ def _order(arrays: dict[str, Any]) -> tuple[str, ...]:
 def _arrays(plan: Plan) -> dict[str, np.ndarray]:
     n = len(plan.q)
     qd = plan.velocities if n >= 2 else np.zeros_like(plan.q)
-    out = _plain_arrays(plan, qd)
-    R = getattr(plan.path, "orientations", None)
-    if R is not None:
-        out[ORIENTATIONS] = np.asarray(R, dtype=float)
-    return out
-
-
-def _plain_arrays(plan: Plan, qd: np.ndarray) -> dict[str, np.ndarray]:
-    n = len(plan.q)
-    return {
+    out = {
         "t": np.asarray(plan.path.t, dtype=float),
         "points": np.asarray(plan.path.points, dtype=float),
         "q": np.asarray(plan.q, dtype=float),
@@ -143,6 +134,10 @@ def _plain_arrays(plan: Plan, qd: np.ndarray) -> dict[str, np.ndarray]:
         "fitness_history": np.asarray(plan.fitness_history, dtype=float).reshape(n, -1),
         "mean_fitness_history": np.asarray(plan.mean_fitness_history, dtype=float).reshape(n, -1),
     }
+    R = getattr(plan.path, "orientations", None)
+    if R is not None:  # a pose path
+        out[ORIENTATIONS] = np.asarray(R, dtype=float)
+    return out
 
 
 def _meta(plan: Plan, arrays: dict[str, np.ndarray], timings: bool) -> dict[str, Any]:
