@@ -47,9 +47,40 @@ from ..errors import IntegratorWarning, ModelError, not_positive_definite
 if TYPE_CHECKING:
     from .model import FlexibleModel
 
-__all__ = ["METHODS", "Stepper"]
+__all__ = ["METHODS", "RK4_STEP_LIMIT", "Stepper", "stable_substeps"]
 
 METHODS = ("rk4", "rk4-extrapolated", "rk4-frozen-mass")
+
+#: largest ``omega h`` :func:`stable_substeps` allows: RK4 is stable on an undamped oscillator
+#: up to ``omega h = 2 sqrt(2) = 2.83``; the rest is margin for configurations between the
+#: sampled ones
+RK4_STEP_LIMIT = 2.5
+
+
+def stable_substeps(
+    fm: FlexibleModel, q_samples: np.ndarray, dt: float, limit: float = RK4_STEP_LIMIT
+) -> int:
+    """The fewest integration steps per control period ``dt`` that keep RK4 stable on the
+    model's fastest free mode: ``ceil(omega_max dt / limit)``, at least 1.
+
+    Between two control updates the torque is held, so the integrator sees the model with
+    every joint free (:meth:`~mmm.dynamics.FlexibleModel.natural_frequencies` with
+    ``joints="free"``, rotor inertias included); ``omega_max`` is its highest frequency over
+    ``q_samples``.  The model's damping is left out (it only widens the stable range).
+
+    Args:
+        fm: the flexible model.
+        q_samples: joint vectors to check (k, n_joints), rad (e.g. a few of the plan's).
+        dt: the control period, s.
+        limit: the largest ``omega h`` allowed (default :data:`RK4_STEP_LIMIT`).
+
+    Returns:
+        The number of substeps (>= 1).
+    """
+    if fm.n_modes == 0:
+        return 1
+    w = max(float(fm.natural_frequencies(q, joints="free").max()) for q in q_samples)
+    return max(1, int(np.ceil(w * dt / limit - 1e-12)))
 
 
 class Stepper:

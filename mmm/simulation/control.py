@@ -35,8 +35,10 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..dynamics import rotor_inertias
+from ..errors import SimulationError
 from ..kinematics.configuration import configuration_map
 from ..kinematics.pose import pose_task_jacobians
+from ..linalg import checked_real
 
 if TYPE_CHECKING:
     from ..dynamics import PlanarMeasure
@@ -71,24 +73,51 @@ class Gains:
     kd: np.ndarray
 
 
-def default_rotor_inertia(arm: Arm, macro: float = 0.02, micro: float = 1e-3) -> np.ndarray:
+#: load-to-rotor inertia ratio of :func:`default_rotor_inertia`: the usual servo-sizing rule
+#: keeps the load's inertia at most ten times the motor's reflected rotor inertia
+LOAD_TO_ROTOR_RATIO = 10.0
+
+
+def default_rotor_inertia(
+    arm: Arm,
+    macro: float = 0.02,
+    micro: float = 1e-3,
+    load_ratio: float = LOAD_TO_ROTOR_RATIO,
+) -> np.ndarray:
     """Motor rotor inertias (kg m^2, reflected through the gearbox) assumed when the URDF has
-    none: 0.02 on macro joints (e.g. a 2e-6 kg m^2 rotor behind a 100:1 gear), 1e-3 on micro
-    joints.  Without any, a joint torque acts on the bare root of a flexible link, whose
+    none: per joint the larger of a floor (``macro`` = 0.02 on macro joints, e.g. a 2e-6 kg m^2
+    rotor behind a 100:1 gear; ``micro`` = 1e-3 on micro joints) and the joint's rigid load
+    inertia over ``load_ratio`` (the diagonal of the rigid mass matrix at the neutral
+    configuration; the servo-sizing rule of a load-to-rotor inertia ratio of at most 10:1).
+
+    Without rotor inertia a joint torque acts on the bare root of a flexible link, whose
     high-frequency inertia (joint free, modes free) is about 2e-4 kg m^2 on the paper arm, and
-    a 1 kHz sampled joint controller with useful gains is unstable (docs/dynamics.md).
+    a 1 kHz sampled joint controller with useful gains is unstable (docs/dynamics.md).  The
+    floors alone are sized for the paper arm (light links): the load rule scales them to heavy
+    arms (on the boom + whole UR5 of ``examples/ur5_micro_boom.py``, loads up to 154 kg m^2,
+    the floors left the 1 ms loop unstable).  On the paper arm only the first joint's value
+    changes (0.047 instead of 0.02 kg m^2).
 
     Args:
         arm: the arm.
-        macro: reflected rotor inertia of every macro joint, kg m^2.
-        micro: reflected rotor inertia of every micro joint, kg m^2.
+        macro: floor of every macro joint, kg m^2.
+        micro: floor of every micro joint, kg m^2.
+        load_ratio: largest load-to-rotor inertia ratio, > 0 (``inf``: the floors only).
 
     Returns:
         The rotor inertia of every joint (n_joints,), kg m^2.
     """
+    ratio = checked_real(load_ratio, "load_ratio", SimulationError, "a ratio > 0")
+    if not ratio > 0:
+        raise SimulationError(
+            f"load_ratio = {load_ratio!r}; expected a ratio > 0 (inf: the floors only)"
+        )
     J = np.full(arm.n_joints, float(macro))
     J[arm.micro_idx] = float(micro)
-    return J
+    if np.isinf(ratio):
+        return J
+    load = np.diag(ComputedTorque(arm, None, np.zeros(3)).mass(arm.neutral()))
+    return np.maximum(J, load / ratio)
 
 
 def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 20.0) -> Gains:

@@ -35,8 +35,10 @@ from ..dynamics import (
     Stepper,
     deflection_map,
     measured_deflection,
+    rotor_inertias,
     segment_tips,
 )
+from ..dynamics.stepping import stable_substeps
 from ..errors import (
     CompensationWarning,
     InputError,
@@ -68,7 +70,7 @@ from .disturbance import Disturbance, tip_force_generalized
 from .gravity import StaticSag, static_sag
 from .reference import SHAPERS, Reference, shaped_times
 from .result import Simulation, check_memory
-from .stability import ModeSelection, select_modes
+from .stability import ModeSelection, select_modes, tracking_stability
 from .validity import MODES as VALIDITY_MODES
 from .validity import ValidityLimits, check_validity
 
@@ -94,7 +96,9 @@ class SimulationOptions:
         duration: simulated time, s (default: the plan's span; longer needs ``extend``).
         dt: control period, s.
         gains: PD gains (:func:`~mmm.simulation.control.default_gains` when ``None``).
-        substeps: integration steps per control period.
+        substeps: integration steps per control period, or ``"auto"`` (default): the fewest
+            that keep RK4 stable on the model's fastest free mode along the plan
+            (:func:`mmm.dynamics.stepping.stable_substeps`; 1 on the paper arm at 1 ms).
         n_segments: rigid segments per flexible link of the model built for the run.
         rotor_inertia: reflected motor rotor inertias (kg m^2, scalar or per joint), ``None``
             for none, or ``"default"`` (:func:`~mmm.simulation.control.default_rotor_inertia`).
@@ -166,7 +170,7 @@ class SimulationOptions:
     duration: float | None = None
     dt: float = 1e-3
     gains: Gains | None = None
-    substeps: int = 1
+    substeps: int | str = "auto"
     n_segments: int = 8
     rotor_inertia: Any = "default"
     gravity: Any = False
@@ -203,12 +207,14 @@ class SimulationOptions:
             checked_real(self.duration, "duration", SimulationError, "None or seconds > 0")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise SimulationError(f"dt = {self.dt!r}; expected a control period > 0 s")
-        if (
-            isinstance(self.substeps, bool)
-            or int(self.substeps) != self.substeps
+        if self.substeps != "auto" and (
+            not isinstance(self.substeps, int | np.integer)
+            or isinstance(self.substeps, bool)
             or self.substeps < 1
         ):
-            raise SimulationError(f"substeps = {self.substeps!r}; expected an integer >= 1")
+            raise SimulationError(
+                f"substeps = {self.substeps!r}; expected 'auto' or an integer >= 1"
+            )
         if self.integrator not in INTEGRATORS:
             raise SimulationError(f"integrator = {self.integrator!r}; valid: {list(INTEGRATORS)}")
         if (
@@ -416,6 +422,17 @@ class Simulator:
             t_plan, q_samples, plan.path.points, opts.dt, duration, at_rest=time_law in AT_REST
         )
         self.torque = ComputedTorque(arm, model.rotor_inertia, g_world)
+        checked = self.reference.q[np.linspace(0, len(self.reference.q) - 1, 5).round().astype(int)]
+        #: integration steps per control period (``options.substeps`` resolved)
+        self.substeps = (
+            stable_substeps(model, checked, opts.dt)
+            if opts.substeps == "auto"
+            else int(opts.substeps)
+        )
+        #: the plan-tracking loop's stability at ``dt`` (checked before every run)
+        self.tracking = tracking_stability(model, self.torque, Gains(kp, kd), checked, opts.dt)
+        if not self.tracking.stable and opts.validity != "off" and arm.flexible:
+            self._unstable_tracking(opts.validity == "error")
         self.disturbance = opts.disturbance or Disturbance()
         self.measure = PlanarMeasure(model) if model.planar_layout is not None else None
         self.mode_selection: ModeSelection | None = None
@@ -642,6 +659,30 @@ class Simulator:
             self._advice_text = motion_advice(self.arm, self.plan.t, self.plan.q, lim)
         return self._advice_text
 
+    def _unstable_tracking(self, error: bool) -> None:
+        """Refuse (``error``) or warn about a run whose joint controller alone is unstable
+        (:func:`~mmm.simulation.stability.tracking_stability`)."""
+        tr, opts = self.tracking, self.options
+        rotor = np.round(rotor_inertias(self.arm, self.model.rotor_inertia), 4).tolist()
+        fix = (
+            f"a smaller dt (stable at {tr.stable_dt:.3g} s)"
+            if tr.stable_dt is not None
+            else "a much smaller dt"
+        )
+        msg = (
+            f"the joint controller alone (computed torque on the rigid model + PD, no "
+            f"compensation) is unstable on the flexible model at dt = {opts.dt:g} s: it grows "
+            f"at {tr.growth:.3g} 1/s along this plan, whatever the strategy.  The joints' rotor "
+            f"inertias {rotor} kg m^2 are small against the rigid inertias the computed torque "
+            f"scales the PD by; use {fix}, larger rotor_inertia (your motors' reflected "
+            "inertias, or the default rule's smaller load_ratio: "
+            "mmm.simulation.default_rotor_inertia), or lower gains (validity='off' runs "
+            "anyway)"
+        )
+        if error:
+            raise SimulationError(msg)
+        warnings.warn(msg, ValidityWarning, stacklevel=4)
+
     def _loop_hint(self) -> str:
         """What to say about the compensation when a run fails: cancelling modes the stability
         analysis was not asked about can make the loop itself unstable."""
@@ -682,7 +723,7 @@ class Simulator:
         n, nx, nd = arm.n_joints, fm.nx, arm.n_deflection
         t = ref.t
         T = len(t)
-        stepper = Stepper(fm, opts.dt / opts.substeps, opts.integrator, closed_loop=True)
+        stepper = Stepper(fm, opts.dt / self.substeps, opts.integrator, closed_loop=True)
         dist_defl, dist_force = self.disturbance.deflection, self.disturbance.tip_force
         per_step = law.needs_measurement or dist_defl is not None
         # with gravity: from the static equilibrium, the micro at its static compensation
@@ -733,7 +774,7 @@ class Simulator:
             if dist_force is not None:
                 f_ext = f + tip_force_generalized(arm, fm, dist_force, t[k], y[:nx])
             try:
-                for _ in range(opts.substeps):
+                for _ in range(self.substeps):
                     y = stepper.step(y, f_ext)
             except ModelError:
                 self._diverged(k, rec_y, rec_defl, per_step)
@@ -805,7 +846,7 @@ class Simulator:
         shape = (T, nf) if kk == 1 else (T, nf, kk)
         settings = {
             "dt": opts.dt,
-            "substeps": int(opts.substeps),
+            "substeps": int(self.substeps),
             "n_segments": fm.segments.n_segments,
             "accuracy": opts.accuracy,
             "n_modes": int(fm.n_modes),

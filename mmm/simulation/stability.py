@@ -37,7 +37,14 @@ if TYPE_CHECKING:
     from ..kinematics import Arm
     from .control import CompensationMaps, ComputedTorque, Gains
 
-__all__ = ["GROWTH_TOLERANCE", "ModeSelection", "loop_growth", "select_modes"]
+__all__ = [
+    "GROWTH_TOLERANCE",
+    "ModeSelection",
+    "TrackingStability",
+    "loop_growth",
+    "select_modes",
+    "tracking_stability",
+]
 
 #: growth rate (1/s) counted as not growing: round-off on an undamped model's modes
 GROWTH_TOLERANCE = 1e-6
@@ -143,6 +150,87 @@ def loop_growth(
     return float(np.max(np.log(np.maximum(np.abs(z), 1e-300))) / dt)
 
 
+def _pd_gains(fm: FlexibleModel, gains: Gains) -> np.ndarray:
+    """``[Kp Kd]`` on the state ``[x; xd]`` (n_joints, 2 nx): the PD of every joint."""
+    n, nx = fm.n_joints, fm.nx
+    kpd = np.zeros((n, 2 * nx))
+    kpd[np.arange(n), np.arange(n)] = gains.kp
+    kpd[np.arange(n), nx + np.arange(n)] = gains.kd
+    return kpd
+
+
+def _tracking_growth(
+    fm: FlexibleModel, torque: ComputedTorque, gains: Gains, q: np.ndarray, dt: float
+) -> float:
+    """:func:`loop_growth` of the loop that cancels nothing (plan tracking) at ``q``."""
+    micro, macro = fm.arm.micro_idx, fm.arm.macro_idx
+    none = np.zeros((len(micro), fm.n_modes))
+    pg = _open_loop(fm, q, dt)
+    return loop_growth(
+        fm, pg, torque.mass(q), _pd_gains(fm, gains), micro, gains, none, None, macro, dt
+    )
+
+
+@dataclass(frozen=True)
+class TrackingStability:
+    """Whether the sampled plan-tracking loop is stable: the result of
+    :func:`tracking_stability`.
+
+    Attributes:
+        growth: the largest growth rate over the configurations checked, 1/s (> 0: unstable).
+        stable: ``growth <= GROWTH_TOLERANCE``.
+        dt: the control period checked, s.
+        stable_dt: where unstable, the largest ``dt / 2^k`` (k <= 10) at which the loop is
+            stable at every configuration checked (``None``: none found, or stable at ``dt``).
+    """
+
+    growth: float
+    stable: bool
+    dt: float
+    stable_dt: float | None
+
+
+def tracking_stability(
+    fm: FlexibleModel,
+    torque: ComputedTorque,
+    gains: Gains,
+    q_samples: np.ndarray,
+    dt: float,
+) -> TrackingStability:
+    """Is the joint controller alone (computed torque on the rigid model + PD, sampled with a
+    zero-order hold over ``dt``, no compensation) stable on the flexible model?
+
+    It fails when a joint's high-frequency inertia in the flexible model (its rotor and the
+    bare root of its link) is small against the rigid model's inertia that the computed
+    torque multiplies the PD's rate term by: the velocity feedback then overshoots within one
+    period.  No compensation can mend that, so :class:`~mmm.simulation.Simulator` checks it
+    before a run (docs/dynamics.md, "Simulation").
+
+    Args:
+        fm: the flexible model (its rotor inertias count).
+        torque: the computed-torque law (for its rigid mass matrix).
+        gains: the PD gains.
+        q_samples: joint vectors to check (k, n_joints), rad.
+        dt: the control period, s.
+
+    Returns:
+        The :class:`TrackingStability`.
+    """
+
+    def worst(h: float) -> float:
+        return max(_tracking_growth(fm, torque, gains, q, h) for q in q_samples)
+
+    growth = worst(dt)
+    stable = growth <= GROWTH_TOLERANCE
+    stable_dt = None
+    if not stable:
+        for k in range(1, 11):
+            if worst(dt / 2**k) <= GROWTH_TOLERANCE:
+                stable_dt = dt / 2**k
+                break
+    return TrackingStability(growth=growth, stable=stable, dt=float(dt), stable_dt=stable_dt)
+
+
 def select_modes(
     arm: Arm,
     fm: FlexibleModel,
@@ -181,10 +269,8 @@ def select_modes(
     Returns:
         The :class:`ModeSelection`.
     """
-    n, nx, nm = fm.n_joints, fm.nx, fm.n_modes
-    kpd = np.zeros((n, 2 * nx))
-    kpd[np.arange(n), np.arange(n)] = gains.kp
-    kpd[np.arange(n), nx + np.arange(n)] = gains.kd
+    nm = fm.n_modes
+    kpd = _pd_gains(fm, gains)
     # spread along the plan, plus where the maps' gains peak (a near-singular micro)
     T = len(q_plan)
     gain = np.linalg.norm(maps.deflection, axis=(1, 2)) + np.linalg.norm(maps.macro, axis=(1, 2))
