@@ -8,8 +8,10 @@ division point (the UR5's shoulder), the 6-joint micro places the tool's positio
 orientation, so it is square.  The script plans a circle with the tool pointing down
 (:func:`mmm.planner.plan_pose`, exhaustive over a coarse division grid per sample), then
 
-* simulates it closed loop on the flexible model (:func:`mmm.simulate`, 0.05 ms steps, macro
-  loop 1 Hz, micro 8 Hz) with the 6-D compensation (the endpoint law on the normalised 6-D
+* simulates it closed loop on the flexible model (:func:`mmm.simulate` with its defaults: 1 ms
+  control period, the integrator's substeps chosen from the model's fastest free mode, rotor
+  inertias by the 10:1 load rule of :func:`mmm.simulation.default_rotor_inertia`; macro loop
+  1 Hz, micro 8 Hz) with the 6-D compensation (the endpoint law on the normalised 6-D
   Jacobians) and without, and reports the tip's position and orientation error against the
   plan's rigid pose (:func:`mmm.simulation.pose_tracking`);
 * at every planned sample, computes the boom's static sag under gravity with the joints locked
@@ -41,7 +43,7 @@ from mmm.dynamics.measure import measured_deflection
 from mmm.files import atomic_write_text, save_figure
 from mmm.kinematics import pose
 from mmm.planner import plan_pose
-from mmm.simulation import default_gains, pose_tracking
+from mmm.simulation import default_gains, default_rotor_inertia, pose_tracking
 
 HERE = Path(__file__).resolve().parent
 URDF_DIR = HERE.parent / "urdf"
@@ -97,13 +99,11 @@ def main(argv=None) -> dict:
         f"within {plan.position_error.max():.1e} m / {plan.orientation_error.max():.1e} rad"
     )
 
-    # closed loop; 0.05 ms steps: with 0.2 ms or 1 ms the explicit integration of the UR5 on
-    # the boom diverges within a few steps
     gains = default_gains(arm, macro_hz=1.0, micro_hz=8.0)
-    closed = {}
+    closed, sims = {}, {}
     for s in ("full", "none"):
-        sim = mmm.simulate(arm, plan.to_plan(arm, path), strategy=s, dt=5e-5, gains=gains)
-        closed[s] = pose_tracking(arm, sim, every=20)
+        sims[s] = mmm.simulate(arm, plan.to_plan(arm, path), strategy=s, gains=gains)
+        closed[s] = pose_tracking(arm, sims[s], every=1)
 
     fm = FlexibleModel(arm, gravity=[0.0, 0.0, -9.81], q_basis=Q_CENTRE)
     err = {k: {"position": [], "orientation": []} for k in ("none", "one-step", "iterated")}
@@ -168,6 +168,12 @@ def main(argv=None) -> dict:
         "tip_error": {
             k: {"position_m": stats(e["position"]), "orientation_rad": stats(e["orientation"])}
             for k, e in err.items()
+        },
+        "simulation": {
+            "dt_s": sims["full"].settings["dt"],
+            "substeps": sims["full"].settings["substeps"],
+            "rotor_inertia_kg_m2": default_rotor_inertia(arm).tolist(),
+            "wall_time_s": {s: sim.wall_time for s, sim in sims.items()},
         },
         "closed_loop": {
             s: {
