@@ -38,13 +38,14 @@ from .compensability import compensability_from_jacobians
 from .numeric_ik import default_seeds, solve_sub_arm
 
 if TYPE_CHECKING:
-    from .arm import Arm
+    from .arm import Arm, NewtonMicro
 
 __all__ = [
     "PoseCompensation",
     "PoseIKSolution",
     "check_rotation",
     "compensate_pose",
+    "newton_micro_pose",
     "orientation_scale",
     "pose_compensability",
     "pose_deflection_jacobian",
@@ -246,8 +247,11 @@ def compensate_pose(
     tol: float = 1e-12,
     L: float | None = None,
     singular_threshold: float = 1e-3,
+    target: pin.SE3 | None = None,
+    micro_start: ArrayLike | None = None,
 ) -> PoseCompensation:
-    """Correct the micro joints so that the deflected tip returns to the pose ``tip_pose(q)``.
+    """Correct the micro joints so that the deflected tip returns to the pose ``tip_pose(q)``
+    (or reaches ``target``).
 
     The first step is the paper's (eq. 11 with the sign of docs/design.md), in 6-D:
     ``dq_m = -(S J_m)^+ S J_defl delta`` (first order; the residual is second order).  More
@@ -264,9 +268,14 @@ def compensate_pose(
         L: orientation scale of ``S``, m/rad (default :func:`orientation_scale`).
         singular_threshold: smallest singular value of ``S J_m`` below which a damped inverse
             is used, m/rad.
+        target: the pose the deflected tip must reach (default ``tip_pose(arm, q)``); the
+            one-step correction then also cancels ``tip_pose(q)``'s error against it.
+        micro_start: starting micro angles (n_micro,) rad of the Newton steps instead of the
+            one-step correction (a warm start).
 
     Returns:
-        The :class:`PoseCompensation`.
+        The :class:`PoseCompensation` (``*_before``: the deflected tip at ``q`` against the
+        target).
 
     Raises:
         InputError: malformed ``q``, ``eps``, ``alpha``, ``iterations`` or ``L``.
@@ -276,33 +285,24 @@ def compensate_pose(
         raise InputError(f"iterations = {iterations!r}; expected an integer >= 1")
     S = _scale(arm, L)
     delta = arm.stack_deflection(eps, alpha)
-    target = tip_pose(arm, q)
-    Jm = S[:, None] * pose_jacobian(arm, q)[:, arm.micro_idx]
+    rigid = tip_pose(arm, q)
+    target = rigid if target is None else target
     e0 = pose_error(tip_pose(arm, q, eps, alpha), target)
-    inv = damped_pinv(Jm, singular_threshold)
-    damped = inv.damped
     qc = q.copy()
-    qc[arm.micro_idx] -= inv.matrix @ (S * (pose_deflection_jacobian(arm, q) @ delta))
-    arm._set_deflection(delta)
-    dm, dd, fid, idx_v = arm._dmodel, arm._ddata, arm.tip_frame_id, arm._idx_v
-
-    def error(qv: np.ndarray) -> np.ndarray:
-        pin.framesForwardKinematics(dm, dd, arm.to_pin(qv))
-        return pose_error(dd.oMf[fid], target)
-
-    e = error(qc)
-    steps = 1
-    while steps < iterations and np.linalg.norm(S * e) > tol:
-        J = pin.computeFrameJacobian(dm, dd, arm.to_pin(qc), fid, _LWA)[:, idx_v]
-        inv = damped_pinv(S[:, None] * J[:, arm.micro_idx], singular_threshold)
-        damped |= inv.damped
-        trial = qc.copy()
-        trial[arm.micro_idx] -= inv.matrix @ (S * e)
-        e_trial = error(trial)
-        steps += 1
-        if np.linalg.norm(S * e_trial) >= np.linalg.norm(S * e):
-            break  # no descent
-        qc, e = trial, e_trial
+    if micro_start is None:
+        Jm = S[:, None] * pose_jacobian(arm, q)[:, arm.micro_idx]
+        inv = damped_pinv(Jm, singular_threshold)
+        damped = inv.damped
+        first = pose_deflection_jacobian(arm, q) @ delta + pose_error(rigid, target)
+        qc[arm.micro_idx] -= inv.matrix @ (S * first)
+    else:
+        qc[arm.micro_idx] = checked_array(
+            micro_start, (arm.n_micro,), "micro_start", " (micro angles, rad)", InputError
+        )
+        damped = False
+    newton = newton_micro_pose(arm, qc, delta, target, iterations - 1, S, tol, singular_threshold)
+    qc, steps, damped = newton.q, 1 + newton.steps, damped or newton.damped
+    e = pose_error(tip_pose(arm, qc, *arm.split_deflection(delta)), target)
     return PoseCompensation(
         q=qc,
         position_before=float(np.linalg.norm(e0[:3])),
@@ -312,6 +312,76 @@ def compensate_pose(
         iterations=steps,
         damped=bool(damped),
     )
+
+
+def newton_micro_pose(
+    arm: Arm,
+    q: np.ndarray,
+    delta: np.ndarray,
+    target: pin.SE3,
+    steps: int,
+    S: np.ndarray | None = None,
+    tol: float = 1e-12,
+    singular_threshold: float = 1e-3,
+) -> NewtonMicro:
+    """Newton steps on the micro joints that bring the deflected tip to the pose ``target``:
+    the 6-D counterpart of :meth:`mmm.Arm.newton_micro` (unchecked, lean: the inner loop of
+    :func:`compensate_pose` and of the closed loop's exact compensation of a pose-task arm).
+
+    Each step solves ``(S J_m) dq = S e`` (``e`` the 6-D error of the deflected tip, ``J_m``
+    its LOCAL_WORLD_ALIGNED micro Jacobian, damped below ``singular_threshold``), halving the
+    step while ``|S e|`` does not fall; it stops after ``steps`` steps, below ``tol`` or
+    without descent.
+
+    Args:
+        arm: the arm (any task; the pose is the tip frame's).
+        q: the starting joint vector (n_joints,), rad (macro joints kept).
+        delta: the deflection ``[eps; alpha]`` (n_deflection,), m and rad.
+        target: the tip pose to reach (world).
+        steps: the most Newton steps (>= 0).
+        S: the task normalisation ``diag(1, 1, 1, L, L, L)`` as a (6,) vector (default: the
+            orientation scale of :func:`orientation_scale`).
+        tol: normalised residual ``|S e|`` at which to stop, m.
+        singular_threshold: smallest singular value of ``S J_m`` (m/rad) before damping.
+
+    Returns:
+        A :class:`~mmm.kinematics.arm.NewtonMicro` (``residual`` = ``|S e|``, m).
+    """
+    from .arm import NewtonMicro
+
+    S = _scale(arm, None) if S is None else S
+    dm, dd, fid, idx_v = arm._dmodel, arm._ddata, arm.tip_frame_id, arm._idx_v
+    to_pin, micro = arm._fast_to_pin, arm.micro_idx
+    arm._set_deflection(delta)
+
+    def error(qv: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(dm, dd, to_pin(qv))
+        return S * pose_error(dd.oMf[fid], target)
+
+    qc = np.array(q, dtype=float)
+    e = error(qc)
+    res = float(np.linalg.norm(e))
+    done, damped, smin = 0, False, np.inf
+    while done < steps and res > tol:
+        J = pin.computeFrameJacobian(dm, dd, to_pin(qc), fid, _LWA)[:, idx_v]
+        inv = damped_pinv(S[:, None] * J[:, micro], singular_threshold)
+        damped |= inv.damped
+        smin = min(smin, inv.sigma_min)
+        dq = inv.matrix @ e
+        step = 1.0
+        while True:
+            trial = qc.copy()
+            trial[micro] -= step * dq
+            e_trial = error(trial)
+            if np.linalg.norm(e_trial) < res or step < 1e-3:
+                break
+            step *= 0.5
+        done += 1
+        if np.linalg.norm(e_trial) >= res:
+            break  # no descent
+        qc, e = trial, e_trial
+        res = float(np.linalg.norm(e))
+    return NewtonMicro(q=qc, residual=res, steps=done, damped=bool(damped), sigma_min=smin)
 
 
 @dataclass(frozen=True)

@@ -26,9 +26,11 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 import scipy.linalg
 
 from ..errors import InternalError
+from ..kinematics.pose import newton_micro_pose, orientation_scale, tip_pose
 from .control import CompensationMaps, ControlLaw, Gains
 
 if TYPE_CHECKING:
@@ -176,6 +178,13 @@ class EndpointCompensation(ControlLaw):
         self.max_correction = max_correction
         self.threshold = singular_threshold
         self.tip_plan = arm.batch.tip(q_plan) if self.iterations > 1 else None
+        #: a pose-task arm's Newton steps are 6-D (:func:`mmm.kinematics.pose.newton_micro_pose`)
+        #: with this normalisation ``S`` (6,), toward the plan's tip rotation; ``None``: 3-D
+        self.pose_scale = (
+            np.r_[np.ones(3), np.full(3, orientation_scale(arm))]
+            if arm.task == "pose" and self.iterations > 1
+            else None
+        )
         T, m = len(q_plan), len(self.micro)
         #: the micro correction ``c_k`` (T, n_micro) rad and its rate (T, n_micro) rad/s
         #: (for the folded law: after :meth:`replay`)
@@ -341,14 +350,15 @@ class EndpointCompensation(ControlLaw):
         target = self.tip_plan[k]  # type: ignore[index]
         if self.tip_gain is not None and self.static_deflection is not None:
             target = target - self.tip_gain[k].dot(d - self.static_deflection[k])
-        newton = self.arm.newton_micro(
-            q,
-            df,
-            target,
-            self.iterations - 1,
-            1e-12,
-            self.threshold,
-        )
+        if self.pose_scale is not None:
+            goal = pin.SE3(tip_pose(self.arm, self.q_plan[k]).rotation, np.asarray(target))
+            newton = newton_micro_pose(
+                self.arm, q, df, goal, self.iterations - 1, self.pose_scale, 1e-12, self.threshold
+            )
+        else:
+            newton = self.arm.newton_micro(
+                q, df, target, self.iterations - 1, 1e-12, self.threshold
+            )
         rem = newton.q[mi] - self.q_plan[k, mi] - linear
         if self._k_rem >= 0:
             self._slope = (rem - self._rem) / (k - self._k_rem)

@@ -26,6 +26,7 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from ..dynamics import measured_deflection, planar_tip_map, segment_tips, static_equilibrium
+from ..kinematics.pose import compensate_pose, tip_pose
 
 if TYPE_CHECKING:
     from ..dynamics import FlexibleModel
@@ -120,10 +121,16 @@ def static_sag(
             if not compensate or change < 1e-10:
                 break
             eps, alpha = arm.split_deflection(defl)
-            comp = arm.compensate(
-                q_ref[k], eps, alpha, iterations=20, micro_start=q[micro], warn=False,
-                target=target - tip,
-            )  # fmt: skip
+            if arm.task == "pose":  # 6-D: the plan's tool rotation too
+                goal = pin.SE3(tip_pose(arm, q_ref[k]).rotation, target - tip)
+                comp = compensate_pose(
+                    arm, q_ref[k], eps, alpha, iterations=20, target=goal, micro_start=q[micro]
+                )
+            else:
+                comp = arm.compensate(
+                    q_ref[k], eps, alpha, iterations=20, micro_start=q[micro], warn=False,
+                    target=target - tip,
+                )  # fmt: skip
             change = float(np.max(np.abs(comp.q[micro] - q[micro])))
             q[micro] = comp.q[micro]
         g = fm.TT @ pin.computeGeneralizedGravity(seg.model, seg.data, fm.segment_configuration(x))

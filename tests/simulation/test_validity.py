@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mmm
-from mmm.simulation import Gains, SimulationOptions, Simulator, simulate
+from mmm.simulation import Gains, SimulationOptions, Simulator, default_rotor_inertia, simulate
 from mmm.simulation.simulator import TIP_MAX_CORRECTION
 from mmm.simulation.validity import ValidityLimits, check_validity
 
@@ -140,19 +140,25 @@ def test_the_limits_lie_where_the_model_still_agrees_with_a_finer_one(arm):
 
 
 def test_a_bounded_correction_keeps_a_full_run_valid_where_the_micro_runs_out_of_reach(arm):
-    """Circle 47 of random_circles(arm, ., 0): the macro lags by centimetres and the micro,
-    asked to cancel it near the edge of its reach, turns by up to 4.7 rad; bounded at 1.5 rad
-    it stays within the bound and the model's range (sweep study, docs/dynamics.md)."""
+    """Circle 47 of random_circles(arm, ., 0) with the light drives of the floors alone
+    (``default_rotor_inertia(arm, load_ratio=inf)``): the macro lags by centimetres and the
+    micro, asked to cancel it near the edge of its reach, turns by more than 3 rad; bounded at
+    1.5 rad it stays within the bound and the model's range (sweep study, docs/dynamics.md).
+    With the default drives (load rule) the same circle stays valid either way, and the bound
+    still holds."""
     path = mmm.paths.random_circles(arm, 48, 0)[47]
     plan = mmm.plan(arm, path, seed=0)
+    light = default_rotor_inertia(arm, load_ratio=np.inf)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        free = simulate(arm, plan, validity="warn")
-        bounded = simulate(arm, plan, validity="warn", max_correction=1.5)
+        free = simulate(arm, plan, validity="warn", rotor_inertia=light)
+        bounded = simulate(arm, plan, validity="warn", max_correction=1.5, rotor_inertia=light)
+        default = simulate(arm, plan, validity="warn", max_correction=1.5)
     assert not free.valid and np.abs(free.micro_correction).max() > 3.0
     assert bounded.valid
     assert np.abs(bounded.micro_correction).max() <= 1.5 + 1e-9
     assert bounded.tip_error_rms < free.tip_error_rms
+    assert default.valid and np.abs(default.micro_correction).max() <= 1.5 + 1e-9
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, "large", True, float("nan")])
