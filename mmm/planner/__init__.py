@@ -13,6 +13,7 @@ from .objective import Evaluation, Evaluator, Previous
 from .optimizers import OPTIMIZERS, StepResult
 from .planar_evaluator import PlanarEvaluator
 from .planning import plan, plan_baseline
+from .pose_evaluator import PoseEvaluator
 from .pose_planning import PosePlan, plan_pose
 from .region import Region, division_region
 from .result import Plan
@@ -27,6 +28,7 @@ __all__ = [
     "GeneralEvaluator",
     "Plan",
     "PlanarEvaluator",
+    "PoseEvaluator",
     "PosePlan",
     "Previous",
     "Region",

@@ -12,8 +12,11 @@ the registry :data:`mmm.planner.evaluators.EVALUATORS` holds the two implementat
 
 * :class:`~mmm.planner.planar_evaluator.PlanarEvaluator`, for planar arms whose macro and micro
   are closed-form 2R sub-arms: everything in closed form on complex numbers (the hot path);
-* :class:`~mmm.planner.general_evaluator.GeneralEvaluator`, for every other arm: batched
-  numeric split IK, then the batched compensability of :attr:`mmm.Arm.batch`.
+* :class:`~mmm.planner.general_evaluator.GeneralEvaluator`, for every other position-task
+  arm: batched numeric split IK, then the batched compensability of :attr:`mmm.Arm.batch`;
+* :class:`~mmm.planner.pose_evaluator.PoseEvaluator`, for pose-task arms (docs/pose.md): the
+  batched 6-D split IK and 6-D compensability; its task points carry the orientation
+  (:meth:`Evaluator.task_points`).
 
 Both agree (tests compare them, and both with :meth:`mmm.Arm.compensability` /
 :meth:`mmm.Arm.energy`); infeasible candidates (IK failure, joint limits) get ``G = +inf``.
@@ -34,6 +37,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from ..kinematics import Arm
+    from ..paths import Path
     from .region import Region
 
 __all__ = ["Evaluation", "Evaluator", "Fitness", "Previous"]
@@ -79,6 +83,24 @@ class Evaluator(ABC):
     """
 
     arm: Arm
+
+    @property
+    def point_dim(self) -> int:
+        """Numbers per task point ``p`` this evaluator takes: the arm's ``task_dim`` (a pose
+        evaluator: 12)."""
+        return self.arm.task_dim
+
+    def task_points(self, path: Path) -> np.ndarray:
+        """The task points (N, :attr:`point_dim`) of a path, as this evaluator takes them
+        (the path's positions; a pose evaluator adds the orientations).
+
+        Args:
+            path: the task path.
+
+        Returns:
+            The task points, m.
+        """
+        return path.points
 
     @abstractmethod
     def __init__(self, arm: Arm) -> None:

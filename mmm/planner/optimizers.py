@@ -177,7 +177,7 @@ def de_step(
     bm, bu = region.branch_bits
     nbb = bm + bu
     rmax = region.geometry.micro_max
-    p = region.point
+    p, target = region.point, region.objective_point
     best_h: list[float] = []
     mean_h: list[float] = []
 
@@ -201,7 +201,7 @@ def de_step(
         if ok.any():
             prev_use = prev if a2 != 0 else None
             ev = evaluator.evaluate_points(
-                p, pts[ok], br[ok], prev_use, a1, a2 if prev_use else 0.0, lam
+                target, pts[ok], br[ok], prev_use, a1, a2 if prev_use else 0.0, lam
             )
             f[ok] = ev.fitness
         best_h.append(min(best_h[-1], f.min()) if best_h else f.min())
@@ -241,7 +241,13 @@ def de_step(
         prev_use = prev if a2 != 0 else None
         fit = float(
             evaluator.evaluate_points(
-                p, point[None], np.array([branch]), prev_use, a1, a2 if prev_use else 0.0, lam
+                target,
+                point[None],
+                np.array([branch]),
+                prev_use,
+                a1,
+                a2 if prev_use else 0.0,
+                lam,
             ).fitness[0]
         )
     n_gen = maxiter + 1

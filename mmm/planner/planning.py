@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError, InternalError, UnreachableError
+from ..kinematics.pose_batch import batch_log3, batch_pose_compensability, batch_tip_pose
 from ..linalg import checked_real
 from ..paths import AT_REST, Path, check_reachable
 from .baseline import fixed_micro, fixed_micro_search, tip_division
@@ -61,79 +62,11 @@ _VALID = {
 }
 
 
-_POSE_KEYS = ("bits", "q_start")
-
-
-def _plan_pose_task(
-    arm: Arm,
-    path: Path,
-    a1: float,
-    a2: float,
-    lam: float,
-    optimizer: str,
-    progress: Callable[[int, int], object] | None,
-    options: dict[str, Any],
-    timing: tuple[Any, Any, Any, bool],
-) -> Plan:
-    """:func:`plan` for a pose-task arm (weights already checked): the exhaustive per-sample
-    pose search (:func:`~mmm.planner.pose_planning.plan_pose`, docs/pose.md), as a
-    :class:`Plan`."""
-    from .pose_planning import plan_pose
-
-    if optimizer not in ("path", "grid"):
-        raise InputError(
-            f"optimizer = {optimizer!r} for arm {arm.name!r}, which has a pose task: its planner "
-            "is the exhaustive per-sample pose search (optimizer 'path' or 'grid'; docs/pose.md)"
-        )
-    unknown = sorted(set(options) - set(_POSE_KEYS))
-    if unknown:
-        raise InputError(
-            f"unknown option(s) {unknown} for a pose-task arm; valid: {sorted(_POSE_KEYS)}"
-        )
-    if path.orientations is None:
-        raise InputError(
-            f"arm {arm.name!r} has a pose task: the path needs a tip orientation per sample "
-            "(path.with_orientations(R) with rotation matrices or (x, y, z, w) quaternions; "
-            "mmm plan --orientation QX QY QZ QW)"
-        )
-    bits = options.get("bits", 2)
-    t_start = time.perf_counter()
-    pose_plan = plan_pose(arm, path, a1, a2, lam, bits=bits, q_start=options.get("q_start"))
-    if progress is not None:
-        progress(len(path), len(path))
-    q = pose_plan.q
-    settings: dict[str, Any] = {
-        "a1": a1,
-        "a2": a2,
-        "lam": lam,
-        "optimizer": "plan_pose",
-        "bits": bits,
-        "n_macro": arm.n_macro,
-        "max_position_error_m": float(pose_plan.position_error.max()),
-        "max_orientation_error_rad": float(pose_plan.orientation_error.max()),
-        "planning_time_s": time.perf_counter() - t_start,
-    }
-    worst = max(settings["max_position_error_m"], settings["max_orientation_error_rad"])
-    if worst > 1e-6:
-        raise InternalError(f"the pose plan leaves the tip {worst:.3g} (m or rad) off the path")
-    path = _timed(arm, path, q, *timing, settings)
-    n = len(q)
-    timings = {k: settings.pop(k) for k in list(settings) if k.endswith("_time_s")}
-    return Plan(
-        arm_hash=arm.hash,
-        path=path,
-        q=q.copy(),
-        division_points=pose_plan.division_points.copy(),
-        branches=np.ones((n, 2), dtype=int),
-        compensability=pose_plan.compensability.copy(),  # the 6-D Ic (docs/pose.md)
-        energy=pose_plan.energy.copy(),
-        fitness_history=np.zeros((n, 0)),
-        mean_fitness_history=np.zeros((n, 0)),
-        strategy="full",
-        settings=settings,
-        joint_names=arm.joint_names,
-        timings=timings,
-    )
+#: options only a pose-task arm takes (its evaluator's first seed, :class:`.PoseEvaluator`)
+_POSE_KEYS = ("q_start",)
+#: default division-region bits per coordinate of a pose-task arm (each candidate is a 6-D
+#: IK: a coarser grid than the spatial default 4; the refinement is continuous)
+_POSE_BITS = 3
 
 
 def _position_task(arm: Arm, what: str) -> None:
@@ -235,21 +168,24 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
     lam = _check_weight("lam", lam, positive=True)
     if a1 == 0 and a2 == 0:
         raise InputError("a1 = a2 = 0: the objective is identically zero; give a1 or a2 > 0")
-    if getattr(arm, "task", "position") == "pose":
-        timing = (duration, max_velocity, max_acceleration, check_limits)
-        return _plan_pose_task(arm, path, a1, a2, lam, optimizer, progress, options, timing)
+    pose = getattr(arm, "task", "position") == "pose"
     if optimizer not in OPTIMIZERS:
         raise InputError(f"optimizer = {optimizer!r}; valid: {list(OPTIMIZERS)}")
-    unknown = sorted(set(options) - set(_VALID[optimizer]))
+    valid = (*_VALID[optimizer], *(_POSE_KEYS if pose else ()))
+    unknown = sorted(set(options) - set(valid))
     if unknown:
         raise InputError(
-            f"unknown option(s) {unknown} for optimizer {optimizer!r}; valid: "
-            f"{sorted(_VALID[optimizer])}"
+            f"unknown option(s) {unknown} for optimizer {optimizer!r}"
+            f"{' and a pose-task arm' if pose else ''}; valid: {sorted(valid)}"
         )
-    check_reachable(arm, path)
     t_start = time.perf_counter()
-    ev = make_evaluator(arm, options.get("evaluator", "auto"))
-    bits = options.get("bits", 7 if arm.task_dim == 2 else 4)
+    if pose:  # the 6-D evaluator; its task points carry the orientations (docs/pose.md)
+        ev = make_evaluator(arm, options.get("evaluator", "auto"), q_start=options.get("q_start"))
+    else:
+        ev = make_evaluator(arm, options.get("evaluator", "auto"))
+    points = ev.task_points(path)  # a pose evaluator: InputError without orientations
+    check_reachable(arm, path)
+    bits = options.get("bits", 7 if arm.task_dim == 2 else (_POSE_BITS if pose else 4))
     warm_start = options.get("warm_start", True)
     if not isinstance(warm_start, bool | np.bool_):
         raise InputError(f"warm_start = {warm_start!r}; expected True or False")
@@ -269,8 +205,8 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
     refine = bool(refine)
     if optimizer == "path":
         return _plan_whole_path(
-            arm, path, ev, a1, a2, lam, seed, rng, bits, ga_opts, first_pop, refine, options,
-            progress, t_start, (duration, max_velocity, max_acceleration, check_limits),
+            arm, path, points, ev, a1, a2, lam, seed, rng, bits, ga_opts, first_pop, refine,
+            options, progress, t_start, (duration, max_velocity, max_acceleration, check_limits),
         )  # fmt: skip
     N = len(path)
     pM = np.empty((N, arm.task_dim))
@@ -281,7 +217,7 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
     prev: Previous | None = None
     last: tuple[np.ndarray, tuple[int, int]] | None = None
     solved: list[np.ndarray | None] = []
-    for i, p in enumerate(path.points):
+    for i, p in enumerate(points):
         region = division_region(arm, p, bits)
         w1, w2 = (1.0, 0.0) if i == 0 else (a1, a2)
         warm = last if warm_start else None
@@ -306,11 +242,11 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
         point = step.point
         if not np.isfinite(step.fitness):
             raise UnreachableError(
-                f"path sample {i} (of {N}) at {np.round(p, 4).tolist()} m: the search found "
+                f"path sample {i} (of {N}) at {np.round(p[:3], 4).tolist()} m: the search found "
                 "no feasible division point in its region (inverse kinematics within the joint "
                 "limits): the point is within the arm's reach by distance but not, it seems, by "
                 "its joint limits; move the path away from there or widen the limits",
-                point=p,
+                point=p[:3],
                 index=i,
             )
         if refine:  # off-grid: continuous refinement of the division point, same branch
@@ -325,7 +261,7 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
         if progress is not None:
             progress(i + 1, N)
     if any(x is None for x in solved):
-        q = ev.configurations(path.points, pM, branches)
+        q = ev.configurations(points, pM, branches)
     else:
         q = np.array(solved)
     settings = {
@@ -354,6 +290,7 @@ optimize_path`) and ``min_compensability`` (default 0.2: every sample keeps at l
 def _plan_whole_path(
     arm: Arm,
     path: Path,
+    points: np.ndarray,
     ev: Evaluator,
     a1: float,
     a2: float,
@@ -374,7 +311,7 @@ def _plan_whole_path(
     kw.setdefault("smoothness", DEFAULT_SMOOTHNESS)
     kw.setdefault("min_compensability", DEFAULT_MIN_COMPENSABILITY)
     sol = optimize_path(
-        ev, path.points, a1, a2, lam, bits, rng, refine=refine, ga_options=ga_opts,
+        ev, points, a1, a2, lam, bits, rng, refine=refine, ga_options=ga_opts,
         first_population=first_pop, **kw,
     )  # fmt: skip
     if progress is not None:
@@ -451,11 +388,25 @@ def _finish(
         q[:, wrapped] = np.unwrap(q[:, wrapped], axis=0)
     batch = arm.batch  # batched kinematics, tested against the Pinocchio-backed Arm
     tips, divs = batch.tip(q), batch.division_point(q)
-    ic = batch.compensability(q)
     err = np.linalg.norm(tips - path.points, axis=1)
     if err.max() > 1e-6:
         i = int(np.argmax(err))
         raise InternalError(f"planned sample {i} leaves the tip {err[i]:.3g} m off the path")
+    if getattr(arm, "task", "position") == "pose":  # the 6-D Ic and the orientations
+        ic = batch_pose_compensability(arm, q)
+        if path.orientations is not None:
+            Rt = batch_tip_pose(arm, q)[1]
+            rot = batch_log3(Rt @ np.swapaxes(path.orientations, -1, -2))
+            oerr = np.linalg.norm(rot, axis=1)
+            settings["max_orientation_error_rad"] = float(oerr.max())
+            if oerr.max() > 1e-6:
+                i = int(np.argmax(oerr))
+                raise InternalError(
+                    f"planned sample {i} leaves the tip {oerr[i]:.3g} rad off the path's "
+                    "orientation"
+                )
+    else:
+        ic = batch.compensability(q)
     derr = np.linalg.norm(divs - pM, axis=1)
     if derr.max() > 1e-6:
         i = int(np.argmax(derr))

@@ -202,7 +202,7 @@ def _point_objective(
     a2: float,
     lam: float,
 ) -> BatchObjective:
-    p = region.point
+    p, target = region.point, region.objective_point
     use_prev = prev if a2 != 0 else None
     w2 = a2 if use_prev is not None else 0.0
 
@@ -214,7 +214,7 @@ def _point_objective(
         if ok.any():
             br = np.repeat(branches[idx], S, axis=0)[ok]
             with np.errstate(all="ignore"):
-                fit = evaluator.evaluate_points(p, pts[ok], br, use_prev, a1, w2, lam).fitness
+                fit = evaluator.evaluate_points(target, pts[ok], br, use_prev, a1, w2, lam).fitness
             out[ok] = np.where(np.isfinite(fit), fit, np.inf)
         return out.reshape(a, S)
 

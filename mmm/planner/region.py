@@ -58,6 +58,9 @@ class Region:
         geometry: the macro base and reach radii.
         shared_genome_table: :attr:`genome_repair_table` shared between regions of the same
             cell layout (``None``: built on first use).
+        task_point: the evaluator's task point where it is more than :attr:`point` (a pose
+            task: position then the row-major rotation matrix, (12,),
+            :mod:`mmm.planner.pose_evaluator`); ``None``: :attr:`point` itself.
     """
 
     point: np.ndarray
@@ -69,6 +72,13 @@ class Region:
     branch_bits: tuple[int, int]
     geometry: ReachGeometry
     shared_genome_table: np.ndarray | None = None
+    task_point: np.ndarray | None = None
+
+    @property
+    def objective_point(self) -> np.ndarray:
+        """The task point the evaluator takes: :attr:`task_point` when set, else
+        :attr:`point` (the geometry is always :attr:`point`'s)."""
+        return self.point if self.task_point is None else self.task_point
 
     @property
     def dim(self) -> int:
@@ -339,7 +349,9 @@ def division_region(arm: Arm, p: ArrayLike, bits: int = 7) -> Region:
 
     Args:
         arm: the arm.
-        p: task point (task_dim,), m.
+        p: task point (task_dim,), m; for a pose-task arm also a pose task point (12,)
+            (position, then the row-major rotation matrix): the region is its position's,
+            the whole point kept as :attr:`Region.task_point`.
         bits: cells per coordinate are ``2^bits``, an integer in [1, 12].
 
     Returns:
@@ -352,6 +364,10 @@ def division_region(arm: Arm, p: ArrayLike, bits: int = 7) -> Region:
     if isinstance(bits, bool) or int(bits) != bits or not 1 <= bits <= 12:
         raise InputError(f"bits = {bits!r}; expected an integer in [1, 12] per coordinate")
     bits = int(bits)
+    task_point = None
+    if getattr(arm, "task", "position") == "pose" and np.shape(p) == (12,):
+        task_point = np.asarray(p, dtype=float)
+        p = task_point[:3]
     p = arm.check_point(p, "task point")
     g = arm.reach_geometry
     dim = arm.task_dim
@@ -398,5 +414,6 @@ def division_region(arm: Arm, p: ArrayLike, bits: int = 7) -> Region:
         branch_bits=g.branch_bits,
         geometry=g,
         shared_genome_table=genome_table,
+        task_point=task_point,
     )
     return region

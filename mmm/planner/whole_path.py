@@ -33,8 +33,10 @@ Two stages:
      local minima of every branch (two per branch), refined by the batched pattern search of
      :mod:`mmm.planner.refine`; no band.
    * Every other arm (:class:`~mmm.planner.general_evaluator.GeneralEvaluator`: spatial arms,
-     numeric IK): the per-sample GA of :func:`mmm.plan` (warm-started chain, ``rng``), whose
-     final populations are the samples' candidate sets; dynamic programming over those sets
+     numeric IK; :class:`~mmm.planner.pose_evaluator.PoseEvaluator`: pose-task arms, whose
+     task points carry the orientation, 12 numbers per sample): the per-sample GA of
+     :func:`mmm.plan` (warm-started chain, ``rng``), whose final populations are the
+     samples' candidate sets; dynamic programming over those sets
      with every transition (all pairs of consecutive candidates, the configurations the GA
      evaluated).  **Optimality: a global minimiser over all paths through the candidate sets;
      the GA's own greedy chain is one of them, so the result is never worse than it.**
@@ -245,7 +247,7 @@ def _check(
         P = np.asarray(path_points, dtype=float)
     except (TypeError, ValueError) as e:
         raise InputError(f"path_points: not an array of task points ({e})") from None
-    d = arm.task_dim
+    d = evaluator.point_dim  # task_dim; 12 for a pose evaluator (position + rotation)
     if P.ndim != 2 or P.shape[1] != d or len(P) == 0 or not np.isfinite(P).all():
         raise InputError(
             f"path_points: expected finite task points (N >= 1, {d}) m for arm {arm.name!r}, "
@@ -265,7 +267,7 @@ def _check(
             raise InputError(f"{name} = {v!r}; expected an integer >= {lo}")
     if int(bits) > 12:
         raise InputError(f"bits = {bits!r}; expected an integer in [1, 12] per coordinate")
-    miss = arm.workspace().missing(P)
+    miss = arm.workspace().missing(P[:, : arm.task_dim])
     bad = np.flatnonzero(miss > 1e-12)
     if bad.size:
         i = int(bad[0])
@@ -717,7 +719,8 @@ def _idp(
             a_n = active.size
             cand = X[active, :, None, :] + h * K  # (a, N, S, d)
             rows = a_n * N * S
-            Pr = np.broadcast_to(P[None, :, None, :], (a_n, N, S, d)).reshape(rows, d)
+            dp = P.shape[1]
+            Pr = np.broadcast_to(P[None, :, None, :], (a_n, N, S, dp)).reshape(rows, dp)
             Br = np.broadcast_to(B[active][:, :, None, :], (a_n, N, S, 2)).reshape(rows, 2)
             seeds = None
             if Q is not None:
@@ -1059,7 +1062,9 @@ def optimize_path(
         evaluator: the objective's evaluator for the arm (``PlanarEvaluator``: lattice DP;
             any other, e.g. ``GeneralEvaluator``: candidate-set DP); it must provide
             :meth:`~mmm.planner.objective.Evaluator.candidates`.
-        path_points: task points (N, task_dim), m, each within reach.
+        path_points: task points (N, task_dim), m, each within reach (a pose evaluator:
+            pose task points (N, 12), :meth:`~mmm.planner.pose_evaluator.PoseEvaluator.\
+task_points`).
         a1: weight of ``Ic`` (eq. 32), finite, >= 0 (the first sample uses 1).
         a2: weight of ``Ie`` (eq. 33), finite, >= 0 (not both 0).
         lam: energy scale ``lam`` of ``Ie``, finite, > 0.
@@ -1201,6 +1206,15 @@ def _total_and_q(
     return tot, q
 
 
+def _orientation_error(arm: Arm, q: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Tip orientation error (N,) rad of ``q`` against pose task points ``P`` (N, 12)."""
+    from ..kinematics.pose_batch import batch_log3, batch_tip_pose, unpack_pose_points
+
+    _, R = unpack_pose_points(P)
+    Rt = batch_tip_pose(arm, q)[1]
+    return np.linalg.norm(batch_log3(Rt @ np.swapaxes(R, -1, -2)), axis=1)
+
+
 def _solution(
     arm: Arm,
     P: np.ndarray,
@@ -1213,7 +1227,9 @@ def _solution(
 ) -> PathSolution:
     """Verify the kinematics against :attr:`mmm.Arm.batch`, unwrap, assemble."""
     batch = arm.batch
-    err = np.linalg.norm(batch.tip(q) - P, axis=1)
+    err = np.linalg.norm(batch.tip(q) - P[:, : arm.task_dim], axis=1)
+    if P.shape[1] > arm.task_dim:  # pose task points: the orientations too
+        err = np.maximum(err, _orientation_error(arm, q, P))
     derr = np.linalg.norm(batch.division_point(q) - X, axis=1)
     if err.max() > 1e-6 or derr.max() > 1e-6:
         i = int(np.argmax(np.maximum(err, derr)))

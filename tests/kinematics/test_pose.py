@@ -159,16 +159,18 @@ def test_pose_plan_refuses_position_paths(arm):
         mmm.planner.plan_pose(arm, path)
 
 
-def test_mmm_plan_plans_a_pose_task_with_the_pose_search(arm, tmp_path):
-    """mmm.plan on a pose-task arm runs the pose search (plan_pose) and returns a Plan: the
-    same configurations, the 6-D Ic, the tip on the path's poses within 1e-6 m / 1e-6 rad,
-    the orientations kept (also through a plan file)."""
+def test_mmm_plan_grid_is_the_pose_search(arm, tmp_path):
+    """mmm.plan's grid without refinement on a pose-task arm is plan_pose's exhaustive search
+    (the batched pose evaluator): the same configurations, the 6-D Ic, the tip on the path's
+    poses within 1e-6 m / 1e-6 rad, the orientations kept (also through a plan file)."""
     path = EXAMPLE.pose_path(arm, 3)
-    plan = mmm.plan(arm, path, q_start=Q, check_limits=False)
+    plan = mmm.plan(
+        arm, path, optimizer="grid", bits=2, refine=False, q_start=Q, check_limits=False
+    )
     direct = mmm.planner.plan_pose(arm, path, bits=2, q_start=Q)
-    np.testing.assert_array_equal(plan.q, direct.q)
-    np.testing.assert_array_equal(plan.compensability, direct.compensability)
-    assert plan.settings["optimizer"] == "plan_pose"
+    np.testing.assert_allclose(plan.q, direct.q, atol=1e-9)
+    np.testing.assert_allclose(plan.compensability, direct.compensability, rtol=1e-9)
+    assert plan.settings["evaluator"] == "PoseEvaluator"
     for q, p, R in zip(plan.q, path.points, path.orientations, strict=True):
         M = pose.tip_pose(arm, q)
         assert np.linalg.norm(M.translation - p) < 1e-6
@@ -179,16 +181,18 @@ def test_mmm_plan_plans_a_pose_task_with_the_pose_search(arm, tmp_path):
 
 
 def test_pose_task_planning_refuses_what_it_cannot_do(arm):
-    """No orientations, a position optimiser that has no pose version, or a baseline: each a
-    one-line InputError naming what would do."""
+    """No orientations, an unknown optimiser or option, a position evaluator, or a baseline:
+    each a one-line InputError naming what would do."""
     pts = EXAMPLE.pose_path(arm, 3)
     bare = mmm.paths.circle(pts.points[0], pts.points[1], samples=3, duration=2.0)
     with pytest.raises(mmm.InputError, match="needs a tip orientation per sample"):
         mmm.plan(arm, bare)
-    with pytest.raises(mmm.InputError, match=r"optimizer = 'ga'.*pose search"):
-        mmm.plan(arm, pts, optimizer="ga")
+    with pytest.raises(mmm.InputError, match=r"optimizer = 'sa'; valid"):
+        mmm.plan(arm, pts, optimizer="sa")
     with pytest.raises(mmm.InputError, match="unknown option"):
-        mmm.plan(arm, pts, population=10)
+        mmm.plan(arm, pts, colony=10)
+    with pytest.raises(mmm.InputError, match=r"evaluator = 'general'.*pose task"):
+        mmm.plan(arm, pts, evaluator="general")
     with pytest.raises(mmm.InputError, match=r"pose task.*plan_pose"):
         mmm.plan_baseline(arm, pts, strategy="tip")
 
