@@ -124,7 +124,8 @@ class PathSolution:
         smoothness: the weight of ``roughness`` in ``total``, m^-2.
         total: ``sum(objective) + smoothness * roughness``, the minimised quantity.
         diagnostics: how it was obtained (method, lattice, band, states, totals before and
-            after refinement, passes, evaluations, CPU seconds per stage).
+            after refinement, passes, evaluations, CPU seconds per stage; ``floors``: each
+            sample's compensability floor, with a floor).
     """
 
     division_points: np.ndarray
@@ -1156,6 +1157,8 @@ task_points`).
     t2 = time.process_time()
     diag["cpu_refine_s"] = t2 - t1
     q, ic, ok = _candidates(evaluator, P, X, B, Q, costs.floors())
+    if costs.floor is not None:
+        diag["floors"] = costs.floor.tolist()  # each sample's Ic floor
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         raise InternalError(
