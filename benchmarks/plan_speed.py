@@ -27,7 +27,8 @@ measured on fewer samples).
 scripts, CPU ms per sample:
   * the whole UR5 (redundant macro) carrying micro_3dof (``examples/ur5_macro.py``, the GA);
   * the whole UR5 (pose task) hanging from the flexible boom (``examples/ur5_micro_boom.py``,
-    :func:`mmm.planner.plan_pose`).
+    :func:`mmm.plan`, the default whole-path optimiser, and the exhaustive
+    :func:`mmm.planner.plan_pose` for comparison).
 
 Run:  python benchmarks/plan_speed.py [--samples 200] [--robots | --robots-only | --industrial]
 """
@@ -210,6 +211,12 @@ def industrial_figures(samples: int | None = None) -> dict[str, float]:
     arm = ex.boom_ur5_arm()
     arm.reach()
     path = ex.pose_path(arm, samples or 20)
+    c = time.process_time()
+    mmm.plan(arm, path, seed=0, q_start=ex.Q_CENTRE, check_limits=False)
+    ms = 1000 * (time.process_time() - c) / len(path)
+    name = "boom + whole UR5, pose task (mmm.plan)"
+    out[name] = ms
+    print(f"{name:44s} {len(path):7d} {ms:14.1f}")
     c = time.process_time()
     mmm.planner.plan_pose(arm, path, bits=ex.BITS, q_start=ex.Q_CENTRE)
     ms = 1000 * (time.process_time() - c) / len(path)

@@ -121,10 +121,12 @@ def test_industrial_plan_speed_sentence():
     out = (RESULTS / "plan_speed_industrial.txt").read_text()
     ga = _find(r"whole UR5 macro \+ micro_3dof \(GA\)\s+\d+\s+([\d.]+)", out)
     pose = _find(r"boom \+ whole UR5, pose task \(plan_pose\)\s+\d+\s+([\d.]+)", out)
+    plan = _find(r"boom \+ whole UR5, pose task \(mmm\.plan\)\s+\d+\s+([\d.]+)", out)
     load = _find(r"load average ([\d.]+) at start", out)
     text = " ".join(README.split())
     assert f"(GA) {ga.group(1)} ms" in text
     assert f"(`plan_pose`) {pose.group(1)} ms" in text
+    assert f"batched `PoseEvaluator`) {plan.group(1)} ms" in text
     assert f"load average {load.group(1)} at start" in text
 
 

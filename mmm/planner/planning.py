@@ -3,7 +3,9 @@
 :func:`plan` chooses, for every sample of a path, the division point ``p_M`` and the IK
 branches that minimise ``G = a2 * Ie - a1 * Ic`` (the first sample with ``a1 = 1, a2 = 0``),
 then solves the split IK; :func:`plan_baseline` gives the two comparison strategies of the
-paper's Fig. 5.  See docs/planning.md.
+paper's Fig. 5.  See docs/planning.md.  A pose-task arm (docs/pose.md) is planned the same way
+with every optimiser through :class:`~mmm.planner.pose_evaluator.PoseEvaluator`, whose task
+points carry the path's orientations.
 """
 
 from __future__ import annotations
@@ -76,7 +78,7 @@ def _position_task(arm: Arm, what: str) -> None:
         raise InputError(
             f"arm {arm.name!r} has a pose task (task='pose'): {what} plans the tip's position "
             "only and would ignore the orientations; plan it with "
-            "mmm.planner.plan_pose(arm, path.with_orientations(...)) (docs/pose.md)"
+            "mmm.plan(arm, path.with_orientations(...)) (docs/pose.md)"
         )
 
 
@@ -109,8 +111,9 @@ def plan(
     energy index against the previous sample, eq. 33, weighted by ``lam``); the first sample
     uses ``a1 = 1, a2 = 0``.  ``optimizer``: ``"ga"`` (the paper's genetic algorithm),
     ``"grid"`` (exhaustive search of the same grid) or ``"de"`` (scipy differential
-    evolution).  Options: ``bits`` per coordinate (default 7 planar, 4 spatial), ``evaluator``
-    (``"auto"``, ``"planar"``, ``"general"``), ``warm_start`` (seed each sample from the
+    evolution).  Options: ``bits`` per coordinate (default 7 planar, 4 spatial, 3 for a pose
+    task), ``evaluator`` (``"auto"``, ``"planar"``, ``"general"``, ``"pose"``), ``q_start``
+    (pose-task arms: the first sample's IK seed, default neutral), ``warm_start`` (seed each sample from the
     previous result, default True); GA: ``population`` (48), ``generations`` (100), ``elite``
     (1), ``crossover`` (0.9), ``mutation`` (0.125 per bit), ``tournament`` (2),
     ``warm_fraction`` (0.25), ``first_population`` (384, at least population: the cold-started

@@ -6,8 +6,10 @@ division region (:func:`~mmm.planner.region.division_region`, ``bits`` per coord
 macro's branch bit), solves the 6-D split IK there (:func:`mmm.kinematics.pose.split_ik_pose`,
 warm-started from the previous sample) and keeps the candidate of least
 ``G = a2 Ie - a1 Ic`` (``Ic`` the 6-D compensability, ``Ie`` eq. (33) against the previous
-sample; the first sample with ``a2 = 0``).  Per-candidate Pinocchio calls: slow (about a second
-per sample); the batched evaluators of position tasks are not yet 6-D.
+sample; the first sample with ``a2 = 0``).  Per-candidate Pinocchio calls: slow (about 0.7 s
+per sample on the boom + UR5).  It is the exhaustive *reference*: :func:`mmm.plan` plans pose
+tasks with the batched :class:`~mmm.planner.pose_evaluator.PoseEvaluator` and every optimiser
+(``optimizer="grid", refine=False`` with the same ``bits`` finds the same plan).
 """
 
 from __future__ import annotations

@@ -193,7 +193,7 @@ def test_pose_task_planning_refuses_what_it_cannot_do(arm):
         mmm.plan(arm, pts, colony=10)
     with pytest.raises(mmm.InputError, match=r"evaluator = 'general'.*pose task"):
         mmm.plan(arm, pts, evaluator="general")
-    with pytest.raises(mmm.InputError, match=r"pose task.*plan_pose"):
+    with pytest.raises(mmm.InputError, match=r"pose task.*mmm\.plan\(arm"):
         mmm.plan_baseline(arm, pts, strategy="tip")
 
 
