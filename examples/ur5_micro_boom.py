@@ -6,12 +6,14 @@ example-robot-data hangs upside down from its tip (:func:`mmm.compose`, no joint
 ``urdf/boom_ur5.toml`` gives the arm a 6-D pose task (docs/pose.md): the macro places the
 division point (the UR5's shoulder), the 6-joint micro places the tool's position *and*
 orientation, so it is square.  The script plans a circle with the tool pointing down
-(:func:`mmm.planner.plan_pose`, exhaustive over a coarse division grid per sample), then
+(:func:`mmm.plan`: the whole-path optimiser with the batched 6-D pose evaluator,
+docs/pose.md), then
 
-* simulates it closed loop on the flexible model (:func:`mmm.simulate` with its defaults: 1 ms
-  control period, the integrator's substeps chosen from the model's fastest free mode, rotor
-  inertias by the 10:1 load rule of :func:`mmm.simulation.default_rotor_inertia`; macro loop
-  1 Hz, micro 8 Hz) with the 6-D compensation (the endpoint law on the normalised 6-D
+* simulates it closed loop on the flexible model, without and with gravity (:func:`mmm.simulate`
+  with its defaults: 1 ms control period, the integrator's substeps chosen from the model's
+  fastest free mode, rotor inertias by the 10:1 load rule of
+  :func:`mmm.simulation.default_rotor_inertia`; macro loop 1 Hz, micro 8 Hz) with the 6-D
+  compensation (the endpoint law on the normalised 6-D
   Jacobians) and without, and reports the tip's position and orientation error against the
   plan's rigid pose (:func:`mmm.simulation.pose_tracking`);
 * at every planned sample, computes the boom's static sag under gravity with the joints locked
@@ -42,7 +44,6 @@ from mmm.dynamics.equilibrium import static_equilibrium
 from mmm.dynamics.measure import measured_deflection
 from mmm.files import atomic_write_text, save_figure
 from mmm.kinematics import pose
-from mmm.planner import plan_pose
 from mmm.simulation import default_gains, default_rotor_inertia, pose_tracking
 
 HERE = Path(__file__).resolve().parent
@@ -52,8 +53,8 @@ URDF_DIR = HERE.parent / "urdf"
 Q_CENTRE = np.array([0.2, 0.3, -0.9, 0.3, -1.2, 1.6, -1.0, -1.5, 0.3])
 #: the tool's orientation along the path: its z axis pointing down (world from tool)
 DOWN = np.diag([1.0, -1.0, -1.0])
-#: division-region bits per coordinate of the pose planner
-BITS = 2
+#: division-region bits per coordinate of the pose planner (the default for a pose task)
+BITS = 3
 
 
 def boom_ur5_arm() -> mmm.Arm:
@@ -91,19 +92,30 @@ def main(argv=None) -> dict:
     path = pose_path(arm, samples)
 
     c0 = time.process_time()
-    plan = plan_pose(arm, path, bits=BITS, q_start=Q_CENTRE)
+    plan = mmm.plan(arm, path, bits=BITS, q_start=Q_CENTRE, seed=0)
     plan_cpu = time.process_time() - c0
     steps = float(np.abs(arm.joint_difference(plan.q[1:], plan.q[:-1])).max())
+    tips = [pose.tip_pose(arm, q) for q in plan.q]
+    position_error = np.array(
+        [np.linalg.norm(M.translation - p) for M, p in zip(tips, path.points, strict=True)]
+    )
+    orientation_error = np.array(
+        [
+            np.linalg.norm(pin.log3(M.rotation @ R.T))
+            for M, R in zip(tips, path.orientations, strict=True)
+        ]
+    )
     print(
         f"planned {samples} samples: {1e3 * plan_cpu / samples:.0f} ms CPU per sample; tip "
-        f"within {plan.position_error.max():.1e} m / {plan.orientation_error.max():.1e} rad"
+        f"within {position_error.max():.1e} m / {orientation_error.max():.1e} rad"
     )
 
     gains = default_gains(arm, macro_hz=1.0, micro_hz=8.0)
     closed, sims = {}, {}
-    for s in ("full", "none"):
-        sims[s] = mmm.simulate(arm, plan.to_plan(arm, path), strategy=s, gains=gains)
-        closed[s] = pose_tracking(arm, sims[s], every=1)
+    for s, gravity in (("full", False), ("none", False), ("full", True), ("none", True)):
+        key = f"{s}, gravity" if gravity else s
+        sims[key] = mmm.simulate(arm, plan, strategy=s, gains=gains, gravity=gravity)
+        closed[key] = pose_tracking(arm, sims[key], every=1)
 
     fm = FlexibleModel(arm, gravity=[0.0, 0.0, -9.81], q_basis=Q_CENTRE)
     err = {k: {"position": [], "orientation": []} for k in ("none", "one-step", "iterated")}
@@ -130,10 +142,14 @@ def main(argv=None) -> dict:
 
     fig, axs = plt.subplots(2, 2, figsize=(9, 6))
     for s, tr in closed.items():
-        axs[0, 0].plot(tr.t, 1e3 * tr.position, lw=1, label=f"closed loop, {s}")
-        axs[0, 1].plot(tr.t, 1e3 * tr.orientation, lw=1, label=f"closed loop, {s}")
+        # log axes: the compensated errors are 50-1000x below the uncompensated ones
+        axs[0, 0].semilogy(tr.t, 1e3 * np.maximum(tr.position, 1e-9), lw=1, label=s)
+        axs[0, 1].semilogy(tr.t, 1e3 * np.maximum(tr.orientation, 1e-9), lw=1, label=s)
     axs[0, 0].set_ylabel("tip position error (mm)")
     axs[0, 1].set_ylabel("tip orientation error (mrad)")
+    axs[0, 0].set_title("closed loop", fontsize=9)
+    for ax in axs[0]:
+        ax.set_ylim(1e-4, None)
     for ax in axs[0]:
         ax.legend(fontsize=7)
     axs = axs[1]
@@ -160,8 +176,8 @@ def main(argv=None) -> dict:
         "samples": samples,
         "bits": BITS,
         "plan_ms_per_sample_cpu": 1e3 * plan_cpu / samples,
-        "max_plan_position_error_m": float(plan.position_error.max()),
-        "max_plan_orientation_error_rad": float(plan.orientation_error.max()),
+        "max_plan_position_error_m": float(position_error.max()),
+        "max_plan_orientation_error_rad": float(orientation_error.max()),
         "largest_joint_step_rad": steps,
         "mean_compensability": float(np.mean(plan.compensability)),
         "orientation_scale_m_per_rad": pose.orientation_scale(arm),

@@ -179,6 +179,8 @@ def test_ur5_boom_table_matches_its_run(readme):
     for label, v in (
         ("closed loop, 6-D compensation", c["full"]),
         ("closed loop, no compensation", c["none"]),
+        ("closed loop with gravity, 6-D compensation", c["full, gravity"]),
+        ("closed loop with gravity, no compensation", c["none, gravity"]),
         ("static sag, no compensation", e["none"]),
         ("static sag, one-step compensation (eq. 11 in 6-D)", e["one-step"]),
         ("static sag, iterated compensation", e["iterated"]),
@@ -190,4 +192,6 @@ def test_ur5_boom_table_matches_its_run(readme):
         )
         assert row in readme, f"README's boom row disagrees with the run: expected {row}"
     assert f"{s['plan_ms_per_sample_cpu']:.0f} ms CPU per sample" in readme
+    sim = s["simulation"]
+    assert f"{1e3 * sim['dt_s']:g} ms control period, {sim['substeps']} substeps" in readme
     assert s["max_plan_position_error_m"] < 1e-6 and s["max_plan_orientation_error_rad"] < 1e-6
