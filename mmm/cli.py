@@ -199,11 +199,15 @@ def cmd_info(args: argparse.Namespace) -> int:
             j.upper,
             j.cost,
             j.weight,
+            "-" if j.rotor_inertia is None else j.rotor_inertia,
         ]
         for k, j in enumerate(arm.joints)
     ]
-    print(table(["name", "part", "kind", "lower", "upper", "cost", "weight"], rows))
-    print("  units: lower and upper rad (m for prismatic joints)")
+    print(table(["name", "part", "kind", "lower", "upper", "cost", "weight", "rotor"], rows))
+    print(
+        "  units: lower and upper rad (m for prismatic joints); rotor: declared reflected rotor "
+        "inertia, kg m^2 ('-': the simulator's default rule)"
+    )
     if arm.flexible:
         print("flexible links:")
         rows = [

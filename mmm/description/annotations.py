@@ -12,7 +12,7 @@ URDF form::
       <link name="link1">
         <mmm:flexible EI="1.17" rho_A="0.135" modes="2" damping="0.02"/>
       </link>
-      <mmm:joint name="joint3" cost="1.0" weight="1.0"/>
+      <mmm:joint name="joint3" cost="1.0" weight="1.0" rotor_inertia="0.001"/>
     </robot>
 
 TOML form (``mmm.load(urdf, annotations="arm.toml")``)::
@@ -84,11 +84,14 @@ class FlexibleSpec:
 
 @dataclass(frozen=True)
 class JointSpec:
-    """``<mmm:joint>``: ``cost`` feeds T_m of eq. (30), ``weight`` is k of eq. (33)."""
+    """``<mmm:joint>``: ``cost`` feeds T_m of eq. (30), ``weight`` is k of eq. (33),
+    ``rotor_inertia`` the joint motor's reflected rotor inertia ``J_r N^2`` in kg m^2 (``None``:
+    :func:`mmm.simulation.default_rotor_inertia`'s rule)."""
 
     name: str
     cost: float = 1.0
     weight: float = 1.0
+    rotor_inertia: float | None = None
 
 
 @dataclass(frozen=True)
@@ -152,7 +155,7 @@ _FLEX_FLOATS = {
     "eps_max": "positive",
     "alpha_max": "positive",
 }
-_JOINT_FLOATS = {"cost": "positive", "weight": "nonneg"}
+_JOINT_FLOATS = {"cost": "positive", "weight": "nonneg", "rotor_inertia": "nonneg"}
 _ARM_KEYS = ("macro", "micro", "division_frame", "tip_frame", "task")
 #: the tip tasks of ``<mmm:arm task=...>``
 TASKS = ("position", "pose")

@@ -186,11 +186,10 @@ def _annotation_elements(ann: Annotations) -> list[etree._Element]:
             attrs[key] = getattr(a, key)
     out.append(etree.Element(_NS + "arm", attrs))
     for js in ann.joints.values():
-        out.append(
-            etree.Element(
-                _NS + "joint", {"name": js.name, "cost": repr(js.cost), "weight": repr(js.weight)}
-            )
-        )
+        attrs = {"name": js.name, "cost": repr(js.cost), "weight": repr(js.weight)}
+        if js.rotor_inertia is not None:
+            attrs["rotor_inertia"] = repr(js.rotor_inertia)
+        out.append(etree.Element(_NS + "joint", attrs))
     return out
 
 

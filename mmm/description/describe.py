@@ -349,6 +349,7 @@ def build_description(
                 weight=js.weight if js else 1.0,
                 axis_local=axis,
                 velocity_limit=vmax,
+                rotor_inertia=js.rotor_inertia if js else None,
             )
         )
         world_axes.append(data.oMi[jid].rotation @ axis)

@@ -40,7 +40,8 @@ class JointInfo:
     kind: "revolute", "continuous" or "prismatic"; lower/upper: limits (rad or m, +-inf when
     unbounded); cost: eq. (30); weight: k of eq. (33); axis_local: unit axis in the joint frame;
     velocity_limit: the URDF's ``<limit velocity=...>`` (rad/s, m/s for prismatic joints;
-    ``inf`` when the URDF gives none or 0).
+    ``inf`` when the URDF gives none or 0); rotor_inertia: ``<mmm:joint rotor_inertia=...>``,
+    the motor's reflected rotor inertia (kg m^2, kg on prismatic joints; ``None``: not given).
     """
 
     name: str
@@ -54,6 +55,7 @@ class JointInfo:
     weight: float
     axis_local: np.ndarray
     velocity_limit: float = float("inf")
+    rotor_inertia: float | None = None
 
 
 @dataclass(frozen=True)

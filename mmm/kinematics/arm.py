@@ -157,6 +157,11 @@ class Arm:
         self.upper = np.array([j.upper for j in d.chain])
         self.costs = np.array([j.cost for j in d.chain])
         self.weights = np.array([j.weight for j in d.chain])
+        #: declared motor rotor inertias (``<mmm:joint rotor_inertia=...>``), kg m^2 per chain
+        #: joint, ``nan`` where the description gives none
+        self.declared_rotor_inertia = np.array(
+            [np.nan if j.rotor_inertia is None else j.rotor_inertia for j in d.chain]
+        )
         self._wrapped = np.array([j.kind == "continuous" for j in d.chain])
         # Deflected-kinematics model: a copy whose tip placements are displaced per call.
         self._dmodel = pin.Model(model)

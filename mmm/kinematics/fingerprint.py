@@ -101,6 +101,8 @@ def canonical_model(d: ArmDescription) -> dict[str, Any]:
             "weight": _num(c.weight),
             "axis": _arr(c.axis_local),
             "velocity_limit": _num(c.velocity_limit),
+            # only when declared: the hashes of arms without it are unchanged
+            **({} if c.rotor_inertia is None else {"rotor_inertia": _num(c.rotor_inertia)}),
         }
         for c in d.chain
     ]

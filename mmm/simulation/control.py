@@ -84,11 +84,13 @@ def default_rotor_inertia(
     micro: float = 1e-3,
     load_ratio: float = LOAD_TO_ROTOR_RATIO,
 ) -> np.ndarray:
-    """Motor rotor inertias (kg m^2, reflected through the gearbox) assumed when the URDF has
-    none: per joint the larger of a floor (``macro`` = 0.02 on macro joints, e.g. a 2e-6 kg m^2
-    rotor behind a 100:1 gear; ``micro`` = 1e-3 on micro joints) and the joint's rigid load
-    inertia over ``load_ratio`` (the diagonal of the rigid mass matrix at the neutral
-    configuration; the servo-sizing rule of a load-to-rotor inertia ratio of at most 10:1).
+    """Motor rotor inertias (kg m^2, reflected through the gearbox) of a simulation: those the
+    arm declares (``<mmm:joint rotor_inertia=...>``, :attr:`mmm.Arm.declared_rotor_inertia`)
+    as given, and for every other joint the larger of a floor (``macro`` = 0.02 on macro
+    joints, e.g. a 2e-6 kg m^2 rotor behind a 100:1 gear; ``micro`` = 1e-3 on micro joints)
+    and the joint's rigid load inertia over ``load_ratio`` (the diagonal of the rigid mass
+    matrix at the neutral configuration; the servo-sizing rule of a load-to-rotor inertia
+    ratio of at most 10:1).
 
     Without rotor inertia a joint torque acts on the bare root of a flexible link, whose
     high-frequency inertia (joint free, modes free) is about 2e-4 kg m^2 on the paper arm, and
@@ -114,10 +116,11 @@ def default_rotor_inertia(
         )
     J = np.full(arm.n_joints, float(macro))
     J[arm.micro_idx] = float(micro)
-    if np.isinf(ratio):
-        return J
-    load = np.diag(ComputedTorque(arm, None, np.zeros(3)).mass(arm.neutral()))
-    return np.maximum(J, load / ratio)
+    if not np.isinf(ratio):
+        load = np.diag(ComputedTorque(arm, None, np.zeros(3)).mass(arm.neutral()))
+        J = np.maximum(J, load / ratio)
+    declared = arm.declared_rotor_inertia
+    return np.where(np.isfinite(declared), declared, J)
 
 
 def default_gains(arm: Arm, macro_hz: float = 2.0, micro_hz: float = 20.0) -> Gains:

@@ -101,7 +101,9 @@ class SimulationOptions:
             (:func:`mmm.dynamics.stepping.stable_substeps`; 1 on the paper arm at 1 ms).
         n_segments: rigid segments per flexible link of the model built for the run.
         rotor_inertia: reflected motor rotor inertias (kg m^2, scalar or per joint), ``None``
-            for none, or ``"default"`` (:func:`~mmm.simulation.control.default_rotor_inertia`).
+            for none, or ``"default"``: the arm's declared ones (``<mmm:joint
+            rotor_inertia=...>``), the 10:1 load rule elsewhere
+            (:func:`~mmm.simulation.control.default_rotor_inertia`).
         gravity: False, True (9.81 m/s^2 along -y of the task plane, or -z for spatial arms) or
             a task-space vector, m/s^2.
         disturbance: optional :class:`~mmm.simulation.disturbance.Disturbance`.

@@ -132,3 +132,45 @@ def test_the_paper_arm_tracking_loop_is_stable_with_one_substep():
     qs = np.array([arm.neutral(), np.array([0.5, -1.0, 0.8, -0.3])])
     assert tracking_stability(fm, torque, default_gains(arm), qs, 1e-3).stable
     assert stable_substeps(fm, qs, 1e-3) == 1
+
+
+def test_declared_rotor_inertias_are_used_as_given(tmp_path):
+    """``<mmm:joint rotor_inertia=...>`` in the URDF and ``[joint.X] rotor_inertia`` in a
+    sidecar reach default_rotor_inertia (the other joints keep the rule), the simulator's
+    model and the fingerprint (only when declared)."""
+    src = (ROOT / "urdf" / "paper_4dof.urdf").read_text()
+    text = src.replace(
+        '<mmm:arm macro="joint1 joint2"',
+        '<mmm:joint name="joint2" rotor_inertia="0.25"/>\n  <mmm:arm macro="joint1 joint2"',
+    )
+    assert text != src
+    (tmp_path / "arm.urdf").write_text(text)
+    plain = mmm.load("paper_4dof")
+    arm = mmm.load(tmp_path / "arm.urdf")
+    rule = default_rotor_inertia(plain)
+    got = default_rotor_inertia(arm)
+    assert got[1] == 0.25
+    np.testing.assert_array_equal(np.delete(got, 1), np.delete(rule, 1))
+    assert arm.hash != plain.hash
+    side = tmp_path / "side.toml"
+    side.write_text(
+        (ROOT / "urdf" / "paper_4dof.toml").read_text()
+        + "\n[joint.joint3]\nrotor_inertia = 0.004\n"
+    )
+    arm2 = mmm.load(tmp_path / "arm.urdf", annotations=side)
+    np.testing.assert_array_equal(default_rotor_inertia(arm2)[1:3], [0.25, 0.004])
+    path = mmm.paths.circle(center=(0.6, 0.3), start=(0.6, 0.05), samples=20, duration=2.0)
+    sim = mmm.Simulator(arm2, mmm.plan(arm2, path, seed=0), "none")
+    np.testing.assert_array_equal(sim.model.rotor_inertia, default_rotor_inertia(arm2))
+
+
+@pytest.mark.parametrize("bad", ["-1", "abc", "nan"])
+def test_a_bad_declared_rotor_inertia_is_an_annotation_error(tmp_path, bad):
+    src = (ROOT / "urdf" / "paper_4dof.urdf").read_text()
+    text = src.replace(
+        '<mmm:arm macro="joint1 joint2"',
+        f'<mmm:joint name="joint2" rotor_inertia="{bad}"/>\n  <mmm:arm macro="joint1 joint2"',
+    )
+    (tmp_path / "arm.urdf").write_text(text)
+    with pytest.raises(mmm.MmmError, match="rotor_inertia"):
+        mmm.load(tmp_path / "arm.urdf")
