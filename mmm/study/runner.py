@@ -14,10 +14,10 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..files import check_output
 from ..progress import Progress
 from .spec import SweepSpec, Task, load_spec
 from .table import read_table, to_frame, write_table
@@ -113,22 +113,14 @@ def sweep(
         The :class:`SweepResult`.
 
     Raises:
-        InputError: a bad spec, or ``out`` with an unknown extension or in a missing folder
-            (checked before any work).
+        InputError: a bad spec.
+        OutputError: ``out`` with an unknown extension, in a missing or read-only folder, or a
+            directory (:func:`mmm.files.check_output`, before any work).
     """
     t_start = time.perf_counter()
     if not isinstance(spec, SweepSpec):
         spec = spec_from(spec)
-    out_path = None if out is None else Path(out)
-    if out_path is not None:
-        if out_path.suffix not in (".parquet", ".csv"):
-            raise InputError(f"--out {str(out_path)!r}: expected a .parquet or .csv file")
-        if not out_path.parent.resolve().is_dir():
-            raise InputError(
-                f"--out {str(out_path)!r}: folder {str(out_path.parent)!r} does not exist"
-            )
-        if out_path.is_dir():
-            raise InputError(f"--out {str(out_path)!r} is a directory; give a file name")
+    out_path = None if out is None else check_output(out, (".parquet", ".csv"), "study table")
     tasks = spec.tasks()
     old: list[dict[str, Any]] = []
     if out_path is not None and resume and out_path.exists():

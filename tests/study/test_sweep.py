@@ -238,10 +238,13 @@ def test_a_failed_write_leaves_the_previous_table(tmp_path, monkeypatch):
 
 
 def test_out_is_checked_before_any_work(tmp_path):
-    with pytest.raises(mmm.InputError, match=r"\.parquet or \.csv"):
+    with pytest.raises(mmm.OutputError, match=r"'\.xlsx' for a study table; valid: \.csv"):
         sweep(small_spec(), tmp_path / "t.xlsx", scheduler="serial")
-    with pytest.raises(mmm.InputError, match="does not exist"):
+    with pytest.raises(mmm.OutputError, match="does not exist"):
         sweep(small_spec(), tmp_path / "missing" / "t.csv", scheduler="serial")
+    with pytest.raises(mmm.OutputError, match="is a directory"):
+        sweep(small_spec(), tmp_path, scheduler="serial")
+    assert not list(tmp_path.iterdir())  # nothing written
 
 
 def test_strategy_boxplots(serial, tmp_path):
@@ -267,7 +270,9 @@ def test_cli_sweep(tmp_path, capsys):
     assert "| `none` | 1 | 0 | 0 |" in text.out
     assert len(read_table(out)) == 1 and (tmp_path / "f.png").exists()
     assert main(["sweep", str(spec), "--out", str(tmp_path / "r.txt"), "--serial"]) == 2
-    assert "expected a .parquet or .csv" in capsys.readouterr().err
+    assert "unknown extension '.txt' for a study table; valid: .csv, .parquet" in (
+        capsys.readouterr().err
+    )
 
 
 def test_readme_sweep_table_is_the_committed_study():
