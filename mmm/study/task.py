@@ -19,7 +19,7 @@ import numpy as np
 from lxml import etree
 
 from .. import paths
-from ..description import bundled, bundled_names
+from ..description import bundled_names, resolve
 from ..errors import InputError, MissingFileError, MmmError
 from ..kinematics import load
 from ..planner import plan as make_plan
@@ -35,15 +35,15 @@ MMM_NS = "urn:mmm:1"
 
 
 def _resolve(urdf: str) -> Path:
-    names = {Path(n).stem: n for n in bundled_names()}
-    if urdf in names:
-        return Path(bundled(names[urdf]))
-    p = Path(urdf)
-    if not p.is_file():
+    """The URDF file of a sweep arm (:func:`mmm.description.resolve`: a path, a bundled arm or
+    an example-robot-data robot); a named composition has none to edit."""
+    found = resolve(urdf)
+    if found.path is None or not found.path.is_file():
         raise MissingFileError(
-            f"arm {urdf!r} is neither a bundled arm ({sorted(names)}) nor an existing URDF file"
+            f"arm {urdf!r}: a sweep varies a URDF file's annotations; give a URDF path or a "
+            f"bundled arm ({sorted(Path(n).stem for n in bundled_names() if n.endswith('.urdf'))})"
         )
-    return p
+    return found.path
 
 
 def arm_xml(urdf: str, overrides: dict[str, Any]) -> str:

@@ -148,8 +148,10 @@ def test_overrides_change_exactly_what_they_name():
         arm_xml("paper_4dof", {"EI@link3": 1.0})
     with pytest.raises(mmm.InputError, match="positive mass"):
         arm_xml("paper_4dof", {"mass@tip": -1.0})
-    with pytest.raises(mmm.MissingFileError, match="bundled arm"):
+    with pytest.raises(mmm.MissingFileError, match="neither a file nor a robot name"):
         arm_xml("no_such_arm", {})
+    with pytest.raises(mmm.MissingFileError, match="give a URDF path or a bundled arm"):
+        arm_xml("ur5_flexible", {})  # a named composition: no URDF file to vary
 
 
 # ------------------------------------------------------------------------------ running
