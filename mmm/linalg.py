@@ -1,7 +1,8 @@
-"""Small linear-algebra helpers: damped pseudo-inverse, angle wrapping."""
+"""Small linear-algebra helpers: damped pseudo-inverse, damped Newton, angle wrapping."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,8 +10,10 @@ from numpy.typing import ArrayLike
 
 __all__ = [
     "DampedInverse",
+    "NewtonSteps",
     "checked_array",
     "checked_real",
+    "damped_newton",
     "damped_pinv",
     "is_real",
     "wrap_angle",
@@ -58,6 +61,71 @@ def damped_pinv(J: np.ndarray, threshold: float = 1e-3) -> DampedInverse:
         return DampedInverse(inv, False, smin, smax)
     gains = s / (s**2 + threshold**2)
     return DampedInverse((Vt.T * gains) @ U.T, True, smin, smax)
+
+
+@dataclass(frozen=True)
+class NewtonSteps:
+    """Result of :func:`damped_newton`: the final ``x``, its residual norm, the steps taken,
+    whether a damped inverse was used and the smallest singular value seen (``inf`` without a
+    step)."""
+
+    x: np.ndarray
+    residual: float
+    steps: int
+    damped: bool
+    sigma_min: float
+
+
+def damped_newton(
+    error: Callable[[np.ndarray], np.ndarray],
+    jacobian: Callable[[np.ndarray], np.ndarray],
+    x: np.ndarray,
+    idx: np.ndarray,
+    steps: int,
+    tol: float,
+    threshold: float,
+) -> NewtonSteps:
+    """Newton steps on the entries ``idx`` of ``x`` that drive ``error(x)`` to zero.
+
+    Each step solves ``jacobian(x) dx = error(x)`` with :func:`damped_pinv` (damped below
+    ``threshold``) and halves the step while it does not reduce ``|error|`` (down to 1e-3);
+    it stops after ``steps`` steps, below ``tol`` or without descent.  Unchecked (hot path).
+
+    Args:
+        error: the residual vector of ``x`` (m,).
+        jacobian: ``d error / d x[idx]`` at ``x`` (m, len(idx)).
+        x: the start (copied).
+        idx: the entries that move.
+        steps: the most steps (>= 0).
+        tol: ``|error|`` at which to stop.
+        threshold: smallest singular value of the Jacobian before damping.
+
+    Returns:
+        The :class:`NewtonSteps`.
+    """
+    xc = np.array(x, dtype=float)
+    e = error(xc)
+    res = float(np.linalg.norm(e))
+    done, damped, smin = 0, False, np.inf
+    while done < steps and res > tol:
+        inv = damped_pinv(jacobian(xc), threshold)
+        damped |= inv.damped
+        smin = min(smin, inv.sigma_min)
+        dx = inv.matrix @ e
+        step = 1.0
+        while True:
+            trial = xc.copy()
+            trial[idx] -= step * dx
+            e_trial = error(trial)
+            if np.linalg.norm(e_trial) < res or step < 1e-3:
+                break
+            step *= 0.5
+        done += 1
+        if np.linalg.norm(e_trial) >= res:
+            break  # no descent: the residual cannot fall further from here
+        xc, e = trial, e_trial
+        res = float(np.linalg.norm(e))
+    return NewtonSteps(x=xc, residual=res, steps=done, damped=bool(damped), sigma_min=smin)
 
 
 def wrap_angle(a: ArrayLike) -> np.ndarray:

@@ -3,8 +3,10 @@ of them, and paths to the repository's files."""
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import pytest
@@ -21,6 +23,16 @@ settings.load_profile("mmm")
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_URDF = ROOT / "urdf" / "paper_4dof.urdf"
+
+
+def load_example(name: str) -> ModuleType:
+    """``examples/<name>.py`` as a module (its arm builders and constants), without running
+    its ``main``."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @pytest.fixture(scope="session")

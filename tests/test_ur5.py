@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import load_example
 
 import mmm
 from mmm.kinematics import numeric_ik
@@ -17,10 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _example():
-    spec = importlib.util.spec_from_file_location("ur5_example", ROOT / "examples" / "ur5.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_example("ur5")
 
 
 @pytest.fixture(scope="module")

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from ..description.model import ArmDescription, FlexibleLink, JointInfo
 from ..errors import ArmMismatchError, InputError, InternalError, SingularityWarning
-from ..linalg import checked_array, damped_pinv, wrap_angle
+from ..linalg import checked_array, damped_newton, damped_pinv, wrap_angle
 from .compensability import compensability_from_jacobians
 from .configuration import configuration_map
 from .fingerprint import fingerprint
@@ -859,31 +859,17 @@ class Arm:
             p = pin.updateFramePlacement(dm, dd, fid).translation
             return plane.T @ p if plane is not None else p.copy()
 
-        qc = np.array(q, dtype=float)
-        residual_vec = tip(qc) - target
-        res = float(np.linalg.norm(residual_vec))
-        done, damped, smin = 0, False, np.inf
-        while done < steps and res > tol:
-            J = pin.computeFrameJacobian(dm, dd, to_pin(qc), fid, _LWA)[:3, idx_v]
-            Jm = (plane.T @ J if plane is not None else J)[:, micro]
-            inv = damped_pinv(Jm, singular_threshold)
-            damped |= inv.damped
-            smin = min(smin, inv.sigma_min)
-            dq = inv.matrix @ residual_vec
-            step = 1.0
-            while True:
-                trial = qc.copy()
-                trial[micro] -= step * dq
-                r_trial = tip(trial) - target
-                if np.linalg.norm(r_trial) < res or step < 1e-3:
-                    break
-                step *= 0.5
-            done += 1
-            if np.linalg.norm(r_trial) >= res:
-                break  # no descent: the micro cannot reduce the residual further from here
-            qc, residual_vec = trial, r_trial
-            res = float(np.linalg.norm(residual_vec))
-        return NewtonMicro(q=qc, residual=res, steps=done, damped=bool(damped), sigma_min=smin)
+        def jacobian(qv: np.ndarray) -> np.ndarray:
+            J = pin.computeFrameJacobian(dm, dd, to_pin(qv), fid, _LWA)[:3, idx_v]
+            return (plane.T @ J if plane is not None else J)[:, micro]
+
+        out = damped_newton(
+            lambda qv: tip(qv) - target, jacobian, q, micro, steps, tol, singular_threshold
+        )
+        return NewtonMicro(
+            q=out.x, residual=out.residual, steps=out.steps, damped=out.damped,
+            sigma_min=out.sigma_min,
+        )  # fmt: skip
 
     @cached_property
     def _fast_to_pin(self) -> Callable[[np.ndarray], np.ndarray]:

@@ -33,7 +33,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..errors import InputError, UnreachableError
-from ..linalg import checked_array, damped_pinv
+from ..linalg import checked_array, damped_newton, damped_pinv
 from .compensability import compensability_from_jacobians
 from .numeric_ik import default_seeds, solve_sub_arm
 
@@ -358,30 +358,14 @@ def newton_micro_pose(
         pin.framesForwardKinematics(dm, dd, to_pin(qv))
         return S * pose_error(dd.oMf[fid], target)
 
-    qc = np.array(q, dtype=float)
-    e = error(qc)
-    res = float(np.linalg.norm(e))
-    done, damped, smin = 0, False, np.inf
-    while done < steps and res > tol:
-        J = pin.computeFrameJacobian(dm, dd, to_pin(qc), fid, _LWA)[:, idx_v]
-        inv = damped_pinv(S[:, None] * J[:, micro], singular_threshold)
-        damped |= inv.damped
-        smin = min(smin, inv.sigma_min)
-        dq = inv.matrix @ e
-        step = 1.0
-        while True:
-            trial = qc.copy()
-            trial[micro] -= step * dq
-            e_trial = error(trial)
-            if np.linalg.norm(e_trial) < res or step < 1e-3:
-                break
-            step *= 0.5
-        done += 1
-        if np.linalg.norm(e_trial) >= res:
-            break  # no descent
-        qc, e = trial, e_trial
-        res = float(np.linalg.norm(e))
-    return NewtonMicro(q=qc, residual=res, steps=done, damped=bool(damped), sigma_min=smin)
+    def jacobian(qv: np.ndarray) -> np.ndarray:
+        J = pin.computeFrameJacobian(dm, dd, to_pin(qv), fid, _LWA)[:, idx_v]
+        return S[:, None] * J[:, micro]
+
+    out = damped_newton(error, jacobian, q, micro, steps, tol, singular_threshold)
+    return NewtonMicro(
+        q=out.x, residual=out.residual, steps=out.steps, damped=out.damped, sigma_min=out.sigma_min
+    )
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import load_example
 
 import mmm
 from mmm.cli import main
@@ -21,10 +21,7 @@ WRIST = pin.SE3(pin.utils.rotate("y", -np.pi / 2), np.zeros(3))
 
 
 def _ur5_example() -> mmm.Arm:
-    spec = importlib.util.spec_from_file_location("ur5_example", ROOT / "examples" / "ur5.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.ur5_arm()
+    return load_example("ur5").ur5_arm()
 
 
 @pytest.mark.parametrize("name", ["paper_4dof", "paper_4dof.urdf", "spatial_6dof", "deluca_2link"])

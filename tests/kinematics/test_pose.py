@@ -3,31 +3,16 @@ orientations on paths."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import ROOT, load_example
 from scipy.spatial.transform import Rotation
 
 import mmm
 from mmm.kinematics import pose
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _example():
-    """examples/ur5_micro_boom.py: the boom with the whole UR5 hanging from it (pose task)."""
-    spec = importlib.util.spec_from_file_location(
-        "ur5_micro_boom", ROOT / "examples" / "ur5_micro_boom.py"
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-EXAMPLE = _example()
+#: examples/ur5_micro_boom.py: the boom with the whole UR5 hanging from it (pose task)
+EXAMPLE = load_example("ur5_micro_boom")
 Q = EXAMPLE.Q_CENTRE
 DOWN = EXAMPLE.DOWN  # tool z axis pointing down
 

@@ -4,11 +4,9 @@ reference (split_ik_pose + pose_compensability + Arm.energy, plan_pose)."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import load_example
 from scipy.spatial.transform import Rotation
 
 import mmm
@@ -18,20 +16,7 @@ from mmm.planner import PoseEvaluator, make_evaluator, plan_pose
 from mmm.planner.region import division_region
 from mmm.planner.whole_path import optimize_path
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _example():
-    spec = importlib.util.spec_from_file_location(
-        "ur5_micro_boom", ROOT / "examples" / "ur5_micro_boom.py"
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-EX = _example()
+EX = load_example("ur5_micro_boom")
 Q = EX.Q_CENTRE
 
 

@@ -7,13 +7,12 @@ the old fixed defaults (0.02 / 1e-3 kg m^2) could only run at 0.05 ms steps.
 
 from __future__ import annotations
 
-import importlib.util
 import warnings
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ROOT
+from conftest import ROOT, load_example
 
 import mmm
 from mmm.dynamics import FlexibleModel
@@ -23,18 +22,9 @@ from mmm.simulation.control import ComputedTorque, rigid_configuration
 from mmm.simulation.stability import tracking_stability
 
 
-def _boom_example():
-    spec = importlib.util.spec_from_file_location(
-        "ur5_micro_boom", ROOT / "examples" / "ur5_micro_boom.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.fixture(scope="module")
 def boom():
-    ex = _boom_example()
+    ex = load_example("ur5_micro_boom")
     arm = ex.boom_ur5_arm()
     path = ex.pose_path(arm, 6)
     plan = mmm.planner.plan_pose(arm, path, bits=2, q_start=ex.Q_CENTRE).to_plan(arm, path)

@@ -4,12 +4,10 @@ not only its position (examples/ur5_micro_boom.py's boom + whole UR5)."""
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ROOT
+from conftest import load_example
 
 import mmm
 from mmm.kinematics import pose
@@ -18,12 +16,7 @@ from mmm.simulation import default_gains, pose_tracking
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location(
-        "ur5_micro_boom", ROOT / "examples" / "ur5_micro_boom.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_example("ur5_micro_boom")
 
 
 @pytest.fixture(scope="module")

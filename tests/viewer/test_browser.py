@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import umsgpack
+from conftest import load_example
 
 import mmm
 from mmm.cli import main
@@ -235,11 +236,7 @@ def test_readme_screenshot_of_the_ur5(tmp_path):
     """README's picture of the UR5 (flexible upper arm and forearm, 3-DOF micro) on a short
     3-D circle: framed to its bounding box (the whole path and the base on the page), legend
     shown, the micro (orange) drawn."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("ur5_example", ROOT / "examples" / "ur5.py")
-    ex = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ex)
+    ex = load_example("ur5")
     arm = ex.ur5_arm()
     centre = arm.tip(ex.Q_CENTRE)
     normal = np.array([np.cos(0.5), np.sin(0.5), 0.6])
