@@ -123,16 +123,16 @@ def static_sag(
             eps, alpha = arm.split_deflection(defl)
             if arm.task == "pose":  # 6-D: the plan's tool rotation too
                 goal = pin.SE3(tip_pose(arm, q_ref[k]).rotation, target - tip)
-                comp = compensate_pose(
+                q_new = compensate_pose(
                     arm, q_ref[k], eps, alpha, iterations=20, target=goal, micro_start=q[micro]
-                )
+                ).q
             else:
-                comp = arm.compensate(
+                q_new = arm.compensate(
                     q_ref[k], eps, alpha, iterations=20, micro_start=q[micro], warn=False,
                     target=target - tip,
-                )  # fmt: skip
-            change = float(np.max(np.abs(comp.q[micro] - q[micro])))
-            q[micro] = comp.q[micro]
+                ).q  # fmt: skip
+            change = float(np.max(np.abs(q_new[micro] - q[micro])))
+            q[micro] = q_new[micro]
         g = fm.TT @ pin.computeGeneralizedGravity(seg.model, seg.data, fm.segment_configuration(x))
         out["delta"][j] = eq.delta
         out["deflection"][j] = defl
