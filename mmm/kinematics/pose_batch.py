@@ -18,7 +18,8 @@ candidates at once, in numpy on :class:`~mmm.kinematics.serial.SerialChain`'s wa
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import importlib.util
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -136,6 +137,11 @@ class _MicroChain:
         self.pris = self.chain.prismatic[self.M :]
         #: the macro's closed-form structure (yaw-pitch-pitch), or ``None``
         self.macro = ypp_structure(arm, "macro")
+        #: the micro pose IK's backend: ``"compiled"`` (the numba kernel,
+        #: :mod:`mmm.kinematics.pose_kernel`; the default when numba is installed) or
+        #: ``"numpy"`` (the reference, ``_micro_newton_numpy``)
+        self.backend = "compiled" if importlib.util.find_spec("numba") is not None else "numpy"
+        self._params: tuple[np.ndarray, ...] | None = None
 
     def base(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The micro's base frame (R (n, 3, 3), o (n, 3)) of joint vectors (n, n_joints)."""
@@ -176,7 +182,35 @@ def _micro_newton(
     iters: int = 60,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``_micro_pose_newton`` of :mod:`mmm.kinematics.pose` on every row (its steps, damping
-    and stopping rules, per row): (q (n, nq), normalised residual (n,))."""
+    and stopping rules, per row): (q (n, nq) rad, normalised residual (n,)), by
+    :attr:`_MicroChain.backend`."""
+    if mc.backend == "numpy":
+        return _micro_newton_numpy(mc, q, base, p, R, S, iters)
+    from . import pose_kernel  # numba: imported (and compiled or loaded) on first use
+
+    if mc._params is None:
+        mc._params = pose_kernel.pack(mc)
+    f = np.ascontiguousarray
+    q = f(q, float)
+    out, res = np.empty_like(q), np.empty(len(q))
+    kernel: Any = pose_kernel.micro_newton  # a numba dispatcher
+    kernel(
+        q, f(base[0], float).reshape(-1, 9), f(base[1], float), f(p, float), f(R, float), f(S, float),
+        int(iters), int(mc.M), *mc._params, out, res,
+    )  # fmt: skip
+    return out, res
+
+
+def _micro_newton_numpy(
+    mc: _MicroChain,
+    q: np.ndarray,
+    base: tuple[np.ndarray, np.ndarray],
+    p: np.ndarray,
+    R: np.ndarray,
+    S: np.ndarray,
+    iters: int = 60,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The numpy reference of :func:`_micro_newton` (arrays over the active rows)."""
     arm = mc.arm
     micro = arm.micro_idx
     lo, hi = arm.lower[micro], arm.upper[micro]
