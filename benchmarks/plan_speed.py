@@ -143,6 +143,19 @@ def kernel_load(arm: mmm.Arm) -> float:
     return time.process_time() - c
 
 
+def pose_kernel_load(arm, q) -> float:
+    """CPU seconds of the pose IK kernel's first call in this process (numba import, then the
+    on-disk cache loaded or the kernel compiled), on one candidate at ``q``."""
+    from mmm.kinematics.pose_batch import _micro_chain, batch_split_ik_pose, batch_tip_pose
+
+    assert _micro_chain(arm).backend == "compiled"
+    Q = np.asarray(q, dtype=float)[None]
+    p, R = batch_tip_pose(arm, Q)
+    c = time.process_time()
+    batch_split_ik_pose(arm, p, R, arm.batch.division_point(Q), Q, np.ones(1, int))
+    return time.process_time() - c
+
+
 def robot_figures(samples: int | None = None) -> dict[str, float]:
     """CPU ms per sample of ``mmm.plan`` at the default settings on real robot descriptions."""
     spatial = mmm.load(ROOT / "urdf" / "spatial_6dof.urdf")
@@ -211,6 +224,11 @@ def industrial_figures(samples: int | None = None) -> dict[str, float]:
     arm = ex.boom_ur5_arm()
     arm.reach()
     path = ex.pose_path(arm, samples or 20)
+    load = pose_kernel_load(arm, ex.Q_CENTRE)
+    print(
+        f"compiled pose IK kernel (numba, mmm.kinematics.pose_kernel): {load:.2f} s CPU once per "
+        "process (import and load of the on-disk cache), before the timed plans"
+    )
     c = time.process_time()
     mmm.plan(arm, path, seed=0, q_start=ex.Q_CENTRE, check_limits=False)
     ms = 1000 * (time.process_time() - c) / len(path)
