@@ -12,9 +12,9 @@ near pi).  Tests compare the two (tests/kinematics/test_pose_kernel.py).  Compil
 and cached on disk (numba's ``cache=True``).
 
 Parameters are passed as flat arrays (:func:`pack`), the micro joints ``k = 0..m-1`` (chain
-joints ``M + k``): ``p0`` (m, 3) m, ``R0``, ``R0K``, ``R0K2`` (m, 3, 3), ``R0axis``, ``axis``
-(m, 3), ``prismatic`` (m,) 0/1, the tip offset (3,) m and rotation (3, 3), the lower and upper
-limits (m,) rad or m.
+joints ``M + k``): ``p0`` (m, 3) m, ``R0``, ``R0K``, ``R0K2`` (m, 9: row-major 3x3),
+``R0axis``, ``axis`` (m, 3), ``prismatic`` (m,) 0/1, the tip offset (3,) m and rotation (1, 9),
+the lower and upper limits (m,) rad or m.
 """
 
 from __future__ import annotations
@@ -298,8 +298,9 @@ def micro_newton(
     res_out,
 ):
     """The damped Newton of the module docstring on every row: q (n, n_joints) rad from the
-    micro's base frames (bR (n, 3, 3), bo (n, 3) m) to the poses (p (n, 3) m, Rd (n, 3, 3)),
-    scale S (6,), into q_out (n, n_joints) and the normalised residuals res_out (n,)."""
+    micro's base frames (bR (n, 9) row-major rotations, bo (n, 3) m) to the poses (p (n, 3) m,
+    Rd (n, 3, 3)), scale S (6,) (1 and m/rad), at most ``iters`` steps, the micro from chain
+    joint ``M``, into q_out (n, n_joints) rad and the normalised residuals res_out (n,) m."""
     n, nq = q.shape
     m = p0.shape[0]
     org, ax = np.empty((m, 3)), np.empty((m, 3))
