@@ -44,6 +44,7 @@ from mmm.dynamics.equilibrium import static_equilibrium
 from mmm.dynamics.measure import measured_deflection
 from mmm.files import atomic_write_text, save_figure
 from mmm.kinematics import pose
+from mmm.kinematics.pose_batch import batch_split_ik_pose, batch_tip_pose
 from mmm.simulation import default_gains, default_rotor_inertia, pose_tracking
 
 HERE = Path(__file__).resolve().parent
@@ -90,6 +91,15 @@ def main(argv=None) -> dict:
     print(arm)
     samples = 6 if args.quick else 20
     path = pose_path(arm, samples)
+
+    # the compiled pose IK kernel's one-time cost (numba: the on-disk cache loaded, or the
+    # kernel compiled after an install), outside the planning time
+    c0 = time.process_time()
+    Q = Q_CENTRE[None]
+    batch_split_ik_pose(
+        arm, *batch_tip_pose(arm, Q), arm.batch.division_point(Q), Q, np.ones(1, int)
+    )
+    kernel_cpu = time.process_time() - c0
 
     c0 = time.process_time()
     plan = mmm.plan(arm, path, bits=BITS, q_start=Q_CENTRE, seed=0)
@@ -176,6 +186,7 @@ def main(argv=None) -> dict:
         "samples": samples,
         "bits": BITS,
         "plan_ms_per_sample_cpu": 1e3 * plan_cpu / samples,
+        "pose_kernel_load_s_cpu": kernel_cpu,
         "max_plan_position_error_m": float(position_error.max()),
         "max_plan_orientation_error_rad": float(orientation_error.max()),
         "largest_joint_step_rad": steps,
