@@ -221,29 +221,9 @@ class GeneralEvaluator(Evaluator):
             q, ok = r.q, r.ok & (r.residual < 1e-9)
             ic = np.full(n, np.nan)
             ic[ok] = arm.batch.compensability(r.q[ok])
-        return self._evaluation(q, ic, ok, prev, a1, a2, lam)
-
-    def _evaluation(
-        self,
-        q: np.ndarray,
-        ic: np.ndarray,
-        ok: np.ndarray,
-        prev: Previous | None,
-        a1: float,
-        a2: float,
-        lam: float,
-    ) -> Evaluation:
-        """``G``, ``Ic``, ``Ie`` of solved candidates ``q`` (n, n_joints) rad with their ``Ic``
-        (n,) and ``ok`` (n,) (``G = +inf``, ``Ic = Ie = nan`` where not ``ok``)."""
-        arm = self.arm
-        ie = np.zeros(len(q))
-        if prev is not None:
-            d = arm.joint_difference(q, _q_of(prev))
-            # a row-wise sum, not BLAS: the same bits whatever the batch's memory layout
-            ie = lam * np.sum(d * d * arm.weights, axis=-1)
-        ie = np.where(ok, ie, np.nan)
-        fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
-        return Evaluation(fit, ic, ie)
+        return Evaluation.of_solved(
+            arm, q, ic, ok, None if prev is None else _q_of(prev), a1, a2, lam
+        )
 
     def fitness_function(
         self, region: Region, prev: Previous | None, a1: float, a2: float, lam: float
@@ -272,9 +252,10 @@ class GeneralEvaluator(Evaluator):
                 seed = _q_of(prev) if prev is not None else self.arm.neutral()
                 t = self.fused.region(p, region.centres[region.legal_cells], seed)
                 nq = self.arm.n_joints
-                ev = self._evaluation(
-                    t.q.reshape(-1, nq), t.ic.ravel(), t.ok.ravel(), prev, a1, a2, lam
-                )
+                ev = Evaluation.of_solved(
+                    self.arm, t.q.reshape(-1, nq), t.ic.ravel(), t.ok.ravel(),
+                    None if prev is None else seed, a1, a2, lam,
+                )  # fmt: skip
             else:
                 ev = self.evaluate_points(
                     p, region.division_points(g_all), region.branches_of(g_all), prev, a1, a2, lam

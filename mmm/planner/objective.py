@@ -60,6 +60,31 @@ class Evaluation:
     compensability: np.ndarray
     energy: np.ndarray
 
+    @classmethod
+    def of_solved(
+        cls,
+        arm: Arm,
+        q: np.ndarray,
+        ic: np.ndarray,
+        ok: np.ndarray,
+        q_prev: np.ndarray | None,
+        a1: float,
+        a2: float,
+        lam: float,
+    ) -> Evaluation:
+        """``G``, ``Ic``, ``Ie`` of solved candidates: joint vectors ``q`` (n, n_joints) rad,
+        their ``Ic`` (n,) and feasibility ``ok`` (n,); ``Ie`` of eq. (33) against ``q_prev``
+        (``None``: the first sample, ``Ie = 0``).  ``G = +inf``, ``Ic = Ie = nan`` where not
+        ``ok``."""
+        ie = np.zeros(len(q))
+        if q_prev is not None:
+            d = arm.joint_difference(q, q_prev)
+            # a row-wise sum, not BLAS: the same bits whatever the batch's memory layout
+            ie = lam * np.sum(d * d * arm.weights, axis=-1)
+        ie = np.where(ok, ie, np.nan)
+        fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
+        return cls(fit, ic, ie)
+
 
 @dataclass(frozen=True)
 class Previous:

@@ -203,25 +203,6 @@ class PoseEvaluator(Evaluator):
         """
         return Previous(self.arm.check_q(q_prev, "q_prev"))
 
-    def _evaluation(
-        self,
-        q: np.ndarray,
-        ic: np.ndarray,
-        ok: np.ndarray,
-        prev: Previous | None,
-        a1: float,
-        a2: float,
-        lam: float,
-    ) -> Evaluation:
-        arm = self.arm
-        ie = np.zeros(len(q))
-        if prev is not None:
-            d = arm.joint_difference(q, self._seed(prev))
-            ie = lam * np.sum(d * d * arm.weights, axis=-1)
-        ie = np.where(ok, ie, np.nan)
-        fit = np.where(ok, a2 * np.nan_to_num(ie) - a1 * np.nan_to_num(ic), np.inf)
-        return Evaluation(fit, ic, ie)
-
     def evaluate_points(
         self,
         p: ArrayLike,
@@ -253,7 +234,8 @@ class PoseEvaluator(Evaluator):
         n = len(pts)
         seed = np.broadcast_to(self._seed(prev), (n, self.arm.n_joints))
         q, ic, ok = self._solve(self._rows(p, n), pts, br, seed)
-        return self._evaluation(q, ic, ok, prev, a1, a2, lam)
+        q_prev = None if prev is None else self._seed(prev)
+        return Evaluation.of_solved(self.arm, q, ic, ok, q_prev, a1, a2, lam)
 
     def solve(
         self, p: ArrayLike, point: ArrayLike, branch: ArrayLike, prev: Previous | None
