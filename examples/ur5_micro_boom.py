@@ -44,7 +44,7 @@ from mmm.dynamics.equilibrium import static_equilibrium
 from mmm.dynamics.measure import measured_deflection
 from mmm.files import atomic_write_text, save_figure
 from mmm.kinematics import pose
-from mmm.kinematics.pose_batch import batch_split_ik_pose, batch_tip_pose
+from mmm.kinematics.pose_batch import batch_orientation_error, batch_split_ik_pose, batch_tip_pose
 from mmm.simulation import default_gains, default_rotor_inertia, pose_tracking
 
 HERE = Path(__file__).resolve().parent
@@ -105,16 +105,8 @@ def main(argv=None) -> dict:
     plan = mmm.plan(arm, path, bits=BITS, q_start=Q_CENTRE, seed=0)
     plan_cpu = time.process_time() - c0
     steps = float(np.abs(arm.joint_difference(plan.q[1:], plan.q[:-1])).max())
-    tips = [pose.tip_pose(arm, q) for q in plan.q]
-    position_error = np.array(
-        [np.linalg.norm(M.translation - p) for M, p in zip(tips, path.points, strict=True)]
-    )
-    orientation_error = np.array(
-        [
-            np.linalg.norm(pin.log3(M.rotation @ R.T))
-            for M, R in zip(tips, path.orientations, strict=True)
-        ]
-    )
+    position_error = np.linalg.norm(arm.batch.tip(plan.q) - path.points, axis=1)
+    orientation_error = batch_orientation_error(arm, plan.q, path.orientations)
     print(
         f"planned {samples} samples: {1e3 * plan_cpu / samples:.0f} ms CPU per sample; tip "
         f"within {position_error.max():.1e} m / {orientation_error.max():.1e} rad"

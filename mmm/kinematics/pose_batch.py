@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 __all__ = [
     "POSE_POINT_DIM",
     "batch_log3",
+    "batch_orientation_error",
     "batch_pose_compensability",
     "batch_split_ik_pose",
     "batch_tip_pose",
@@ -369,6 +370,22 @@ def batch_tip_pose(arm: Arm, Q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     mc = _micro_chain(arm)
     tip, Rt, _ = mc.pose(Q, mc.base(Q), False)
     return tip, Rt
+
+
+def batch_orientation_error(arm: Arm, Q: ArrayLike, R: ArrayLike) -> np.ndarray:
+    """The tip's orientation error ``|log3(R_tip R^T)|`` (n,) rad of joint vectors (n, n_joints)
+    against rotations ``R`` (n, 3, 3) (e.g. a pose path's orientations).
+
+    Args:
+        arm: the arm.
+        Q: joint vectors (n, n_joints), rad.
+        R: the target rotations (n, 3, 3), world from tip.
+
+    Returns:
+        The angles (n,), rad.
+    """
+    Rt = batch_tip_pose(arm, Q)[1]
+    return np.linalg.norm(batch_log3(Rt @ np.swapaxes(np.asarray(R, float), -1, -2)), axis=1)
 
 
 def batch_pose_compensability(arm: Arm, Q: ArrayLike, L: float | None = None) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError, InternalError, UnreachableError
-from ..kinematics.pose_batch import batch_log3, batch_pose_compensability, batch_tip_pose
+from ..kinematics.pose_batch import batch_orientation_error, batch_pose_compensability
 from ..linalg import checked_real
 from ..paths import AT_REST, Path, check_reachable
 from .baseline import fixed_micro, fixed_micro_search, tip_division
@@ -398,9 +398,7 @@ def _finish(
     if getattr(arm, "task", "position") == "pose":  # the 6-D Ic and the orientations
         ic = batch_pose_compensability(arm, q)
         if path.orientations is not None:
-            Rt = batch_tip_pose(arm, q)[1]
-            rot = batch_log3(Rt @ np.swapaxes(path.orientations, -1, -2))
-            oerr = np.linalg.norm(rot, axis=1)
+            oerr = batch_orientation_error(arm, q, path.orientations)
             settings["max_orientation_error_rad"] = float(oerr.max())
             if oerr.max() > 1e-6:
                 i = int(np.argmax(oerr))

@@ -1211,11 +1211,9 @@ def _total_and_q(
 
 def _orientation_error(arm: Arm, q: np.ndarray, P: np.ndarray) -> np.ndarray:
     """Tip orientation error (N,) rad of ``q`` against pose task points ``P`` (N, 12)."""
-    from ..kinematics.pose_batch import batch_log3, batch_tip_pose, unpack_pose_points
+    from ..kinematics.pose_batch import batch_orientation_error, unpack_pose_points
 
-    _, R = unpack_pose_points(P)
-    Rt = batch_tip_pose(arm, q)[1]
-    return np.linalg.norm(batch_log3(Rt @ np.swapaxes(R, -1, -2)), axis=1)
+    return batch_orientation_error(arm, q, unpack_pose_points(P)[1])
 
 
 def _solution(

@@ -4,6 +4,7 @@ orientations on paths."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import ROOT, load_example
 from scipy.spatial.transform import Rotation
@@ -222,3 +223,19 @@ def test_closed_loop_maps_cancel_the_6d_error(arm):
     residual = J @ dq + pose.pose_deflection_jacobian(arm, Q) @ delta
     assert np.max(np.abs(residual)) < 1e-12
     assert np.max(np.abs(pose.pose_deflection_jacobian(arm, Q) @ delta)) > 1e-4
+
+
+def test_batch_orientation_error_is_the_per_row_log3(arm):
+    from mmm.kinematics.pose_batch import batch_orientation_error
+
+    rng = np.random.default_rng(5)
+    qs = Q + rng.normal(0.0, 0.3, (12, arm.n_joints))
+    # errors up to about 1.7 rad: near pi the angle of a rotation is ill-conditioned (the two
+    # forward kinematics' 1e-13 differences grow by 1 / sin(theta)); log3 there is tested with
+    # the pose kernel
+    R = np.array([pose.tip_pose(arm, q).rotation @ pin.exp3(rng.uniform(-1, 1, 3)) for q in qs])
+    want = [
+        np.linalg.norm(pin.log3(pose.tip_pose(arm, q).rotation @ r.T))
+        for q, r in zip(qs, R, strict=True)
+    ]
+    np.testing.assert_allclose(batch_orientation_error(arm, qs, R), want, rtol=0, atol=1e-10)
