@@ -113,6 +113,8 @@ def static_sag(
     for j, k in enumerate(idx):
         q = q_ref[k].copy()
         target = arm.tip(q_ref[k])
+        # a pose-task arm's micro also holds the plan's tool rotation
+        rotation = tip_pose(arm, q_ref[k]).rotation if arm.task == "pose" else None
         change = np.inf
         for _ in range(rounds + 1):
             eq = static_equilibrium(fm, q)
@@ -121,8 +123,8 @@ def static_sag(
             if not compensate or change < 1e-10:
                 break
             eps, alpha = arm.split_deflection(defl)
-            if arm.task == "pose":  # 6-D: the plan's tool rotation too
-                goal = pin.SE3(tip_pose(arm, q_ref[k]).rotation, target - tip)
+            if rotation is not None:  # 6-D
+                goal = pin.SE3(rotation, target - tip)
                 q_new = compensate_pose(
                     arm, q_ref[k], eps, alpha, iterations=20, target=goal, micro_start=q[micro]
                 ).q

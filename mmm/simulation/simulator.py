@@ -432,7 +432,7 @@ class Simulator:
             else int(opts.substeps)
         )
         #: the plan-tracking loop's stability at ``dt`` (checked before every run)
-        self.tracking = tracking_stability(model, self.torque, Gains(kp, kd), checked, opts.dt)
+        self.tracking = tracking_stability(model, self.torque, self.gains, checked, opts.dt)
         if not self.tracking.stable and opts.validity != "off" and arm.flexible:
             self._unstable_tracking(opts.validity == "error")
         self.disturbance = opts.disturbance or Disturbance()
